@@ -1,0 +1,54 @@
+"""The nonsingular fast terminal sliding surface (6), (12)-(14) and its derivatives.
+
+    sig(x)^a = |x|^a sign(x)                                                 (6)
+    s = xi' + a1 sig(xi)^g1 + a2 beta(xi) = xi' + lambda(xi)                (12)
+    beta(x) = sig(x)^g2                      if |x| > mu                     (13)
+            = k1 x + k2 sign(x) x^2          if |x| <= mu
+    k1 = (2 - g2) mu^(g2 - 1),  k2 = (g2 - 1) mu^(g2 - 2)                    (14)
+
+beta and beta' are continuous at |x| = mu (the switch removes the singularity of
+|x|^(g2 - 1) at 0). All functions are elementwise on arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def sig(x: np.ndarray, a: float) -> np.ndarray:
+    """sig(x)^a = |x|^a sign(x), elementwise (6)."""
+    return np.abs(x) ** a * np.sign(x)
+
+
+def _switch_coefficients(g2: float, mu: float) -> tuple[float, float]:
+    """k1, k2 of (14)."""
+    return (2.0 - g2) * mu ** (g2 - 1.0), (g2 - 1.0) * mu ** (g2 - 2.0)
+
+
+def beta(x: np.ndarray, g2: float, mu: float) -> np.ndarray:
+    """beta(x) of (13): sig(x)^g2 outside [-mu, mu], a quadratic patch inside."""
+    k1, k2 = _switch_coefficients(g2, mu)
+    ax = np.abs(x)
+    outside = ax > mu
+    # ax ** g2 is evaluated where it is not used too; max() keeps it finite at 0.
+    far = np.maximum(ax, mu) ** g2 * np.sign(x)
+    near = k1 * x + k2 * np.sign(x) * x * x
+    return np.where(outside, far, near)
+
+
+def dbeta(x: np.ndarray, g2: float, mu: float) -> np.ndarray:
+    """beta'(x): g2 |x|^(g2-1) outside [-mu, mu], k1 + 2 k2 |x| inside."""
+    k1, k2 = _switch_coefficients(g2, mu)
+    ax = np.abs(x)
+    far = g2 * np.maximum(ax, mu) ** (g2 - 1.0)
+    return np.where(ax > mu, far, k1 + 2.0 * k2 * ax)
+
+
+def lam(x: np.ndarray, a1: float, a2: float, g1: float, g2: float, mu: float) -> np.ndarray:
+    """lambda(x) = a1 sig(x)^g1 + a2 beta(x) of (12)."""
+    return a1 * sig(x, g1) + a2 * beta(x, g2, mu)
+
+
+def dlam(x: np.ndarray, a1: float, a2: float, g1: float, g2: float, mu: float) -> np.ndarray:
+    """lambda'(x) = a1 g1 |x|^(g1-1) + a2 beta'(x)."""
+    return a1 * g1 * np.abs(x) ** (g1 - 1.0) + a2 * dbeta(x, g2, mu)
