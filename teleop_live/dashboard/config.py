@@ -1,0 +1,117 @@
+"""The dashboard's configuration: plot window, refresh rates, handle spring.
+
+Read from ``web_config/dashboard.toml`` (sections ``[plots]``, ``[scene]``, ``[handle]``); every
+field is optional and validated, and a bad value raises :class:`DashboardConfigError` naming
+the field.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+#: The file shipped with the repository.
+DEFAULT_CONFIG_PATH = Path(__file__).resolve().parents[2] / "web_config" / "dashboard.toml"
+
+
+class DashboardConfigError(ValueError):
+    """A dashboard configuration value that is missing its type or out of range."""
+
+
+# (toml section, toml key) -> dataclass field
+_TOML_FIELDS: dict[tuple[str, str], str] = {
+    ("plots", "window"): "plot_window",
+    ("plots", "rate"): "plot_rate",
+    ("plots", "max_points"): "plot_max_points",
+    ("scene", "rate"): "scene_rate",
+    ("scene", "force_scale"): "force_scale",
+    ("scene", "stale_after"): "stale_after",
+    ("handle", "stiffness"): "handle_stiffness",
+    ("handle", "rate"): "handle_rate",
+}
+
+# field -> (low, high) inclusive bounds
+_BOUNDS: dict[str, tuple[float, float]] = {
+    "plot_window": (0.5, 600.0),
+    "plot_rate": (1.0, 60.0),
+    "plot_max_points": (10, 100_000),
+    "scene_rate": (1.0, 120.0),
+    "force_scale": (0.0, 10.0),
+    "stale_after": (0.1, 60.0),
+    "handle_stiffness": (0.1, 1e4),
+    "handle_rate": (1.0, 1000.0),
+}
+
+
+@dataclass(frozen=True)
+class DashboardConfig:
+    """Rates and sizes of the dashboard; validated on construction."""
+
+    plot_window: float = 10.0
+    """Rolling window of the live plots, s."""
+    plot_rate: float = 10.0
+    """Plot refresh rate, Hz."""
+    plot_max_points: int = 600
+    """Points drawn per plotted series (the window is decimated to this), count."""
+    scene_rate: float = 30.0
+    """3D scene refresh rate, Hz."""
+    force_scale: float = 0.02
+    """Length of a force arrow per unit force, m/N."""
+    stale_after: float = 1.0
+    """Time without a state message before the status shows "not connected", s."""
+    handle_stiffness: float = 200.0
+    """Default stiffness of the drag handle's virtual spring, N/m."""
+    handle_rate: float = 50.0
+    """Most handle commands sent per second while dragging, Hz."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            lo, hi = _BOUNDS[f.name]
+            if f.name == "plot_max_points":
+                if isinstance(value, bool) or not isinstance(value, int):
+                    raise DashboardConfigError(
+                        f"{f.name} must be an integer, got {type(value).__name__}"
+                    )
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise DashboardConfigError(f"{f.name} must be a number, got {type(value).__name__}")
+            elif not math.isfinite(value):
+                raise DashboardConfigError(f"{f.name} must be finite, got {value}")
+            if not lo <= value <= hi:
+                raise DashboardConfigError(f"{f.name} must be in [{lo}, {hi}], got {value}")
+
+
+def config_from_toml(data: dict[str, Any], source: str = "dashboard config") -> DashboardConfig:
+    """Build a :class:`DashboardConfig` from parsed TOML, refusing unknown sections or keys."""
+    kwargs: dict[str, Any] = {}
+    for section, table in data.items():
+        if not isinstance(table, dict):
+            raise DashboardConfigError(f"{source}: [{section}] must be a table")
+        for name, value in table.items():
+            field = _TOML_FIELDS.get((section, name))
+            if field is None:
+                known = ", ".join(f"{s}.{k}" for s, k in _TOML_FIELDS)
+                raise DashboardConfigError(
+                    f"{source}: unknown key {section}.{name}; known: {known}"
+                )
+            kwargs[field] = value
+    try:
+        return DashboardConfig(**kwargs)
+    except DashboardConfigError as exc:
+        raise DashboardConfigError(f"{source}: {exc}") from None
+
+
+def load_config(path: str | Path | None = None) -> DashboardConfig:
+    """Load and validate the dashboard TOML (the repository's file when ``path`` is None)."""
+    path = DEFAULT_CONFIG_PATH if path is None else Path(path)
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except FileNotFoundError:
+        raise DashboardConfigError(f"dashboard config {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise DashboardConfigError(f"dashboard config {path} is not valid TOML: {exc}") from None
+    return config_from_toml(data, str(path))

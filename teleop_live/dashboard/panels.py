@@ -1,0 +1,173 @@
+"""The control panels: simulation, delays, F_h, envelope, torque limit, scenario, view.
+
+Every callback only sends a Zenoh command (or changes what is drawn); values set from the
+simulation's info are assigned quietly (see :mod:`sync`) and send nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import viser
+
+from teleop_live.dashboard.sync import is_quiet, set_quietly
+
+Send = Callable[[dict[str, Any]], None]
+
+FH_RANGE = 20.0  # N m, slider range of F_h per joint
+DELAY_MAX = 2.0  # s, slider range of T_m, T_s
+JITTER_MAX = 0.5  # s
+#: delay field -> (label, max)
+DELAY_FIELDS = {
+    "T_m": ("T_m (s)", DELAY_MAX),
+    "T_s": ("T_s (s)", DELAY_MAX),
+    "jitter_m": ("jitter_m (s)", JITTER_MAX),
+    "jitter_s": ("jitter_s (s)", JITTER_MAX),
+    "loss_m": ("loss_m", 0.99),
+    "loss_s": ("loss_s", 0.99),
+}
+#: envelope field -> (label, min, max), eq. (8)-(11) of the paper
+ENVELOPE_FIELDS = {
+    "k0": ("k0", 0.01, 100.0),
+    "k_inf": ("k_inf", 0.01, 100.0),
+    "l": ("l (1/s)", 0.0, 100.0),
+}
+
+
+class ControlPanel:
+    """The control folders of one dashboard for an arm of ``n`` joints."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        send: Send,
+        info: dict[str, Any],
+        *,
+        handle_stiffness: float,
+        on_ghosts: Callable[[bool], None],
+        order: float,
+    ) -> None:
+        self._send = send
+        gui = server.gui
+        self.n = int(info["n"])
+        self._folders: list[viser.GuiFolderHandle] = []
+
+        with self._folder(gui, "Simulation", order):
+            row = [gui.add_button(label) for label in ("pause", "resume", "reset")]
+            for button, kind in zip(row, ("pause", "resume", "reset"), strict=True):
+                button.on_click(lambda _, kind=kind: self._send({"type": kind}))
+            self.steps = gui.add_number("steps", 1, min=1, max=100_000, step=1)
+            step = gui.add_button("single step")
+            step.on_click(lambda _: self._send({"type": "step", "n": int(self.steps.value)}))
+            self.speed = gui.add_slider("speed", 0.1, 10.0, 0.1, float(info.get("speed", 1.0)))
+            self.speed.on_update(
+                self._quiet_guard(lambda: {"type": "speed", "factor": self.speed.value})
+            )
+            self.every_sample = gui.add_checkbox("publish every sample", False)
+            self.every_sample.on_update(
+                self._quiet_guard(
+                    lambda: {"type": "publish", "every_sample": self.every_sample.value}
+                )
+            )
+
+        with self._folder(gui, "Delays", order + 1):
+            self.delays: dict[str, viser.GuiSliderHandle] = {}
+            for name, (label, high) in DELAY_FIELDS.items():
+                slider = gui.add_slider(label, 0.0, high, 0.01, 0.0)
+                slider.on_update(
+                    self._quiet_guard(
+                        lambda name=name: {"type": "delay", name: self.delays[name].value}
+                    )
+                )
+                self.delays[name] = slider
+
+        with self._folder(gui, "Human force F_h", order + 2):
+            names = list(info.get("joint_names") or [f"joint{j + 1}" for j in range(self.n)])
+            self.fh = [
+                gui.add_slider(f"F_h {name} (N m)", -FH_RANGE, FH_RANGE, 0.1, 0.0) for name in names
+            ]
+            for slider in self.fh:
+                slider.on_update(self._quiet_guard(self._fh_command))
+            zero = gui.add_button("zero F_h")
+            zero.on_click(lambda _: self._zero_fh())
+            self.stiffness = gui.add_number(
+                "handle stiffness (N/m)", float(handle_stiffness), min=0.1, max=1e4
+            )
+            self.ghosts = gui.add_checkbox("show delayed ghosts", False)
+            self.ghosts.on_update(lambda _: on_ghosts(self.ghosts.value))
+
+        with self._folder(gui, "Envelope", order + 4):
+            self.envelope: dict[str, viser.GuiNumberHandle] = {}
+            for name, (label, low, high) in ENVELOPE_FIELDS.items():
+                number = gui.add_number(label, 1.0, min=low, max=high, step=0.01)
+                number.on_update(
+                    self._quiet_guard(
+                        lambda name=name: {"type": "envelope", name: self.envelope[name].value}
+                    )
+                )
+                self.envelope[name] = number
+            self.torque_limit = gui.add_number(
+                "torque limit (N m, 0 = none)", 0.0, min=0.0, max=1e4
+            )
+            self.torque_limit.on_update(
+                self._quiet_guard(
+                    lambda: {"type": "torque_limit", "value": self.torque_limit.value}
+                )
+            )
+
+        with self._folder(gui, "Scenario", order + 5):
+            presets = list(info.get("presets") or []) or ["(none)"]
+            self.scenario = gui.add_dropdown("preset", presets, initial_value=presets[0])
+            load = gui.add_button("load scenario")
+            load.on_click(lambda _: self._load_scenario())
+        self.sync(info)
+
+    def _folder(self, gui: Any, label: str, order: float) -> viser.GuiFolderHandle:
+        folder = gui.add_folder(label, order=order)
+        self._folders.append(folder)
+        return folder
+
+    def _quiet_guard(self, make: Callable[[], dict[str, Any]]) -> Callable[[Any], None]:
+        def callback(_: Any) -> None:
+            if not is_quiet():
+                self._send(make())
+
+        return callback
+
+    def _fh_command(self) -> dict[str, Any]:
+        return {"type": "human_force", "fh": [float(s.value) for s in self.fh]}
+
+    def _zero_fh(self) -> None:
+        for slider in self.fh:
+            set_quietly(slider, 0.0)
+        self._send(self._fh_command())
+
+    def _load_scenario(self) -> None:
+        if self.scenario.value != "(none)":
+            self._send({"type": "scenario", "name": self.scenario.value})
+
+    def sync(self, info: dict[str, Any]) -> None:
+        """Show the values of a new info message (sends nothing)."""
+        delays = info.get("delays") or {}
+        for name, slider in self.delays.items():
+            if name in delays:
+                set_quietly(slider, float(delays[name]))
+        envelope = info.get("envelope") or {}
+        for name, number in self.envelope.items():
+            if name in envelope:
+                set_quietly(number, float(envelope[name]))
+        limit = info.get("torque_limit")
+        set_quietly(self.torque_limit, float(limit) if limit else 0.0)
+        if "speed" in info:
+            set_quietly(self.speed, float(info["speed"]))
+        presets = list(info.get("presets") or [])
+        if presets and tuple(presets) != tuple(self.scenario.options):
+            self.scenario.options = presets
+        if info.get("scenario") in presets:
+            set_quietly(self.scenario, info["scenario"])
+
+    def remove(self) -> None:
+        """Remove every folder."""
+        for folder in self._folders:
+            folder.remove()
