@@ -16,8 +16,10 @@ def format_status(
 ) -> str:
     """The status markdown for the latest state (None before the first one)."""
     if not connected:
-        head = f"**{NOT_CONNECTED if state is not None or have_info else WAITING}**"
+        head = f"**{NOT_CONNECTED if state is not None else WAITING}**"
         lines = [f"🔴 {head}"]
+        if not have_info:
+            lines.append("no info from the simulation yet")
     else:
         lines = ["🟢 **connected**"]
     if state is not None:

@@ -1,0 +1,144 @@
+"""The dashboard against a fake simulation on two in-process Zenoh peers (loopback only)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import zenoh
+from test_dashboard_support import BASE, FakeSim, free_port, make_state, peer_config
+
+from teleop_live.dashboard import (
+    Dashboard,
+    DashboardConfig,
+    DashboardConfigError,
+    config_from_toml,
+    load_config,
+)
+from teleop_live.dashboard.history import History
+from teleop_live.dashboard.status import NOT_CONNECTED
+
+PREFIX = "test_dash"
+
+
+def wait_for(predicate, timeout: float = 5.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError("condition not met in time")
+        time.sleep(0.02)
+
+
+@pytest.fixture()
+def rig() -> Iterator[tuple[Dashboard, FakeSim]]:
+    port = free_port()
+    sim_session = zenoh.open(peer_config(listen=port))
+    sim = FakeSim(sim_session, PREFIX)
+    dash_session = zenoh.open(peer_config(connect=port))
+    dash = Dashboard(dash_session, PREFIX, port=free_port(), config=load_config())
+    try:
+        assert dash.ready.wait(10.0), "the dashboard never received the info"
+        yield dash, sim
+    finally:
+        dash.close()
+        sim.close()
+        dash_session.close()
+        sim_session.close()
+
+
+def test_builds_scene_and_panels_from_info(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, _ = rig
+    assert dash.server.get_host() == "127.0.0.1"
+    assert dash.scene is not None and dash.panel is not None and dash.gains is not None
+    assert set(dash.scene.arms) == {"master", "slave"}
+    np.testing.assert_allclose(dash.scene.offsets["slave"], BASE["slave"])
+    assert dash.scene.wall is not None
+    assert [s.label for s in dash.panel.fh] == ["F_h joint1 (N m)", "F_h joint2 (N m)"]
+    assert dash.panel.delays["T_s"].value == pytest.approx(0.3)  # synced from info
+    assert dash.gains.dropdown.value == "nftsm"
+    assert set(dash.gains.inputs) == {"lambda1", "k1"} and len(dash.gains.inputs["k1"]) == 2
+    assert dash.plots is not None and "||xi|| (must stay below 1)" in dash.plots.titles
+    wait_for(lambda: dash.connected and "connected" in dash.status.content)
+    # The scene follows the state: the master's EE is drawn at its base offset + ee_m.
+    wait_for(lambda: dash.scene.ee_world["master"][2] != 0.0)
+    wait_for(lambda: dash.plots is not None and len(dash.plots._charts[0].handle.data[0]) > 5)
+
+
+def test_drag_sends_handle_in_master_base_frame(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, sim = rig
+    wait_for(lambda: dash.scene.ee_world["master"][2] != 0.0)
+    ee_world = dash.scene.ee_world["master"].copy()
+    dash.drag_handle(ee_world + [0.0, 0.0, 0.1])
+    time.sleep(0.05)
+    dash.drag_handle(ee_world + [0.05, 0.0, 0.1])
+    ee_base = ee_world - np.asarray(BASE["master"])
+    first = sim.wait_command(lambda c: c["type"] == "handle" and c["active"])
+    np.testing.assert_allclose(first["target"], ee_base + [0.0, 0.0, 0.1], atol=1e-9)
+    moved = sim.wait_command(
+        lambda c: c["type"] == "handle" and c["active"] and c["target"][0] > ee_base[0] + 0.04
+    )
+    np.testing.assert_allclose(moved["target"], ee_base + [0.05, 0.0, 0.1], atol=1e-9)
+    assert moved["stiffness"] == pytest.approx(load_config().handle_stiffness)
+    dash.release_handle()
+    sim.wait_command(lambda c: c["type"] == "handle" and not c["active"])
+    # Released: the gizmo follows the end effector again.
+    wait_for(lambda: np.allclose(dash.handle.gizmo.position, dash.scene.ee_world["master"]))
+
+
+def test_gui_values_send_commands_and_info_does_not_echo(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, sim = rig
+    time.sleep(0.2)
+    assert not [c for c in sim.commands if c["type"] == "delay"], "synced values were echoed"
+    dash.panel.delays["T_s"].value = 0.75
+    cmd = sim.wait_command(lambda c: c["type"] == "delay" and "T_s" in c)
+    assert cmd["T_s"] == pytest.approx(0.75)
+    dash.gains.inputs["lambda1"][0].value = 7.5
+    cmd = sim.wait_command(lambda c: c["type"] == "gains")
+    assert cmd["gains"] == {"lambda1": 7.5}
+    dash.panel.fh[1].value = 3.0
+    cmd = sim.wait_command(lambda c: c["type"] == "human_force")
+    assert cmd["fh"] == [0.0, 3.0]
+
+
+def test_controller_switch_rebuilds_gains(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, sim = rig
+    dash.gains.dropdown.value = "pd"
+    sim.wait_command(lambda c: c["type"] == "controller" and c["name"] == "pd")
+    sim.info = {**sim.info, "controller": "pd"}
+    sim.publish_info()
+    wait_for(lambda: set(dash.gains.inputs) == {"kp", "kd"})
+
+
+def test_stale_state_shows_not_connected_then_recovers(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, sim = rig
+    wait_for(lambda: dash.connected and "🟢 **connected**" in dash.status.content)
+    sim.pause_state()
+    wait_for(lambda: NOT_CONNECTED in dash.status.content, timeout=4.0)
+    assert not dash.connected
+    sim.resume_state()
+    wait_for(lambda: dash.connected and NOT_CONNECTED not in dash.status.content, timeout=4.0)
+
+
+def test_config_validation_names_the_field(tmp_path) -> None:
+    with pytest.raises(DashboardConfigError, match=r"plot_rate must be in \[1.0, 60.0\], got 0.0"):
+        DashboardConfig(plot_rate=0.0)
+    with pytest.raises(DashboardConfigError, match="unknown key plots.windo;"):
+        config_from_toml({"plots": {"windo": 3.0}})
+    bad = tmp_path / "dash.toml"
+    bad.write_text("[handle]\nstiffness = 'stiff'\n")
+    with pytest.raises(DashboardConfigError, match="handle_stiffness must be a number, got str"):
+        load_config(bad)
+    assert config_from_toml({"plots": {"window": 3.0}}).plot_window == 3.0
+
+
+def test_history_window_and_reset() -> None:
+    history = History(n=2, window=1.0, max_rate=100.0)
+    for k in range(300):
+        history.append(make_state(k, 0.01 * k))
+    rows = history.recent(max_points=1000)
+    assert rows[-1, 0] == pytest.approx(2.99) and rows[0, 0] >= 1.99 - 1e-9
+    assert len(history.recent(max_points=10)) <= 10
+    history.append(make_state(0, 0.0))  # time went back: a reset
+    assert len(history) == 1
