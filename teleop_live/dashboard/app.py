@@ -25,7 +25,7 @@ from teleop_live.dashboard.link import ZenohLink
 from teleop_live.dashboard.panels import ControlPanel
 from teleop_live.dashboard.plots import PlotPanel
 from teleop_live.dashboard.scene import ArmScene, base_offsets
-from teleop_live.dashboard.status import format_status
+from teleop_live.dashboard.status import connection_badge, format_status, violation_badge
 
 log = logging.getLogger(__name__)
 
@@ -53,7 +53,13 @@ class Dashboard:
         """The viser server (shared scene and GUI: every browser tab sees the same)."""
         self.ready = threading.Event()
         """Set once an info message has been received and the scene and panels are built."""
-        self.status = self.server.gui.add_markdown(format_status(None, False, False), order=0)
+        label, color = connection_badge(None, False)
+        self.connection_badge = self.server.gui.add_button(label, color=color, order=0)
+        """Green "connected" or red "simulation stopped / not connected"."""
+        label, color = violation_badge(None)
+        self.violation_badge = self.server.gui.add_button(label, color=color, order=1)
+        """Green "no violations" or red with the counts per side."""
+        self.status = self.server.gui.add_markdown(format_status(None, False, False), order=2)
         self._lock = threading.Lock()
         self._state: dict[str, Any] | None = None
         self._state_seq = 0  # bumped per state received
@@ -177,8 +183,12 @@ class Dashboard:
         span = max(float(np.linalg.norm(apart)), 0.8)
         side = apart / np.linalg.norm(apart) if np.linalg.norm(apart) > 0 else np.array([0, 1.0, 0])
         front = np.cross(np.array([0.0, 0.0, 1.0]), side)  # horizontal, perpendicular to the row
-        look_at = mid + np.array([0.25, 0.0, 0.1])
-        position = look_at - 1.6 * span * front - 0.7 * span * side + np.array([0, 0, 0.6 * span])
+        # The arms reach out along +x from their bases (planar arms move in x-z): look from
+        # the -side direction, a little ahead and above, so both are in view, apart on screen.
+        look_at = mid + np.array([0.3, 0.0, 0.1])
+        direction = -0.75 * side - 0.3 * front + np.array([0.0, 0.0, 0.6])
+        direction /= np.linalg.norm(direction)
+        position = look_at + 1.5 * span * direction
         self.server.initial_camera.position = tuple(position)
         self.server.initial_camera.look_at = tuple(look_at)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
@@ -232,10 +242,19 @@ class Dashboard:
                     if text != last_status:
                         self.status.content = text
                         last_status = text
+                        self._set_badge(self.connection_badge, *connection_badge(state, connected))
+                        self._set_badge(self.violation_badge, *violation_badge(state))
                     next_status = now + 0.2
             except Exception:
                 log.exception("dashboard refresh failed")
             self._stop.wait(tick)
+
+    @staticmethod
+    def _set_badge(badge: viser.GuiButtonHandle, label: str, color: str) -> None:
+        if badge.label != label:
+            badge.label = label
+        if badge.color != color:
+            badge.color = color  # type: ignore[assignment]
 
     # --- lifetime --------------------------------------------------------------------------
     def close(self) -> None:

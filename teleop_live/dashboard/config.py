@@ -58,7 +58,7 @@ class DashboardConfig:
     """Points drawn per plotted series (the window is decimated to this), count."""
     scene_rate: float = 30.0
     """3D scene refresh rate, Hz."""
-    force_scale: float = 0.02
+    force_scale: float = 0.04
     """Length of a force arrow per unit force, m/N."""
     stale_after: float = 1.0
     """Time without a state message before the status shows "not connected", s."""

@@ -1,4 +1,5 @@
-"""The status line: simulated time, real-time factor, lag, misses, violations, connection."""
+"""The status line (simulated time, real-time factor, lag, misses, violations, connection) and
+the two badges shown above it: connection and violations, coloured to be read at a glance."""
 
 from __future__ import annotations
 
@@ -6,6 +7,23 @@ from typing import Any
 
 NOT_CONNECTED = "simulation stopped / not connected"
 WAITING = "waiting for the simulation"
+CONNECTED = "connected"
+
+
+def connection_badge(state: dict[str, Any] | None, connected: bool) -> tuple[str, str]:
+    """(label, colour) of the connection badge."""
+    if connected:
+        return CONNECTED, "green"
+    return (NOT_CONNECTED if state is not None else WAITING), "red"
+
+
+def violation_badge(state: dict[str, Any] | None) -> tuple[str, str]:
+    """(label, colour) of the violations badge: red once any envelope was left."""
+    violations = (state or {}).get("violations") or {}
+    vm, vs = int(violations.get("m", 0)), int(violations.get("s", 0))
+    if vm or vs:
+        return f"VIOLATIONS: master {vm}, slave {vs}", "red"
+    return "no violations", "green"
 
 
 def format_status(
@@ -15,13 +33,10 @@ def format_status(
     last_event: dict[str, Any] | None = None,
 ) -> str:
     """The status markdown for the latest state (None before the first one)."""
-    if not connected:
-        head = f"**{NOT_CONNECTED if state is not None else WAITING}**"
-        lines = [f"🔴 {head}"]
-        if not have_info:
-            lines.append("no info from the simulation yet")
-    else:
-        lines = ["🟢 **connected**"]
+    label, _ = connection_badge(state, connected)
+    lines = [f"**{label}**"]
+    if not have_info:
+        lines.append("no info from the simulation yet")
     if state is not None:
         paused = " (paused)" if state.get("paused") else ""
         lines.append(
@@ -29,10 +44,10 @@ def format_status(
             f"lag {1e3 * state.get('lag', 0.0):.1f} ms · speed {state.get('speed', 1.0):g}x"
         )
         violations = state.get("violations") or {}
-        vm, vs = int(violations.get("m", 0)), int(violations.get("s", 0))
-        badge = "🟥 **VIOLATIONS**" if vm or vs else "✅ no violations"
         lines.append(
-            f"{badge} master {vm} · slave {vs} · deadline misses {state.get('deadline_misses', 0)}"
+            f"violations: master {int(violations.get('m', 0))} · "
+            f"slave {int(violations.get('s', 0))} · "
+            f"deadline misses {state.get('deadline_misses', 0)}"
         )
         lines.append(f"controller `{state.get('controller', '?')}`")
     if last_event is not None:

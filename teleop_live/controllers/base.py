@@ -1,0 +1,91 @@
+"""The controller interface shared by every law, and the inputs the loop hands it.
+
+A controller computes both sides' torques at once: arrays carry a leading side axis of size
+2 (0 = master, 1 = slave), so ``q`` is (2, n). The loop computes the synchronization errors
+(7), the active envelope bounds (8)-(9) and the transformed errors (10)-(11) once per step and
+passes them in :class:`ControlInput`; a controller adds only its own law.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+
+@dataclass(slots=True)
+class ControlInput:
+    """What a controller sees at one step, (2, n) arrays unless noted (side 0 master, 1 slave)."""
+
+    t: float
+    """Simulated time, s."""
+    q: np.ndarray
+    """Own joint positions, rad."""
+    dq: np.ndarray
+    """Own joint velocities, rad/s."""
+    ddq: np.ndarray
+    """Own joint accelerations of the previous step, rad/s^2 (the NN input of (3))."""
+    q_d: np.ndarray
+    """The other side's delayed positions: q_s(t - T_s) for the master, q_m(t - T_m) for the slave."""
+    dq_d: np.ndarray
+    """The other side's delayed velocities, rad/s."""
+    ddq_d: np.ndarray
+    """The other side's delayed accelerations, rad/s^2."""
+    e: np.ndarray
+    """Synchronization error e = q - q_d (7), rad."""
+    de: np.ndarray
+    """e' = q' - q'_d (7), rad/s."""
+    k: np.ndarray
+    """Active envelope bound of (9): k_b where e > 0, else k_a, rad."""
+    dk: np.ndarray
+    """k', rad/s."""
+    ddk: np.ndarray
+    """k'', rad/s^2."""
+    xi: np.ndarray
+    """Transformed error e / k (10)."""
+    dxi: np.ndarray
+    """xi' (11), 1/s."""
+    M: np.ndarray | None = None
+    """Nominal inertia M_o(q), (2, n, n); set when the controller needs 'M'."""
+    h: np.ndarray | None = None
+    """Nominal C_o(q, q') q' + G_o(q); set when the controller needs 'h'."""
+    G: np.ndarray | None = None
+    """Nominal gravity G_o(q); set when the controller needs 'G'."""
+
+
+class Controller(ABC):
+    """A bilateral teleoperation law for both sides.
+
+    Subclasses set ``name``, ``Gains`` (a frozen, validated dataclass) and ``needs`` (which
+    nominal-model terms of 'M', 'h', 'G' the loop must compute), and implement :meth:`torque`.
+    Stateful laws (adaptation) integrate their state inside :meth:`torque` with step ``dt``.
+    """
+
+    name: ClassVar[str]
+    Gains: ClassVar[type]
+    needs: ClassVar[frozenset[str]] = frozenset()
+    equation: ClassVar[str] = ""
+
+    def __init__(self, gains: Any, n: int, dt: float) -> None:
+        if not isinstance(gains, self.Gains):
+            raise TypeError(f"{self.name} takes {self.Gains.__name__}, got {type(gains).__name__}")
+        self.gains = gains
+        self.n = n
+        self.dt = dt
+        self.barrier_clamps = np.zeros(2, dtype=np.int64)
+        """Steps at which D = 1 - xi^T xi <= 0 had to be clamped, per side."""
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget adaptive state (called on construction and on simulation reset)."""
+        self.barrier_clamps[:] = 0
+
+    @abstractmethod
+    def torque(self, inp: ControlInput) -> np.ndarray:
+        """Control torques tau, (2, n), N m."""
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Adaptive state for display and checkpoints (empty for static laws)."""
+        return {}

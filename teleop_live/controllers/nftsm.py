@@ -1,0 +1,53 @@
+"""The comparison controller (38): NFTSM with the RBF network, no constraint.
+
+The same surface on the raw error (xi := e, k := 1, no barrier):
+
+    s   = e' + a1 sig(e)^g1 + a2 beta(e)
+    tau = M_o [ q''_other(t - T) - lambda'(e) e' - K1 s - K2 sig(s)^rho ] + C_o q' + G_o
+          - W_hat^T phi(X) - (psi_hat / (2 delta1)) w,      w = M_o^-1 s          (38)
+
+with the adaptation (20). It takes the proposed law's gains (the paper compares them with
+equal gains).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from teleop_live.controllers.base import ControlInput, Controller
+from teleop_live.controllers.proposed import AdaptiveNN, SlidingGains
+from teleop_live.surface import dlam, lam, sig
+
+
+class NftsmController(Controller):
+    """Unconstrained NFTSM with the adaptive RBF network, (38)."""
+
+    name: ClassVar[str] = "nftsm"
+    Gains: ClassVar[type] = SlidingGains
+    needs: ClassVar[frozenset[str]] = frozenset({"M", "h"})
+    equation: ClassVar[str] = "(38)"
+
+    def __init__(self, gains: SlidingGains, n: int, dt: float) -> None:
+        self.nn = AdaptiveNN(gains, n)
+        super().__init__(gains, n, dt)
+
+    def reset(self) -> None:
+        super().reset()
+        self.nn.reset()
+
+    def torque(self, inp: ControlInput) -> np.ndarray:
+        g: SlidingGains = self.gains
+        assert inp.M is not None and inp.h is not None
+        e, de = inp.e, inp.de
+        s = de + lam(e, g.a1, g.a2, g.g1, g.g2, g.mu)
+        v = -dlam(e, g.a1, g.a2, g.g1, g.g2, g.mu) * de - g.K1 * s - g.K2 * sig(s, g.rho)
+        w = np.linalg.solve(inp.M, s[..., None])[..., 0]
+        phi = self.nn.features(inp)
+        tau = np.einsum("sij,sj->si", inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w)
+        self.nn.adapt(phi, w, self.dt)
+        return tau
+
+    def state(self) -> dict[str, np.ndarray]:
+        return {"W_hat": self.nn.W.copy(), "psi_hat": self.nn.psi.copy()}

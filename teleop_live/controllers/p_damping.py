@@ -1,0 +1,45 @@
+"""P+d: proportional coupling plus damping injection (Nuno, Basanez, Ortega, Automatica 2011).
+
+    tau_m = -Kp (q_m - q_s(t - T_s)) - B q_m' + G_o(q_m), and symmetrically for the slave.
+
+Nuno et al. show the delayed loop is stable for constant delays when
+4 B_m B_s > (T_m^2 + T_s^2) Kp_m Kp_s; the defaults satisfy it up to T_m = T_s = 1.1 s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from teleop_live.config import positive
+from teleop_live.controllers.base import ControlInput, Controller
+
+
+@dataclass(frozen=True)
+class PDampingGains:
+    """P+d gains (CHOSEN)."""
+
+    Kp: float = 10.0
+    """Proportional coupling Kp, N m/rad."""
+    B: float = 8.0
+    """Damping injection B, N m s/rad."""
+
+    def __post_init__(self) -> None:
+        positive("Kp", self.Kp)
+        positive("B", self.B)
+
+
+class PDampingController(Controller):
+    """P+d with gravity compensation from the nominal model."""
+
+    name: ClassVar[str] = "p_d"
+    Gains: ClassVar[type] = PDampingGains
+    needs: ClassVar[frozenset[str]] = frozenset({"G"})
+    equation: ClassVar[str] = "P+d (Nuno et al. 2011)"
+
+    def torque(self, inp: ControlInput) -> np.ndarray:
+        g: PDampingGains = self.gains
+        assert inp.G is not None
+        return -g.Kp * inp.e - g.B * inp.dq + inp.G

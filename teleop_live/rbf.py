@@ -1,0 +1,45 @@
+"""The Gaussian RBF network of (3)-(4) and its adaptation law (20).
+
+    phi_l(X) = exp(-|X - c_l|^2 / (2 b_l^2)),   l = 1..N                     (4)
+    f(X) ~ W^T phi(X)                                                       (3)
+    W_hat'   = Gamma (phi(X) w^T - delta2 W_hat)                            (20)
+    psi_hat' = Pi (|w|^2 / (2 delta1) - delta3 psi_hat)                     (20)
+
+Arrays carry the side axis first: X is (2, 3n), W_hat is (2, N, n). The paper does not give
+its centres (Table I is lost): here they are N points on the diagonal of the box
+[-scale, scale] of each input (q in rad, q' in rad/s, q'' in rad/s^2), a common choice.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def rbf_centres(n: int, neurons: int, q_range: float, dq_range: float, ddq_range: float):
+    """Centres (N, 3n): evenly spaced in [-1, 1] along each input, scaled per input group."""
+    scale = np.concatenate([np.full(n, q_range), np.full(n, dq_range), np.full(n, ddq_range)])
+    grid = np.linspace(-1.0, 1.0, neurons) if neurons > 1 else np.zeros(1)
+    return grid[:, None] * scale[None, :]
+
+
+def rbf_features(X: np.ndarray, centres: np.ndarray, inv_two_b2: np.ndarray) -> np.ndarray:
+    """phi(X) of (4): X (..., 3n), centres (N, 3n), 1/(2 b^2) per input (3n,) -> (..., N)."""
+    d = X[..., None, :] - centres
+    return np.exp(-np.einsum("...ij,...ij,j->...i", d, d, inv_two_b2))
+
+
+def adapt(
+    W: np.ndarray,
+    psi: np.ndarray,
+    phi: np.ndarray,
+    w: np.ndarray,
+    dt: float,
+    gamma: float,
+    pi: float,
+    delta1: float,
+    delta2: float,
+    delta3: float,
+) -> None:
+    """One explicit-Euler step of (20), in place. W (2, N, n), psi (2,), phi (2, N), w (2, n)."""
+    W += dt * gamma * (phi[:, :, None] * w[:, None, :] - delta2 * W)
+    psi += dt * pi * (np.einsum("si,si->s", w, w) / (2.0 * delta1) - delta3 * psi)
