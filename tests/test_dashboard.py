@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import threading
 import time
+import urllib.request
 from collections.abc import Iterator
 
 import numpy as np
@@ -16,6 +18,7 @@ from teleop_live.dashboard import (
     DashboardConfigError,
     config_from_toml,
     load_config,
+    run_dashboard,
 )
 from teleop_live.dashboard.history import History
 from teleop_live.dashboard.status import NOT_CONNECTED
@@ -142,3 +145,34 @@ def test_history_window_and_reset() -> None:
     assert len(history.recent(max_points=10)) <= 10
     history.append(make_state(0, 0.0))  # time went back: a reset
     assert len(history) == 1
+
+
+def test_run_dashboard_serves_until_stopped() -> None:
+    zport, hport = free_port(), free_port()
+    sim_session = zenoh.open(peer_config(listen=zport))
+    sim = FakeSim(sim_session, PREFIX)
+    stop = threading.Event()
+    thread = threading.Thread(
+        target=run_dashboard,
+        args=(peer_config(connect=zport), PREFIX),
+        kwargs={"port": hport, "stop_event": stop},
+    )
+    thread.start()
+    try:
+
+        def serving() -> bool:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{hport}/", timeout=1.0) as r:
+                    return r.status == 200
+            except OSError:
+                return False
+
+        wait_for(serving, timeout=10.0)
+    finally:
+        stop.set()
+        thread.join(timeout=10.0)
+        sim.close()
+        sim_session.close()
+    assert not thread.is_alive(), "run_dashboard did not return after stop_event"
+    with pytest.raises(OSError):
+        urllib.request.urlopen(f"http://127.0.0.1:{hport}/", timeout=1.0)

@@ -92,5 +92,17 @@ def test_dashboard_in_chromium(rig: tuple[Dashboard, FakeSim], tmp_path: Path) -
             )
             assert cmd["T_s"] == pytest.approx(1.25)
             assert dash.panel is not None and dash.panel.delays["T_s"].value == pytest.approx(1.25)
+
+            # A second tab sees the same, shared state (the new T_s included).
+            other = browser.new_page(viewport={"width": 1280, "height": 800})
+            other.goto(dash.url)
+            other.get_by_text("connected", exact=True).first.wait_for(timeout=10_000)
+            label = other.locator("label", has_text="T_s (s)").first
+            row = label.locator("xpath=ancestor::div[.//input][1]")
+            value = row.locator("input:not([type=hidden])").last
+            deadline = time.monotonic() + 5.0
+            while value.input_value() != "1.25" and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert value.input_value() == "1.25"
         finally:
             browser.close()

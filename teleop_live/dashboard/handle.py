@@ -51,7 +51,9 @@ class DragHandle:
         """True between the start and the end of a drag."""
         return self._dragging
 
-    def _on_gizmo(self, event: viser.TransformControlsEvent) -> None:
+    async def _on_gizmo(self, event: viser.TransformControlsEvent) -> None:
+        # async (awaited on viser's event loop, nothing awaited inside): phases keep their
+        # order, so an "update" cannot overtake the "end" and leave the handle active.
         self._on_phase(event.phase, np.asarray(event.target.position, dtype=float))
 
     def drag(self, target_world: np.ndarray | tuple[float, float, float]) -> None:
