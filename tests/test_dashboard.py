@@ -63,7 +63,8 @@ def test_builds_scene_and_panels_from_info(rig: tuple[Dashboard, FakeSim]) -> No
     assert dash.gains.dropdown.value == "nftsm"
     assert set(dash.gains.inputs) == {"lambda1", "k1"} and len(dash.gains.inputs["k1"]) == 2
     assert dash.plots is not None and "||xi|| (must stay below 1)" in dash.plots.titles
-    wait_for(lambda: dash.connected and "connected" in dash.status.content)
+    wait_for(lambda: dash.connected and dash.connection_badge.label == "connected")
+    assert (dash.violation_badge.label, dash.violation_badge.color) == ("no violations", "green")
     # The scene follows the state: the master's EE is drawn at its base offset + ee_m.
     wait_for(lambda: dash.scene.ee_world["master"][2] != 0.0)
     wait_for(lambda: dash.plots is not None and len(dash.plots._charts[0].handle.data[0]) > 5)
@@ -116,12 +117,23 @@ def test_controller_switch_rebuilds_gains(rig: tuple[Dashboard, FakeSim]) -> Non
 
 def test_stale_state_shows_not_connected_then_recovers(rig: tuple[Dashboard, FakeSim]) -> None:
     dash, sim = rig
-    wait_for(lambda: dash.connected and "🟢 **connected**" in dash.status.content)
+    wait_for(lambda: dash.connected and dash.connection_badge.label == "connected")
+    assert NOT_CONNECTED not in dash.status.content
     sim.pause_state()
     wait_for(lambda: NOT_CONNECTED in dash.status.content, timeout=4.0)
     assert not dash.connected
+    assert (dash.connection_badge.label, dash.connection_badge.color) == (NOT_CONNECTED, "red")
     sim.resume_state()
     wait_for(lambda: dash.connected and NOT_CONNECTED not in dash.status.content, timeout=4.0)
+    wait_for(lambda: dash.connection_badge.color == "green")
+
+
+def test_violations_turn_the_badge_red(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, sim = rig
+    sim.violations = {"m": 2, "s": 0}
+    wait_for(lambda: dash.violation_badge.color == "red")
+    assert dash.violation_badge.label == "VIOLATIONS: master 2, slave 0"
+    assert "violations: master 2 · slave 0" in dash.status.content
 
 
 def test_config_validation_names_the_field(tmp_path) -> None:

@@ -86,7 +86,7 @@ def fk(q: list[float]) -> list[float]:
     return [L1 * math.cos(a) + L2 * math.cos(b), 0.0, L1 * math.sin(a) + L2 * math.sin(b)]
 
 
-def make_state(seq: int, t: float) -> dict[str, Any]:
+def make_state(seq: int, t: float, violations: dict[str, int] | None = None) -> dict[str, Any]:
     """A plausible state message at simulated time ``t``."""
     qm = [0.6 + 0.3 * math.sin(t), -0.9 + 0.2 * math.cos(t)]
     qs = [0.5 + 0.3 * math.sin(t - 0.3), -0.8 + 0.2 * math.cos(t - 0.3)]
@@ -95,7 +95,7 @@ def make_state(seq: int, t: float) -> dict[str, Any]:
         "type": "state", "seq": seq, "t": t, "Tm": 0.2, "Ts": 0.3,
         "xi_norm_m": 0.4, "xi_norm_s": 0.3, "rtf": 1.0, "lag": 0.001, "speed": 1.0,
         "paused": False, "controller": "nftsm", "deadline_misses": 0,
-        "violations": {"m": 0, "s": 0}, "ee_m": fk(qm), "ee_s": fk(qs),
+        "violations": violations or {"m": 0, "s": 0}, "ee_m": fk(qm), "ee_s": fk(qs),
         "fh_cart": [5.0, 0.0, 2.0], "fe_cart": [-3.0, 0.0, 0.0],
     }  # fmt: skip
     for name in schema.STATE_VECTORS:
@@ -116,6 +116,7 @@ class FakeSim:
         self.rate = rate
         self.info = make_info()
         self.commands: list[dict[str, Any]] = []
+        self.violations = {"m": 0, "s": 0}
         self._cond = threading.Condition()
         self._state_pub = session.declare_publisher(schema.key(prefix, schema.STATE))
         self._info_pub = session.declare_publisher(schema.key(prefix, schema.INFO))
@@ -168,7 +169,9 @@ class FakeSim:
         while not self._stop.wait(1.0 / self.rate):
             if self._publishing.is_set():
                 seq += 1
-                self._state_pub.put(schema.encode(make_state(seq, time.monotonic() - t0)))
+                self._state_pub.put(
+                    schema.encode(make_state(seq, time.monotonic() - t0, self.violations))
+                )
 
     def close(self) -> None:
         """Stop publishing and undeclare everything."""
