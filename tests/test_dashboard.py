@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import threading
 import time
 import urllib.request
@@ -9,6 +10,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+import viser
 import zenoh
 from test_dashboard_support import BASE, FakeSim, free_port, make_state, peer_config
 
@@ -91,6 +93,42 @@ def test_drag_sends_handle_in_master_base_frame(rig: tuple[Dashboard, FakeSim]) 
     wait_for(lambda: np.allclose(dash.handle.gizmo.position, dash.scene.ee_world["master"]))
 
 
+def test_gizmo_callback_drives_the_same_path(rig: tuple[Dashboard, FakeSim]) -> None:
+    """The callback viser calls for a browser drag: start, update, end phases."""
+    dash, sim = rig
+    gizmo = dash.handle.gizmo
+    target = np.asarray(BASE["master"]) + [0.3, 0.0, 0.2]
+    for phase in ("start", "update"):
+        gizmo.position = target
+        event = viser.TransformControlsEvent(None, None, gizmo, phase)
+        asyncio.run(dash.handle._on_gizmo(event))
+    assert dash.handle.dragging
+    cmd = sim.wait_command(lambda c: c["type"] == "handle" and c["active"])
+    np.testing.assert_allclose(cmd["target"], [0.3, 0.0, 0.2], atol=1e-9)
+    asyncio.run(dash.handle._on_gizmo(viser.TransformControlsEvent(None, None, gizmo, "end")))
+    sim.wait_command(lambda c: c["type"] == "handle" and not c["active"])
+    assert not dash.handle.dragging
+
+
+def test_handle_commands_are_rate_limited(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, sim = rig
+    rate = dash.config.handle_rate
+    start = np.asarray(BASE["master"]) + [0.5, 0.0, 0.0]
+    t0 = time.monotonic()
+    for k in range(100):
+        dash.drag_handle(start + [0.0, 0.0, 0.001 * k])
+        time.sleep(0.002)
+    elapsed = time.monotonic() - t0
+    # The last target is flushed once its slot comes, even though no drag follows it.
+    last = sim.wait_command(
+        lambda c: c["type"] == "handle" and c["active"] and abs(c["target"][2] - 0.099) < 1e-9
+    )
+    assert last["target"][0] == pytest.approx(0.5)
+    sent = [c for c in sim.commands if c["type"] == "handle" and c["active"]]
+    assert 2 <= len(sent) <= elapsed * rate + 3, (len(sent), elapsed)
+    dash.release_handle()
+
+
 def test_gui_values_send_commands_and_info_does_not_echo(rig: tuple[Dashboard, FakeSim]) -> None:
     dash, sim = rig
     time.sleep(0.2)
@@ -123,8 +161,11 @@ def test_stale_state_shows_not_connected_then_recovers(rig: tuple[Dashboard, Fak
     wait_for(lambda: NOT_CONNECTED in dash.status.content, timeout=4.0)
     assert not dash.connected
     assert (dash.connection_badge.label, dash.connection_badge.color) == (NOT_CONNECTED, "red")
+    sim.info = {**sim.info, "delays": {**sim.info["delays"], "T_s": 0.9}}  # changed meanwhile
     sim.resume_state()
     wait_for(lambda: dash.connected and NOT_CONNECTED not in dash.status.content, timeout=4.0)
+    # Recovered: the info was asked for again, so the panels show the sim's current values.
+    wait_for(lambda: dash.panel.delays["T_s"].value == pytest.approx(0.9), timeout=4.0)
     wait_for(lambda: dash.connection_badge.color == "green")
 
 

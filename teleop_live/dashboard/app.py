@@ -25,7 +25,7 @@ from teleop_live.dashboard.link import ZenohLink
 from teleop_live.dashboard.panels import ControlPanel
 from teleop_live.dashboard.plots import PlotPanel
 from teleop_live.dashboard.scene import ArmScene, base_offsets
-from teleop_live.dashboard.status import connection_badge, format_status, violation_badge
+from teleop_live.dashboard.status import Color, connection_badge, format_status, violation_badge
 
 log = logging.getLogger(__name__)
 
@@ -250,11 +250,11 @@ class Dashboard:
             self._stop.wait(tick)
 
     @staticmethod
-    def _set_badge(badge: viser.GuiButtonHandle, label: str, color: str) -> None:
+    def _set_badge(badge: viser.GuiButtonHandle, label: str, color: Color) -> None:
         if badge.label != label:
             badge.label = label
         if badge.color != color:
-            badge.color = color  # type: ignore[assignment]
+            badge.color = color
 
     # --- lifetime --------------------------------------------------------------------------
     def close(self) -> None:

@@ -96,8 +96,8 @@ class GainsPanel:
         reset_all.on_click(lambda _: self._reset_all(fields))
 
     def _add_field(self, name: str, spec: dict[str, Any], index: int | None) -> None:
-        value = spec.get("value")
-        default = spec.get("default", value)
+        value: Any = spec["value"]
+        default: Any = spec.get("default", value)
         if index is not None:
             value = value[index]
             default = default[index] if isinstance(default, list) else default

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import viser
+from viser import uplot
 
 from teleop_live.dashboard.history import History
 
@@ -26,8 +27,13 @@ class _Chart:
     columns: tuple[str | float, ...]  # a float is a constant line (e.g. ||xi|| = 1)
 
 
-def _series(label: str, color: str, width: float = 1.5, dash: bool = False) -> dict:
-    series: dict = {"label": label, "stroke": color, "width": width, "points": {"show": False}}
+def _series(label: str, color: str, width: float = 1.5, dash: bool = False) -> uplot.Series:
+    series: uplot.Series = {
+        "label": label,
+        "stroke": color,
+        "width": width,
+        "points": {"show": False},
+    }
     if dash:
         series["dash"] = (6.0, 4.0)
     return series
@@ -65,7 +71,7 @@ class PlotPanel:
                 ),
                 ("xi_norm_m", "xi_norm_s", 1.0),
             )
-            series = []
+            series: list[uplot.Series] = []
             columns: list[str | float] = []
             for side, _, color in _SIDES:
                 for j in range(n):
@@ -83,16 +89,16 @@ class PlotPanel:
         self,
         server: viser.ViserServer,
         title: str,
-        series: tuple[dict, ...],
+        series: tuple[uplot.Series, ...],
         columns: tuple[str | float, ...],
-        bands: tuple[dict, ...] | None = None,
+        bands: tuple[uplot.Band, ...] | None = None,
     ) -> None:
         empty = tuple(np.zeros(1) for _ in range(len(series) + 1))
         handle = server.gui.add_uplot(
             data=empty,
-            series=({"label": "t (s)"}, *series),  # type: ignore[arg-type]
+            series=({"label": "t (s)"}, *series),
             title=title,
-            bands=bands,  # type: ignore[arg-type]
+            bands=bands,
             scales={"x": {"time": False, "auto": True}, "y": {"auto": True}},
             legend={"show": True},
             aspect=2.0,
@@ -114,8 +120,8 @@ class PlotPanel:
         for chart in self._charts:
             data = [t]
             for c in chart.columns:
-                if isinstance(c, float):
-                    data.append(np.full_like(t, c))
+                if not isinstance(c, str):
+                    data.append(np.full_like(t, c))  # a constant line
                 elif c.startswith("-"):
                     data.append(-rows[:, col[c[1:]]])
                 else:

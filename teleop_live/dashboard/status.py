@@ -3,21 +3,23 @@ the two badges shown above it: connection and violations, coloured to be read at
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
+
+Color = Literal["green", "red"]
 
 NOT_CONNECTED = "simulation stopped / not connected"
 WAITING = "waiting for the simulation"
 CONNECTED = "connected"
 
 
-def connection_badge(state: dict[str, Any] | None, connected: bool) -> tuple[str, str]:
+def connection_badge(state: dict[str, Any] | None, connected: bool) -> tuple[str, Color]:
     """(label, colour) of the connection badge."""
     if connected:
         return CONNECTED, "green"
     return (NOT_CONNECTED if state is not None else WAITING), "red"
 
 
-def violation_badge(state: dict[str, Any] | None) -> tuple[str, str]:
+def violation_badge(state: dict[str, Any] | None) -> tuple[str, Color]:
     """(label, colour) of the violations badge: red once any envelope was left."""
     violations = (state or {}).get("violations") or {}
     vm, vs = int(violations.get("m", 0)), int(violations.get("s", 0))
