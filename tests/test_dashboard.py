@@ -6,6 +6,7 @@ import asyncio
 import threading
 import time
 import urllib.request
+from pathlib import Path
 from collections.abc import Iterator
 
 import numpy as np
@@ -151,6 +152,27 @@ def test_controller_switch_rebuilds_gains(rig: tuple[Dashboard, FakeSim]) -> Non
     sim.info = {**sim.info, "controller": "pd"}
     sim.publish_info()
     wait_for(lambda: set(dash.gains.inputs) == {"kp", "kd"})
+
+
+def test_scenario_with_another_arm_rebuilds_everything(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, sim = rig
+    phantom = (Path(__file__).resolve().parents[1] / "urdf" / "phantom_3dof.urdf").read_text()
+    old_scene = dash.scene
+    sim.info = {
+        **sim.info,
+        "n": 3,
+        "joint_names": ["yaw", "shoulder", "elbow"],
+        "urdf_master": phantom,
+        "urdf_slave": phantom,
+        "scenario": "wall_contact",
+    }
+    sim.publish_info()
+    wait_for(lambda: dash.scene is not old_scene and dash.scene is not None)
+    assert dash.scene.n == 3 and len(dash.panel.fh) == 3
+    assert len(dash.plots.titles) == 2 * 3 + 3
+    assert dash.panel.scenario.value == "wall_contact"
+    time.sleep(0.3)  # 2-joint states keep coming: ignored by the 3-joint scene, no crash
+    assert dash.scene.n == 3
 
 
 def test_stale_state_shows_not_connected_then_recovers(rig: tuple[Dashboard, FakeSim]) -> None:

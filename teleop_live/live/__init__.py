@@ -1,0 +1,13 @@
+"""The live server: the simulation paced to the wall clock, streaming over Zenoh.
+
+- :mod:`~teleop_live.live.bus`: Zenoh configurations (embedded default, router, test peers);
+- :mod:`~teleop_live.live.config`: :class:`ServerConfig`, the server's validated settings;
+- :mod:`~teleop_live.live.messages`: pure builders of the state and info messages;
+- :mod:`~teleop_live.live.pacer`: wall-clock pacing with bounded catch-up;
+- :mod:`~teleop_live.live.server`: :class:`SimServer`, the loop thread and its Zenoh side;
+- :mod:`~teleop_live.live.processes`: the processes ``serve`` starts (sim, listener, dashboard);
+- :mod:`~teleop_live.live.commands`: the ``serve``, ``sim``, ``dashboard``, ``listen`` CLI;
+- :mod:`~teleop_live.live.benchlive`: ``bench live``, the figures of product.md.
+
+The simulation side never imports the dashboard; the two share only :mod:`teleop_live.schema`.
+"""

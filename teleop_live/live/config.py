@@ -1,0 +1,50 @@
+"""The live server's settings: one frozen, validated dataclass."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from teleop_live import schema
+from teleop_live.errors import ConfigError
+
+
+def _check(ok: bool, name: str, message: str) -> None:
+    if not ok:
+        raise ConfigError(f"server.{name} {message}")
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """How :class:`~teleop_live.live.server.SimServer` paces the loop and publishes."""
+
+    prefix: str = schema.DEFAULT_PREFIX
+    """Key-expression prefix of every message (``<prefix>/state`` ...)."""
+    publish_hz: float = 60.0
+    """Rate of state messages, Hz (the ``publish`` command can switch to every sample)."""
+    speed: float = 1.0
+    """Initial speed factor: simulated seconds per wall second."""
+    max_catch_up: int = 50
+    """Most steps taken in one wakeup; a larger backlog is dropped and counted as a miss."""
+    deadline_tolerance: float = 0.005
+    """A wakeup at which simulated time lags wall time by more than this is a miss, s."""
+    lag_warning: float = 0.1
+    """A warning event is published when the lag exceeds this, s."""
+    event_interval: float = 1.0
+    """Least time between two violation (or lag) events of the same kind and side, s."""
+    spin: float = 0.0
+    """Busy-wait this long before each deadline instead of sleeping, s (0: sleep only)."""
+    latency_window: int = 10_000
+    """Command receipt-to-applied latencies kept for the bench."""
+
+    def __post_init__(self) -> None:
+        _check(bool(self.prefix) and "*" not in self.prefix, "prefix", "must be a plain key")
+        for name in ("publish_hz", "speed", "deadline_tolerance", "lag_warning", "event_interval"):
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+            _check(ok, name, f"must be a finite number > 0, got {value!r}")
+        _check(self.publish_hz <= 1000.0, "publish_hz", f"must be <= 1000, got {self.publish_hz}")
+        _check(self.speed <= 10.0, "speed", f"must be in (0, 10], got {self.speed}")
+        _check(self.max_catch_up >= 1, "max_catch_up", f"must be >= 1, got {self.max_catch_up}")
+        _check(0.0 <= self.spin <= 0.002, "spin", f"must be in [0, 0.002] s, got {self.spin}")
+        _check(self.latency_window >= 1, "latency_window", "must be >= 1")
