@@ -6,8 +6,8 @@ import asyncio
 import threading
 import time
 import urllib.request
-from pathlib import Path
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
