@@ -1,0 +1,254 @@
+"""CLI: ``serve`` (sim + dashboard as two processes), ``sim``, ``dashboard``, ``listen``.
+
+``serve`` runs ``python -m teleop_live.live sim ...`` and ``... dashboard ...``
+(or ``listen`` with ``--headless``) as child processes that talk only over Zenoh. With the
+embedded default the sim listens on ``tcp/127.0.0.1:7447`` (``--zenoh-listen`` to change it;
+a port in use is an error, not silently replaced) and the other process connects to it. With
+``--zenoh-config FILE`` both children open that file as is (e.g. the router config).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from teleop_live import schema
+from teleop_live.errors import TeleopError
+from teleop_live.live import bus
+from teleop_live.live.config import ServerConfig
+
+DEFAULT_SCENARIO = "sandbox"
+READY_TIMEOUT = 60.0  # s for the sim process to import, load and listen
+STOP_TIMEOUT = 5.0  # s a child gets to stop after SIGINT before it is killed
+
+
+def default_scenario() -> str:
+    """``sandbox`` if that preset exists, else ``paper_sim``."""
+    from teleop_live.scenario import list_presets
+
+    return DEFAULT_SCENARIO if DEFAULT_SCENARIO in list_presets() else "paper_sim"
+
+
+def _zenoh_args(p: argparse.ArgumentParser, *, listen: bool) -> None:
+    p.add_argument("--zenoh-config", metavar="FILE", help="Zenoh JSON5 config used as is "
+                   "(default: the embedded loopback peer, web_config/zenoh/embedded.json5)")
+    if listen:
+        p.add_argument("--zenoh-listen", metavar="ENDPOINT",
+                       help="endpoint the embedded sim listens on (default tcp/127.0.0.1:7447)")
+    else:
+        p.add_argument("--zenoh-connect", metavar="ENDPOINT",
+                       help="endpoint of the sim to connect to (default tcp/127.0.0.1:7447)")
+    p.add_argument("--prefix", default=schema.DEFAULT_PREFIX, help="key-expression prefix")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``serve``, ``sim``, ``dashboard`` and ``listen``."""
+    p = sub.add_parser("serve", help="run the live simulation and the web dashboard",
+                       description="Start the simulation and the dashboard as two processes "
+                       "talking over Zenoh; Ctrl-C stops both.")
+    p.add_argument("scenario", nargs="?", help="preset name or TOML file (default: sandbox)")
+    p.add_argument("--host", default="127.0.0.1", help="dashboard bind address (loopback)")
+    p.add_argument("--port", type=int, default=8080, help="dashboard HTTP port")
+    _zenoh_args(p, listen=True)
+    p.add_argument("--headless", action="store_true",
+                   help="no dashboard: a counting subscriber instead; prints a summary")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
+    p.set_defaults(func=cmd_serve)
+
+    p = sub.add_parser("sim", help="run only the live simulation server (Zenoh)")
+    p.add_argument("scenario", nargs="?", help="preset name or TOML file (default: sandbox)")
+    _zenoh_args(p, listen=True)
+    p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
+    p.add_argument("--speed", type=float, default=1.0, help="initial speed factor")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--summary-file", help=argparse.SUPPRESS)
+    p.add_argument("--ready-file", help=argparse.SUPPRESS)
+    p.add_argument("--quiet", action="store_true", help=argparse.SUPPRESS)
+    p.set_defaults(func=cmd_sim)
+
+    p = sub.add_parser("dashboard", help="run only the web dashboard (connects over Zenoh)")
+    p.add_argument("--host", default="127.0.0.1", help="bind address (loopback)")
+    p.add_argument("--port", type=int, default=8080, help="HTTP port")
+    _zenoh_args(p, listen=False)
+    p.set_defaults(func=cmd_dashboard)
+
+    p = sub.add_parser("listen", help="count the state messages of a running sim")
+    _zenoh_args(p, listen=False)
+    p.add_argument("--duration", type=float, default=5.0, help="seconds to count")
+    p.add_argument("--wait", type=float, default=30.0, help="seconds to wait for a first state")
+    p.add_argument("--summary-file", help=argparse.SUPPRESS)
+    p.set_defaults(func=cmd_listen)
+
+
+# --- the single processes -----------------------------------------------------------------
+def cmd_sim(args: argparse.Namespace) -> int:
+    from teleop_live.live.processes import run_sim
+
+    if args.zenoh_config is None:
+        bus.ensure_free(bus.embedded_endpoint(args.zenoh_listen))
+    conf = bus.sim_config(args.zenoh_config, args.zenoh_listen)
+    config = ServerConfig(prefix=args.prefix, publish_hz=args.rate_hz, speed=args.speed)
+    summary = run_sim(
+        conf, args.scenario or default_scenario(), config, duration=args.duration,
+        ready_file=args.ready_file, summary_file=args.summary_file, quiet=args.quiet,
+    )  # fmt: skip
+    if not args.quiet:
+        print(format_sim_summary(summary), flush=True)
+    return 0
+
+
+def cmd_dashboard(args: argparse.Namespace) -> int:
+    from teleop_live.live.processes import run_dashboard_process
+
+    conf = bus.client_config(args.zenoh_config, args.zenoh_connect)
+    run_dashboard_process(conf, args.prefix, args.host, args.port)
+    return 0
+
+
+def cmd_listen(args: argparse.Namespace) -> int:
+    from teleop_live.live.processes import run_listener
+
+    conf = bus.client_config(args.zenoh_config, args.zenoh_connect)
+    summary = run_listener(conf, args.prefix, args.duration, wait=args.wait,
+                           summary_file=args.summary_file)
+    if args.summary_file is None:
+        print(json.dumps(summary), flush=True)
+    return 0 if summary["received"] else 1
+
+
+def format_sim_summary(s: dict[str, Any]) -> str:
+    lag = f"{s['lag_p99'] * 1e3:.2f} ms" if s["lag_p99"] is not None else "-"
+    return (
+        f"sim: {s['steps']} steps, {s['sim_time']:.2f} s simulated in {s['wall_time']:.2f} s "
+        f"(rtf {s['rtf']:.3f}), {s['states_sent']} state messages sent, "
+        f"{s['deadline_misses']} deadline misses, lag p99 {lag}, "
+        f"violations m {s['violations']['m']} s {s['violations']['s']}"
+    )
+
+
+# --- serve: the two processes ---------------------------------------------------------------
+class Child:
+    """A ``python -m teleop_live.live ...`` child process."""
+
+    def __init__(self, name: str, argv: list[str]) -> None:
+        self.name = name
+        self.proc = subprocess.Popen([sys.executable, "-m", "teleop_live.live", *argv])
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, timeout: float = STOP_TIMEOUT) -> int:
+        """SIGINT, then SIGKILL after ``timeout``; returns the exit status."""
+        if self.alive():
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            return self.proc.wait()
+
+
+def _wait_ready(
+    child: Child, ready: Path, stopping: dict[str, bool], timeout: float = READY_TIMEOUT
+) -> None:
+    deadline = time.monotonic() + timeout
+    while not ready.exists() and not stopping["flag"]:
+        if not child.alive():
+            raise TeleopError(f"the {child.name} process exited with status {child.proc.returncode}")
+        if time.monotonic() > deadline:
+            child.stop()
+            raise TeleopError(f"the {child.name} process was not ready after {timeout:.0f} s")
+        time.sleep(0.05)
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    """Start the sim process, then the dashboard (or listener) process; stop both on a signal."""
+    if args.duration is not None and args.duration <= 0:
+        raise TeleopError(f"--duration must be > 0, got {args.duration}")
+    if args.headless and args.duration is None:
+        args.duration = 10.0
+    zconf: list[str] = []
+    client: list[str] = []
+    if args.zenoh_config is not None:
+        bus.load_config(args.zenoh_config)  # fail here, with one line, if it is bad
+        zconf = ["--zenoh-config", args.zenoh_config]
+        client = zconf
+    else:
+        endpoint = bus.embedded_endpoint(args.zenoh_listen)
+        bus.ensure_free(endpoint)
+        zconf = ["--zenoh-listen", endpoint]
+        client = ["--zenoh-connect", endpoint]
+    scenario = args.scenario or default_scenario()
+    with tempfile.TemporaryDirectory(prefix="teleop-serve-") as tmp:
+        ready, sim_sum, sub_sum = Path(tmp, "ready"), Path(tmp, "sim.json"), Path(tmp, "sub.json")
+        sim_argv = ["sim", scenario, *zconf, "--prefix", args.prefix, "--rate-hz",
+                    str(args.rate_hz), "--ready-file", str(ready), "--summary-file", str(sim_sum)]
+        children: list[Child] = []
+        stopping = {"flag": False}
+
+        def on_signal(signum: int, frame: object) -> None:
+            stopping["flag"] = True
+
+        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            sim = Child("sim", [*sim_argv, "--quiet"] if args.headless else sim_argv)
+            children.append(sim)
+            _wait_ready(sim, ready, stopping)
+            if args.headless:
+                other = Child("listener", ["listen", *client, "--prefix", args.prefix,
+                                           "--duration", str(args.duration),
+                                           "--summary-file", str(sub_sum)])
+            else:
+                other = Child("dashboard", ["dashboard", *client, "--prefix", args.prefix,
+                                            "--host", args.host, "--port", str(args.port)])
+                print(f"teleop-live: dashboard at http://{args.host}:{args.port} "
+                      "(Ctrl-C to stop)", flush=True)
+            children.append(other)
+            deadline = None if args.duration is None else time.monotonic() + args.duration
+            while not stopping["flag"]:
+                if args.headless and not other.alive():
+                    break
+                if not args.headless and deadline is not None and time.monotonic() > deadline:
+                    break
+                dead = [c for c in children if not c.alive()]
+                if dead:
+                    print(f"teleop-live: the {dead[0].name} process exited "
+                          f"(status {dead[0].proc.returncode}); stopping", file=sys.stderr)
+                    break
+                time.sleep(0.05)
+        finally:
+            codes = {c.name: c.stop() for c in reversed(children)}
+            for s, h in old.items():
+                signal.signal(s, h)
+        if not args.headless:
+            return 0 if all(code in (0, -signal.SIGINT, 130) for code in codes.values()) else 1
+        return _headless_report(_read_json(sim_sum), _read_json(sub_sum))
+
+
+def _headless_report(sim: dict[str, Any] | None, sub: dict[str, Any] | None) -> int:
+    if sim is None or sub is None:
+        print("teleop-live: a process ended without a summary", file=sys.stderr)
+        return 1
+    print(format_sim_summary(sim))
+    print(f"subscriber: {sub['received']} state messages received ({sub['rate']:.1f} Hz), "
+          f"{sub['seq_gaps']} gaps, events {sub['events']}")
+    ok = sub["received"] > 0 and sim["rtf"] >= 0.9
+    if not ok:
+        why = "no state message arrived" if sub["received"] == 0 else "the loop fell behind"
+        print(f"teleop-live: FAILED: {why} (rtf {sim['rtf']:.3f})", file=sys.stderr)
+    return 0 if ok else 1

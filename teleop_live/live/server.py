@@ -1,0 +1,415 @@
+"""SimServer: the simulation paced to the wall clock in its own thread, streaming over Zenoh.
+
+Threads: Zenoh's callback threads only parse commands (:func:`schema.parse_command`) and put
+them on a queue, or answer the ``info`` query from a cached payload; the loop thread alone
+touches the :class:`~teleop_live.sim.Simulation`. Between steps it drains the queue, applies
+each command, and acknowledges it with an ``info`` event; a command that cannot be applied
+becomes an ``error`` event and changes nothing.
+
+Pacing: each wakeup computes the steps due from the monotonic clock times the speed factor and
+takes at most ``max_catch_up`` of them; a larger backlog is dropped (simulated time slips) and
+counted. A wakeup that finds simulated time behind wall time by more than
+``deadline_tolerance`` is a deadline miss.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from teleop_live import schema
+from teleop_live.errors import TeleopError
+from teleop_live.live.config import ServerConfig
+from teleop_live.live.messages import LoopStatus, build_info, build_state
+from teleop_live.live.pacer import Pacer
+from teleop_live.scenario import Scenario, load_scenario
+from teleop_live.sim import Simulation, SimulationDiverged
+
+SIDE_KEYS = ("m", "s")
+SIDE_NAMES = ("master", "slave")
+_STEP_CHUNK = 1000  # most single steps taken per loop iteration while paused
+_LAG_WINDOW = 120_000  # wakeup lags kept for the summary (2 min at 1 kHz)
+
+
+@dataclass(frozen=True)
+class _Pending:
+    command: schema.Command
+    received: float  # monotonic time of the Zenoh callback
+
+
+def percentile(values: Any, q: float) -> float | None:
+    """The q-th percentile of ``values`` (None if empty)."""
+    arr = np.asarray(list(values), dtype=float)
+    return float(np.percentile(arr, q)) if arr.size else None
+
+
+class SimServer:
+    """Runs a :class:`Simulation` at the wall clock's pace and serves it on a Zenoh session.
+
+    Use as a context manager (``with SimServer(session, "sandbox") as server: ...``) or call
+    :meth:`start` and :meth:`stop`. The session is not closed unless ``owns_session``.
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        scenario: Scenario | str | Path,
+        config: ServerConfig | None = None,
+        *,
+        owns_session: bool = False,
+    ) -> None:
+        self.config = config if config is not None else ServerConfig()
+        sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        self.sim = Simulation(sc)
+        self.session = session
+        self._owns_session = owns_session
+        self._n = self.sim.n  # read by the command callback (an int: atomic)
+        self._queue: queue.Queue[_Pending] = queue.Queue()
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._pub_lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._info_payload = b""
+        self.pacer = Pacer(self.sim.dt, self.config.speed, self.config.spin)
+        self.paused = False
+        self.every_sample = False
+        self.error: str | None = None
+        """Why the loop thread stopped, if it crashed (it should not)."""
+        # figures (written by the loop thread, read by anyone)
+        self.seq = 0
+        self.states_sent = 0
+        self.steps = 0
+        self.deadline_misses = 0
+        self.dropped_steps = 0
+        self.commands_applied = 0
+        self.commands_rejected = 0
+        self.latencies: deque[float] = deque(maxlen=self.config.latency_window)
+        """Command receipt (Zenoh callback) to application (between steps), s."""
+        self.lags: deque[float] = deque(maxlen=_LAG_WINDOW)
+        """Wall minus simulated time at each wakeup, before stepping, wall s."""
+        self._last_lag = 0.0
+        self._rtf_window: deque[tuple[float, float]] = deque()
+        self._sim_seconds = 0.0  # simulated time advanced, summed over resets
+        self._active_wall = 0.0  # wall time spent running (not paused)
+        self._pending_steps = 0
+        self._prev_violation = np.zeros(2, dtype=bool)
+        self._last_event: dict[str, float] = {}
+        self._started = 0.0
+        self._pubs: dict[str, Any] = {}
+        self._decls: list[Any] = []
+
+    # --- life cycle -----------------------------------------------------------------------
+    @classmethod
+    def open(
+        cls, zenoh_config: zenoh.Config, scenario: Scenario | str | Path, config: ServerConfig | None = None
+    ) -> SimServer:
+        """Open a session on ``zenoh_config`` that the server owns (closed by :meth:`stop`)."""
+        try:
+            session = zenoh.open(zenoh_config)
+        except Exception as exc:  # zenoh.ZError: e.g. the listen port is taken
+            raise TeleopError(f"cannot open the zenoh session: {' '.join(str(exc).split())[:200]}") from None
+        try:
+            return cls(session, scenario, config, owns_session=True)
+        except BaseException:
+            session.close()
+            raise
+
+    def __enter__(self) -> SimServer:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def key(self, name: str) -> str:
+        return schema.key(self.config.prefix, name)
+
+    def start(self) -> None:
+        """Declare the publishers, the command subscriber and the info queryable; run."""
+        if self._thread is not None:
+            return
+        for name in (schema.STATE, schema.INFO, schema.EVENT):
+            self._pubs[name] = self.session.declare_publisher(self.key(name))
+        self._decls = [
+            self.session.declare_subscriber(self.key(schema.CMD), self._on_command),
+            self.session.declare_queryable(self.key(schema.INFO), self._on_query),
+        ]
+        self._started = time.monotonic()
+        self._publish_info()
+        self._thread = threading.Thread(target=self._run, name="teleop-sim", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Stop the loop thread, undeclare everything, close an owned session."""
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+        for decl in [*self._decls, *self._pubs.values()]:
+            try:
+                decl.undeclare()
+            except Exception:  # already gone with a closed session
+                pass
+        self._decls, self._pubs = [], {}
+        if self._owns_session:
+            self.session.close()
+            self._owns_session = False
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    # --- Zenoh callbacks (Zenoh's threads: never touch self.sim) ----------------------------
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        received = time.monotonic()
+        payload = sample.payload.to_bytes()
+        try:
+            command = schema.parse_command(payload, self._n)
+        except schema.CommandError as exc:
+            self.commands_rejected += 1
+            self.event("error", f"bad command: {exc}", _command_id(payload))
+            return
+        self._queue.put(_Pending(command, received))
+        self._wake.set()
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        query.reply(self.key(schema.INFO), self._info_payload)
+
+    # --- publishing -----------------------------------------------------------------------
+    def event(self, kind: str, message: str, command_id: Any = None, **extra: Any) -> None:
+        """Publish an event (any thread)."""
+        msg = {"type": schema.EVENT, "kind": kind, "message": message, "id": command_id, **extra}
+        self._put(schema.EVENT, schema.encode(msg))
+
+    def _put(self, name: str, payload: bytes) -> None:
+        with self._pub_lock:
+            pub = self._pubs.get(name)
+            if pub is not None:
+                pub.put(payload)
+
+    def _publish_info(self) -> None:
+        self._info_payload = schema.encode(build_info(self.sim, self.pacer.speed))
+        self._put(schema.INFO, self._info_payload)
+
+    def _publish_state(self, now: float) -> None:
+        self._rtf_window.append((now, self._sim_seconds))
+        while len(self._rtf_window) > 2 and now - self._rtf_window[1][0] >= 1.0:
+            self._rtf_window.popleft()
+        w0, s0 = self._rtf_window[0]
+        rtf = 0.0 if self.paused or now - w0 < 1e-3 else (self._sim_seconds - s0) / (now - w0)
+        status = LoopStatus(
+            seq=self.seq, rtf=rtf, lag=self._last_lag, speed=self.pacer.speed,
+            paused=self.paused, deadline_misses=self.deadline_misses,
+        )  # fmt: skip
+        self._put(schema.STATE, schema.encode(build_state(self.sim, status)))
+        self.seq += 1
+        self.states_sent += 1
+
+    # --- the loop (its own thread) --------------------------------------------------------
+    def _run(self) -> None:
+        period = 1.0 / self.config.publish_hz
+        self.pacer.rebase()
+        next_pub = last = self.pacer.wall0
+        try:
+            while not self._stop.is_set():
+                self._drain()
+                now = time.monotonic()
+                if not self.paused:
+                    self._active_wall += now - last
+                last = now
+                stepped = self._advance(now)
+                now = time.monotonic()
+                if stepped and self.every_sample:
+                    next_pub = now + period  # the loop published each sample already
+                elif now >= next_pub:
+                    self._publish_state(now)
+                    next_pub = max(next_pub + period, now + 0.2 * period)
+                if self.paused:
+                    if self._pending_steps == 0:
+                        self._wake.wait(max(0.0, next_pub - time.monotonic()))
+                        self._wake.clear()
+                else:
+                    self.pacer.sleep_until(min(self.pacer.next_deadline(), next_pub, now + 0.05))
+        except Exception as exc:  # keep the message: the CLI reports it
+            self.error = f"{type(exc).__name__}: {exc}"
+            self.event("error", f"simulation loop stopped: {self.error}")
+
+    def _advance(self, now: float) -> int:
+        """Take the steps due (running) or pending single steps (paused); returns how many."""
+        if self.paused:
+            count = min(self._pending_steps, _STEP_CHUNK)
+            self._pending_steps -= count
+            return self._steps(count)
+        lag = self.pacer.lag(now)
+        self.lags.append(lag)
+        self._last_lag = lag
+        if lag > self.config.deadline_tolerance:
+            self.deadline_misses += 1
+        due = self.pacer.steps_due(now)
+        count = min(due, self.config.max_catch_up)
+        taken = self._steps(count)
+        self.pacer.done += taken
+        if due > self.config.max_catch_up:
+            self.dropped_steps += due - count
+            self.pacer.drop_backlog(time.monotonic())
+            self._rate_limited("lag", "warning", f"loop fell behind by {lag * 1e3:.0f} ms; "
+                               f"dropped {due - count} steps (simulated time slips)")
+        elif lag > self.config.lag_warning:
+            self._rate_limited("lag", "warning", f"loop lags wall time by {lag * 1e3:.0f} ms")
+        return taken
+
+    def _steps(self, count: int) -> int:
+        sim = self.sim
+        for i in range(count):
+            try:
+                sim.step()
+            except SimulationDiverged as exc:
+                self.paused = True
+                self._pending_steps = 0
+                self.event("error", f"{exc}; paused (reset to continue)")
+                return i
+            self.steps += 1
+            self._sim_seconds += sim.dt
+            rising = sim.in_violation & ~self._prev_violation
+            self._prev_violation = sim.in_violation.copy()
+            for side in np.flatnonzero(rising):
+                self._rate_limited(
+                    f"violation_{side}", "violation",
+                    f"{SIDE_NAMES[side]} error left its envelope at t = {sim.t - sim.dt:.3f} s",
+                    side=SIDE_KEYS[side],
+                )  # fmt: skip
+            if self.every_sample:
+                self._publish_state(time.monotonic())
+        return count
+
+    def _rate_limited(self, what: str, kind: str, message: str, **extra: Any) -> None:
+        now = time.monotonic()
+        if now - self._last_event.get(what, -1e9) >= self.config.event_interval:
+            self._last_event[what] = now
+            self.event(kind, message, **extra)
+
+    # --- commands (loop thread) -----------------------------------------------------------
+    def _drain(self) -> None:
+        while True:
+            try:
+                pending = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            cmd = pending.command
+            try:
+                info_changed = self._apply(cmd)
+            except (TeleopError, ValueError) as exc:
+                self.commands_rejected += 1
+                self.event("error", f"{cmd.type} not applied: {exc}", cmd.id, command=cmd.type)
+                continue
+            self.latencies.append(time.monotonic() - pending.received)
+            self.commands_applied += 1
+            if info_changed:
+                self._publish_info()
+            self.event("info", f"applied {cmd.type}", cmd.id, command=cmd.type)
+
+    def _apply(self, cmd: schema.Command) -> bool:
+        """Apply one validated command; True if the info message changed."""
+        sim, a = self.sim, cmd.args
+        kind = cmd.type
+        if kind == "human_force":
+            sim.set_human_force(np.asarray(a["fh"]))
+        elif kind == "handle":
+            target = np.asarray(a["target"]) if a["active"] else None
+            sim.set_handle(target, a.get("stiffness"))
+        elif kind == "delay":
+            limit = sim.channel.max_delay
+            for name in ("T_m", "T_s"):
+                if name in a and a[name] > limit:
+                    raise TeleopError(f"{name} must be in [0, {limit}] s, got {a[name]}")
+            sim.set_channel(**a)
+            return True
+        elif kind == "controller":
+            sim.set_controller(a["name"], a["gains"])
+            return True
+        elif kind == "gains":
+            sim.set_gains(a["gains"])
+            return True
+        elif kind == "envelope":
+            sim.set_envelope(**a)
+            return True
+        elif kind == "torque_limit":
+            sim.set_torque_limit(a["value"])
+            return True
+        elif kind == "pause":
+            self.paused = True
+        elif kind == "resume":
+            if self.paused:
+                self.paused = False
+                self.pacer.rebase()
+        elif kind == "reset":
+            sim.reset()
+            self._reset_loop()
+            return True
+        elif kind == "step":
+            if not self.paused:
+                raise TeleopError("step needs a paused simulation (send pause first)")
+            self._pending_steps += a["n"]
+        elif kind == "speed":
+            self.pacer.set_speed(a["factor"])
+            return True
+        elif kind == "scenario":
+            sc = load_scenario(a.get("name") or a["path"])
+            self.sim = Simulation(sc)
+            self._n = self.sim.n
+            self.pacer.dt = self.sim.dt
+            self._reset_loop()
+            return True
+        elif kind == "publish":
+            self.every_sample = a["every_sample"]
+        return False
+
+    def _reset_loop(self) -> None:
+        self.pacer.rebase()
+        self._pending_steps = 0
+        self._prev_violation = np.zeros(2, dtype=bool)
+
+    # --- figures --------------------------------------------------------------------------
+    def summary(self) -> dict[str, Any]:
+        """Figures of the run so far (any thread; a snapshot, not atomic)."""
+        wall = self._active_wall
+        lags = list(self.lags)
+        lat = list(self.latencies)
+        return {
+            "scenario": self.sim.scenario.sim.name,
+            "controller": self.sim.controller.name,
+            "steps": self.steps,
+            "sim_time": self._sim_seconds,
+            "wall_time": wall,
+            "rtf": self._sim_seconds / wall if wall > 0 else 0.0,
+            "speed": self.pacer.speed,
+            "states_sent": self.states_sent,
+            "deadline_misses": self.deadline_misses,
+            "dropped_steps": self.dropped_steps,
+            "violations": {"m": int(self.sim.violation_samples[0]), "s": int(self.sim.violation_samples[1])},
+            "lag_p50": percentile(lags, 50),
+            "lag_p99": percentile(lags, 99),
+            "lag_max": max(lags) if lags else None,
+            "commands_applied": self.commands_applied,
+            "commands_rejected": self.commands_rejected,
+            "latency_p50": percentile(lat, 50),
+            "latency_p95": percentile(lat, 95),
+            "error": self.error,
+        }
+
+
+def _command_id(payload: bytes) -> Any:
+    """The ``id`` of a rejected command if it is a JSON object that has one."""
+    try:
+        obj = schema.decode(payload)
+    except schema.CommandError:
+        return None
+    return obj.get("id")
