@@ -1,0 +1,172 @@
+"""The paper's four claims, judged from the runs' metrics (pure functions of numbers).
+
+Each judge takes the ``runs`` mapping of metrics.json (key ``<scenario>__<controller>``) and
+returns ``{"claim", "verdict", "detail", "numbers"}``; ``verdict`` is "Reproduced" or
+"Not reproduced", nothing in between: the detail says what was measured and why.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from teleop_live.reproduce.runs import EXP_200, EXP_600, LABELS, SCENARIOS, SIM
+
+REPRODUCED = "Reproduced"
+NOT_REPRODUCED = "Not reproduced"
+
+Runs = dict[str, dict[str, Any]]
+
+
+def _run(runs: Runs, scenario: str, controller: str) -> dict[str, Any] | None:
+    return runs.get(f"{scenario}__{controller}")
+
+
+def _outside(run: dict[str, Any]) -> tuple[int, int]:
+    m = run["metrics"]
+    return m["master"]["outside_samples"], m["slave"]["outside_samples"]
+
+
+def _status(run: dict[str, Any]) -> str:
+    return f"diverged ({run['error']})" if run["error"] else "ran to the end"
+
+
+def _verdict(ok: bool) -> str:
+    return REPRODUCED if ok else NOT_REPRODUCED
+
+
+def claim_a(runs: Runs) -> dict[str, Any]:
+    """(a) Under (16) the constraints -k_a < e < k_b are never violated."""
+    parts, ok, numbers = [], True, {}
+    for scn in SCENARIOS:
+        r = _run(runs, scn, "proposed")
+        if r is None:
+            continue
+        om, os_ = _outside(r)
+        clamps = r["barrier_clamps"]
+        peak = (r["metrics"]["master"]["peak_xi"], r["metrics"]["slave"]["peak_xi"])
+        good = om == 0 and os_ == 0 and not r["error"] and sum(clamps) == 0
+        ok = ok and good
+        numbers[scn] = {"outside_samples": [om, os_], "barrier_clamps": clamps,
+                        "max_abs_xi": r["max_abs_xi"], "error": r["error"]}
+        parts.append(
+            f"{scn}: {om} master / {os_} slave samples outside, max |xi_j| "
+            f"{max(r['max_abs_xi']['master']):.3f} / {max(r['max_abs_xi']['slave']):.3f} "
+            f"(peak ||xi|| {peak[0]:.3f} / {peak[1]:.3f}), D <= 0 clamps {clamps[0]} / "
+            f"{clamps[1]}, {_status(r)}"
+        )
+    why = ("every sample of every (16) run keeps |xi_j| < 1" if ok
+           else "some (16) run left the envelope, crossed the barrier or diverged")
+    return {"claim": "(a) the constraints are never violated under (16)",
+            "verdict": _verdict(ok and bool(parts)), "detail": "; ".join(parts) + f". So {why}.",
+            "numbers": numbers}
+
+
+def claim_b(runs: Runs) -> dict[str, Any]:
+    """(b) With the same gains, (38) lets the errors leave the envelope (paper_sim, Figs 3-4)."""
+    r = _run(runs, SIM, "nftsm")
+    if r is None:
+        return {"claim": "(b) (38) violates the constraints with equal gains",
+                "verdict": NOT_REPRODUCED, "detail": "the (38) run is missing.", "numbers": {}}
+    om, os_ = _outside(r)
+    m = r["metrics"]
+    ok = om + os_ > 0
+    detail = (
+        f"{SIM} under (38) with the gains of (16): {om} master / {os_} slave samples outside "
+        f"({m['master']['outside_time']:.3f} / {m['slave']['outside_time']:.3f} s), max |xi_j| "
+        f"{max(r['max_abs_xi']['master']):.3f} / {max(r['max_abs_xi']['slave']):.3f}, "
+        f"{_status(r)}."
+    )
+    if not ok:
+        detail += (" With our chosen plant, gains and F_h (Table I is lost) the unconstrained "
+                   "NFTSM is fast enough to stay inside the envelope, so the paper's Figs 3-4 "
+                   "are not reproduced; the violation the paper shows depends on values we do "
+                   "not have.")
+    others = []
+    for c in ("p_d", "pd_d"):
+        rb = _run(runs, SIM, c)
+        if rb is not None:
+            bm, bs = _outside(rb)
+            others.append(f"{LABELS[c]} {bm} / {bs} samples outside")
+    extra = []
+    for scn in (EXP_200, EXP_600):
+        re_ = _run(runs, scn, "nftsm")
+        if re_ is not None:
+            em, es = _outside(re_)
+            extra.append(f"{scn} {em} / {es} samples outside, {_status(re_)}")
+    if others:
+        detail += " For contrast, the classic laws on the same scenario: " + ", ".join(others) + "."
+    if extra:
+        detail += " (38) on the experiment presets (not a claim of the paper): " + "; ".join(
+            extra) + "."
+    return {"claim": "(b) (38) violates the constraints with equal gains (Figs 3-4)",
+            "verdict": _verdict(ok), "detail": detail,
+            "numbers": {"outside_samples": [om, os_], "max_abs_xi": r["max_abs_xi"]}}
+
+
+def claim_c(runs: Runs) -> dict[str, Any]:
+    """(c) Finite-time convergence under (16), faster than the other laws (paper_sim)."""
+    conv: dict[str, float] = {}
+    end: dict[str, float] = {}
+    for c in LABELS:
+        r = _run(runs, SIM, c)
+        if r is not None:
+            m = r["metrics"]
+            conv[c] = max(m["master"]["convergence_time"], m["slave"]["convergence_time"])
+            end[c] = m["duration"]
+    if "proposed" not in conv:
+        return {"claim": "(c) finite-time convergence, faster than the baselines",
+                "verdict": NOT_REPRODUCED, "detail": "the (16) run is missing.", "numbers": {}}
+    mine = conv["proposed"]
+    settled = mine < end["proposed"]
+    slower = [c for c in conv if c != "proposed" and conv[c] <= mine]
+    ok = settled and not slower
+    listing = ", ".join(
+        f"{LABELS[c]} {v:.3f} s" + (" (never settled)" if v >= end[c] else "")
+        for c, v in conv.items()
+    )
+    detail = (
+        f"{SIM}: time after which every e_j stays inside the final band (-k_a_inf, k_b_inf) = "
+        f"(-0.05, 0.05) rad on both sides: {listing}."
+    )
+    if ok:
+        detail += " (16) settles first and stays settled to the end of the run."
+    elif not settled:
+        detail += " (16) never settles inside the final band."
+    else:
+        detail += (" (16) is not faster than " + ", ".join(LABELS[c] for c in slower) +
+                   ", so the ranking the paper implies does not hold here.")
+    detail += (" A simulation cannot prove finite time; it shows a settling time, and (16)'s is "
+               "partly set by the envelope itself, which shrinks to 0.05 within ~3 s.")
+    return {"claim": "(c) finite-time convergence, faster than the baselines",
+            "verdict": _verdict(ok), "detail": detail, "numbers": {"convergence_time": conv}}
+
+
+def claim_d(runs: Runs) -> dict[str, Any]:
+    """(d) In the experiment, |xi_sj| < 1 on every joint at 200 ms and at 600 ms (Figs 11, 14)."""
+    parts, ok, numbers = [], True, {}
+    for scn in (EXP_200, EXP_600):
+        r = _run(runs, scn, "proposed")
+        if r is None:
+            ok = False
+            parts.append(f"{scn}: missing")
+            continue
+        peak_j = max(r["max_abs_xi"]["slave"])
+        good = peak_j < 1.0 and not r["error"]
+        ok = ok and good
+        numbers[scn] = {"max_abs_xi_slave": r["max_abs_xi"]["slave"],
+                        "peak_norm_xi_slave": r["metrics"]["slave"]["peak_xi"]}
+        parts.append(
+            f"{scn}: max_t |xi_sj| = " + ", ".join(f"{v:.3f}" for v in r["max_abs_xi"]["slave"])
+            + f" (joints 1-3), peak ||xi_s|| = {r['metrics']['slave']['peak_xi']:.3f}, "
+            + _status(r)
+        )
+    detail = "; ".join(parts) + "."
+    detail += (" The paper's claim is per joint (xi_s1..xi_s3 < 1); the Euclidean norm over "
+               "three joints may exceed 1 without any joint leaving its envelope.")
+    return {"claim": "(d) experiment: |xi_s| < 1 at T = 200 ms and 600 ms (Figs 11, 14)",
+            "verdict": _verdict(ok), "detail": detail, "numbers": numbers}
+
+
+def judge_all(runs: Runs) -> dict[str, dict[str, Any]]:
+    """Every claim, keyed a-d."""
+    return {"a": claim_a(runs), "b": claim_b(runs), "c": claim_c(runs), "d": claim_d(runs)}

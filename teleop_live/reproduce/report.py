@@ -1,0 +1,247 @@
+"""metrics.json and report.md, computed only from the recordings on disk.
+
+Every number comes from :func:`teleop_live.metrics.run_metrics` applied to the recording a
+run wrote (plus the per-joint max |xi_j| the claims need), so anyone can recompute it. No
+timestamps or wall times enter metrics.json; the wall time is one separate line of report.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teleop_live.metrics import run_metrics
+from teleop_live.reproduce.claims import judge_all
+from teleop_live.reproduce.runs import LABELS, QUICK_DURATION, SCENARIOS, SIM, RunSpec
+
+COLUMNS = (
+    ("peak ||xi||", "peak_xi", 4),
+    ("samples outside", "outside_samples", None),
+    ("time outside (s)", "outside_time", 3),
+    ("convergence (s)", "convergence_time", 3),
+    ("steady RMS e (rad)", "rms_steady", 5),
+    ("peak torque (N m)", "peak_torque", 3),
+    ("effort (N^2 m^2 s)", "effort", 3),
+)
+"""(header, run_metrics key, decimals or None for an integer) of the metrics table."""
+
+TABLE_HEAD = ("scenario", "controller", "side") + tuple(h for h, _, _ in COLUMNS) + ("status",)
+
+
+def fmt_cell(value: float | int, decimals: int | None) -> str:
+    return f"{int(value):d}" if decimals is None else f"{float(value):.{decimals}f}"
+
+
+def run_entry(
+    spec: RunSpec, arrays: dict[str, np.ndarray], meta: dict[str, Any], error: str | None
+) -> dict[str, Any]:
+    """One run's entry of metrics.json (``error``: the simulation's divergence message)."""
+    dt = float(meta["sim"]["dt"])
+    done = int(meta.get("completed_steps", arrays["t"].size))
+    finite = np.isfinite(arrays["xim"]).all() and np.isfinite(arrays["xis"]).all()
+    return {
+        "scenario": spec.scenario,
+        "controller": spec.controller,
+        "requested_duration": spec.duration,
+        "recording": f"runs/{spec.key}.npz",
+        "error": error,
+        "simulated_time": round(done * dt, 9),
+        "barrier_clamps": [int(c) for c in meta.get("barrier_clamps", [0, 0])],
+        "finite": bool(finite),
+        "max_abs_xi": {
+            side: [float(v) for v in np.abs(arrays[f"xi{side[0]}"]).max(axis=0, initial=0.0)]
+            for side in ("master", "slave")
+        },
+        "metrics": run_metrics(arrays, meta),
+    }
+
+
+def build_metrics(entries: dict[str, dict[str, Any]], quick: bool) -> dict[str, Any]:
+    return {
+        "mode": "quick" if quick else "full",
+        "runs": entries,
+        "claims": judge_all(entries),
+    }
+
+
+def _clean(x: Any) -> Any:
+    """JSON has no NaN/inf: write them as strings so the file stays standard JSON."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    return x
+
+
+def write_metrics(path: Path, metrics: dict[str, Any]) -> None:
+    path.write_text(json.dumps(_clean(metrics), indent=2, sort_keys=True) + "\n",
+                    encoding="utf-8")
+
+
+def metrics_table(runs: dict[str, dict[str, Any]]) -> list[str]:
+    """The markdown table: one row per run and side."""
+    lines = ["| " + " | ".join(TABLE_HEAD) + " |",
+             "|" + "|".join("---" for _ in TABLE_HEAD) + "|"]
+    for key, r in runs.items():
+        status = "ok" if not r["error"] else f"diverged at {r['simulated_time']:.3f} s"
+        for side in ("master", "slave"):
+            m = r["metrics"][side]
+            cells = [r["scenario"], r["controller"], side]
+            cells += [fmt_cell(m[k], d) for _, k, d in COLUMNS]
+            cells.append(status)
+            lines.append("| " + " | ".join(cells) + " |")
+        del key
+    return lines
+
+
+# --- parameters ------------------------------------------------------------------------
+
+def _num(x: Any) -> str:
+    if isinstance(x, float):
+        return f"{x:.6g}"
+    if isinstance(x, list | tuple):
+        return "[" + ", ".join(_num(v) for v in x) + "]"
+    if isinstance(x, dict):
+        return "{" + ", ".join(f"{k}: {_num(v)}" for k, v in x.items()) + "}"
+    return str(x)
+
+
+def _paper_keys(scenario: str) -> set[str]:
+    """The parameters the paper's text gives; everything else (Table I is lost) is chosen."""
+    keys = {"channel.T_m", "channel.T_s", "envelope.k0", "envelope.k_inf", "envelope.l"}
+    if scenario == SIM:
+        keys |= {"initial.q_m", "initial.q_s", "initial.dq_m", "initial.dq_s"}
+    else:
+        keys |= {"human.offset", "human.amplitude", "human.omega", "human.kind"}
+    return keys
+
+
+def _delay(d: dict[str, Any]) -> str:
+    if d.get("kind") == "constant":
+        return f"{d['value'] * 1e3:g} ms (constant)"
+    return _num(d)
+
+
+def parameter_rows(scenario: str, meta: dict[str, Any]) -> list[tuple[str, str]]:
+    """(name, value) of every scenario-level parameter of a run's meta."""
+    rows: list[tuple[str, str]] = []
+    sim = meta["sim"]
+    rows += [("sim.duration (s)", _num(sim["duration"])), ("sim.dt (s)", _num(sim["dt"])),
+             ("sim.seed", _num(sim["seed"])), ("sim.integrator", meta.get("integrator", "?"))]
+    rows += [("robot.urdf", Path(meta["robot"]["urdf"]).name),
+             ("robot.gravity (m/s^2)", _num(meta["robot"]["gravity"]))]
+    models = meta.get("models", {})
+    for kind in ("nominal", "actual"):
+        if models.get(kind):
+            mm = models[kind][0]
+            rows.append((f"models.{kind}.masses (kg)", _num(mm["masses"])))
+            rows.append((f"models.{kind}.joint_offsets (m)", _num(mm["joint_offsets"])))
+    for k, v in meta["plant"].items():
+        rows.append((f"plant.{k}", _num(v)))
+    for k, v in meta["initial"].items():
+        rows.append((f"initial.{k} (rad{'/s' if k.startswith('dq') else ''})",
+                     _num(v) if v else "zero"))
+    ch = meta["channel"]
+    rows += [("channel.T_m", _delay(ch["T_m"])), ("channel.T_s", _delay(ch["T_s"]))]
+    for k in ("jitter_m", "jitter_s", "loss_m", "loss_s", "accel_cutoff"):
+        rows.append((f"channel.{k}", _num(ch[k])))
+    for k in ("k0", "k_inf", "l"):
+        rows.append((f"envelope.{k}", _num(meta["envelope"][k])))
+    rows.append(("controller.torque_limit (N m)", _num(meta["controller"]["torque_limit"])))
+    h = meta["human"]
+    keep = (("kind", "times", "forces") if h["kind"] == "profile"
+            else ("kind", "offset", "amplitude", "omega", "kp", "kd") if h["kind"] == "operator"
+            else tuple(h))
+    for k in keep:
+        rows.append((f"human.{k}", _num(h[k])))
+    env = meta["environment"]
+    rows.append(("environment.wall", _num(env["wall"])))
+    return rows
+
+
+def _source(scenario: str, name: str) -> str:
+    base = name.split(" ")[0]
+    return "paper" if base in _paper_keys(scenario) else "**CHOSEN**"
+
+
+def parameters_section(metas: dict[str, dict[str, Any]]) -> list[str]:
+    lines = ["## Parameters", "",
+             "Read from each run's recording meta. *paper* = stated in the paper's text; "
+             "**CHOSEN** = ours (Table I, with the plant values and gains, did not survive the "
+             "extraction; the F_h profile, durations and torque limits are ours too).", ""]
+    for scn in SCENARIOS:
+        keys = [k for k in metas if k.startswith(f"{scn}__")]
+        if not keys:
+            continue
+        meta = metas[keys[0]]
+        lines += [f"### {scn}", "", "| parameter | value | source |", "|---|---|---|"]
+        for name, value in parameter_rows(scn, meta):
+            lines.append(f"| {name} | {value} | {_source(scn, name)} |")
+        lines += ["", "Gains (all **CHOSEN**; (38) uses the gains of (16)):", "",
+                  "| controller | gains |", "|---|---|"]
+        for k in keys:
+            m = metas[k]
+            c = m["controller"]["name"]
+            gains = m["gains"].get(c) or (m["gains"].get("proposed") if c == "nftsm" else None)
+            lines.append(f"| {LABELS.get(c, c)} | {_num(gains) if gains else 'defaults'} |")
+        lines.append("")
+    return lines
+
+
+# --- the report ------------------------------------------------------------------------
+
+def write_report(
+    path: Path,
+    metrics: dict[str, Any],
+    metas: dict[str, dict[str, Any]],
+    figures: list[tuple[str, str]],
+    wall_line: str,
+) -> None:
+    runs, claims = metrics["runs"], metrics["claims"]
+    quick = metrics["mode"] == "quick"
+    lines = ["# Reproduction of Yang, Hua, Guan (IEEE T-Cyb), Section IV", ""]
+    if quick:
+        lines += [f"> **Quick mode**: every run is {QUICK_DURATION:g} s long. The numbers check "
+                  "the pipeline; the verdicts below do not test the paper.", ""]
+    lines += [
+        "Command: `teleop-live reproduce" + (" --quick" if quick else "") + "`. Every number "
+        "below is `run_metrics` of the recording in `runs/` (also in `metrics.json`); the "
+        "simulation is deterministic per scenario and seed.", "",
+        f"Wall time: {wall_line}", "",
+        "## Claims", "",
+    ]
+    for key in "abcd":
+        c = claims[key]
+        lines += [f"- **{c['claim']}**", f"  Verdict ({key}): **{c['verdict']}**. {c['detail']}",
+                  ""]
+    lines += ["## Metrics", "",
+              "Per side: peak ||xi|| over time; samples (and seconds) with some |xi_j| >= 1; "
+              "convergence = the last time some e_j is outside the final band (-k_a_inf, "
+              "k_b_inf), the run's end if it never settles; RMS of e over the last 20 % of the "
+              "run; peak |tau_j|; effort = integral of ||tau||^2 dt.", ""]
+    lines += metrics_table(runs)
+    lines += ["", "Per-joint max_t |xi_j| (the constraint holds on joint j iff < 1):", "",
+              "| scenario | controller | master | slave | D <= 0 clamps (m / s) |",
+              "|---|---|---|---|---|"]
+    for r in runs.values():
+        mx = r["max_abs_xi"]
+        lines.append(f"| {r['scenario']} | {r['controller']} | {_num(mx['master'])} | "
+                     f"{_num(mx['slave'])} | {r['barrier_clamps'][0]} / "
+                     f"{r['barrier_clamps'][1]} |")
+    lines += ["", "## Figures", "",
+              "Red shading marks samples outside the envelope. The experiment figures use a "
+              "serial 3-DOF approximation of the PHANToM Premium 1.5 (urdf/phantom_3dof.urdf) and "
+              "a virtual operator (a PD spring pulling the master to q_md), not the real "
+              "devices.", ""]
+    for name, caption in figures:
+        lines += [f"### {caption}", "", f"![{caption}](figures/{name})", ""]
+    lines += parameters_section(metas)
+    if SIM not in {r["scenario"] for r in runs.values()}:
+        lines.append("(paper_sim was not run.)")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
