@@ -167,7 +167,8 @@ def test_scenario_with_another_arm_rebuilds_everything(rig: tuple[Dashboard, Fak
         "scenario": "wall_contact",
     }
     sim.publish_info()
-    wait_for(lambda: dash.scene is not old_scene and dash.scene is not None)
+    wait_for(lambda: dash.info is not None and dash.info["n"] == 3)
+    assert dash.scene is not old_scene
     assert dash.scene.n == 3 and len(dash.panel.fh) == 3
     assert len(dash.plots.titles) == 2 * 3 + 3
     assert dash.panel.scenario.value == "wall_contact"

@@ -140,17 +140,9 @@ class Dashboard:
         if old is None or any(old.get(k) != info.get(k) for k in _STRUCTURE):
             self._teardown()
             cfg = self.config
-            self.scene = ArmScene(self.server, info, cfg.force_scale)
-            self.handle = DragHandle(
-                self.server,
-                self.send,
-                base_offsets(info)["master"],
-                cfg.handle_rate,
-                stiffness=lambda: (
-                    self.panel.stiffness.value if self.panel else cfg.handle_stiffness
-                ),
-            )
-            self.panel = ControlPanel(
+            # Built into locals and published together, so readers never see a half-built set.
+            scene = ArmScene(self.server, info, cfg.force_scale)
+            panel = ControlPanel(
                 self.server,
                 self.send,
                 info,
@@ -158,10 +150,19 @@ class Dashboard:
                 on_ghosts=self._show_ghosts,
                 order=10,
             )
-            self.gains = GainsPanel(self.server, self.send, info, order=13)
-            self.plots = PlotPanel(self.server, int(info["n"]), cfg.plot_max_points)
+            handle = DragHandle(
+                self.server,
+                self.send,
+                base_offsets(info)["master"],
+                cfg.handle_rate,
+                stiffness=lambda: panel.stiffness.value,
+            )
+            gains = GainsPanel(self.server, self.send, info, order=13)
+            plots = PlotPanel(self.server, int(info["n"]), cfg.plot_max_points)
             with self._lock:
                 self.history = History(int(info["n"]), cfg.plot_window)
+                self.scene, self.panel, self.handle = scene, panel, handle
+                self.gains, self.plots = gains, plots
             self._set_camera(info)
         else:
             assert self.panel is not None and self.gains is not None and self.scene is not None
@@ -194,10 +195,12 @@ class Dashboard:
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
 
     def _teardown(self) -> None:
-        for part in (self.handle, self.scene, self.panel, self.gains, self.plots):
+        with self._lock:
+            parts = (self.handle, self.scene, self.panel, self.gains, self.plots)
+            self.scene = self.handle = self.panel = self.gains = self.plots = None
+        for part in parts:
             if part is not None:
                 part.remove()
-        self.scene = self.handle = self.panel = self.gains = self.plots = None
 
     def _run(self) -> None:
         cfg = self.config
