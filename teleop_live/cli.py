@@ -36,7 +36,9 @@ def build_parser() -> argparse.ArgumentParser:
             if name.startswith(exc.name or "\0"):
                 continue  # that part is not installed in this build
             raise
-        module.register(sub)
+        register = getattr(module, "register", None)
+        if register is not None:
+            register(sub)
     return parser
 
 

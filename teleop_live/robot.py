@@ -97,6 +97,10 @@ class RobotModel:
     def __post_init__(self) -> None:
         self.data = self.model.createData()
         self.ee_frame_id = self.model.getFrameId(self.ee_frame)
+        # pinocchio 3+ returns the whole symmetric M from crba; older ones the upper triangle.
+        q = np.linspace(0.3, 0.9, self.model.nq)
+        M = pin.crba(self.model, self.data, q)
+        self._crba_full = bool(np.allclose(M, M.T))
 
     @classmethod
     def from_urdf(
@@ -142,8 +146,11 @@ class RobotModel:
 
     # --- dynamics (1): M(q) q'' + C(q, q') q' + G(q) = tau --------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q), (n, n), symmetric positive definite (pinocchio fills the upper triangle)."""
-        upper = np.triu(pin.crba(self.model, self.data, q))
+        """M(q), (n, n), symmetric positive definite."""
+        M = pin.crba(self.model, self.data, q)
+        if self._crba_full:
+            return M.copy()
+        upper = np.triu(M)
         return upper + np.triu(upper, 1).T
 
     def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:

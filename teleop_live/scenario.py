@@ -59,7 +59,7 @@ class RobotSection:
     """End-effector frame name (default: a frame named ee/tool0/..., else the last body)."""
     gravity: tuple[float, ...] = (0.0, 0.0, -9.81)
     """Gravity in the base frame, m/s^2."""
-    spacing: float = 1.2
+    spacing: float = 1.6
     """Distance between the two bases on the dashboard (along y), m."""
 
     def __post_init__(self) -> None:
