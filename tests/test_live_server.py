@@ -13,13 +13,13 @@ from typing import Any
 
 import pytest
 import zenoh
+from test_live_support import PlainClient, plain_peer
 
 from teleop_live.errors import ConfigError
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.messages import unit_from_doc
 from teleop_live.live.server import SimServer
-from test_live_support import PlainClient, plain_peer
 
 N = 2  # the sandbox's planar arm
 DT = 0.001
@@ -64,8 +64,14 @@ def command(client: PlainClient, cmd: dict[str, Any]) -> dict[str, Any]:
     start = len(client.events)
     client.send({**cmd, "id": cid})
     ack = applied(client, cmd["type"], cid, start)
-    assert ack == {"v": 1, "type": "event", "kind": "info", "message": f"applied {cmd['type']}",
-                   "command": cmd["type"], "id": cid}
+    assert ack == {
+        "v": 1,
+        "type": "event",
+        "kind": "info",
+        "message": f"applied {cmd['type']}",
+        "command": cmd["type"],
+        "id": cid,
+    }
     return ack
 
 
@@ -111,8 +117,14 @@ def test_info_is_published_and_answers_queries(live):
     kp = info["controllers"]["p_d"]["Kp"]
     assert set(kp) == {"value", "default", "doc", "unit", "min", "max"}
     assert kp["unit"] == "N m/rad" and kp["value"] == kp["default"]
-    assert info["delays"] == {"T_m": 0.2, "T_s": 0.2, "jitter_m": 0.0, "jitter_s": 0.0,
-                              "loss_m": 0.0, "loss_s": 0.0}
+    assert info["delays"] == {
+        "T_m": 0.2,
+        "T_s": 0.2,
+        "jitter_m": 0.0,
+        "jitter_s": 0.0,
+        "loss_m": 0.0,
+        "loss_s": 0.0,
+    }
     assert info["envelope"] == {"k0": 1.5, "k_inf": 0.1, "l": 1.0}
     assert info["torque_limit"] == 30.0 and info["speed"] == 1.0 and info["wall"] is None
     assert "sandbox" in info["presets"] and "paper_sim" in info["presets"]
@@ -139,8 +151,15 @@ def test_human_force_reaches_fh(live):
 def test_handle_pulls_the_master(live):
     _, client = live
     ee = client.state()["ee_m"]
-    command(client, {"type": "handle", "active": True, "target": [ee[0] + 0.1, ee[1], ee[2]],
-                     "stiffness": 100.0})
+    command(
+        client,
+        {
+            "type": "handle",
+            "active": True,
+            "target": [ee[0] + 0.1, ee[1], ee[2]],
+            "stiffness": 100.0,
+        },
+    )
     m = client.state()
     assert m["fh_cart"][0] > 1.0 and any(abs(f) > 0.01 for f in m["fh"])
     command(client, {"type": "handle", "active": False})

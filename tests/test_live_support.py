@@ -39,7 +39,11 @@ class PlainClient:
         self._pub = session.declare_publisher(f"{prefix}/cmd")
         self._subs = [
             session.declare_subscriber(f"{prefix}/{name}", self._callback(store))
-            for name, store in (("state", self.states), ("info", self.infos), ("event", self.events))
+            for name, store in (
+                ("state", self.states),
+                ("info", self.infos),
+                ("event", self.events),
+            )
         ]
 
     def _callback(self, store: list[dict[str, Any]]) -> Callable[[zenoh.Sample], None]:
@@ -59,7 +63,9 @@ class PlainClient:
         self._pub.undeclare()
 
     def send(self, command: dict[str, Any] | bytes) -> None:
-        payload = command if isinstance(command, bytes) else json.dumps({"v": 1, **command}).encode()
+        payload = (
+            command if isinstance(command, bytes) else json.dumps({"v": 1, **command}).encode()
+        )
         self._pub.put(payload)
 
     def query_info(self, timeout: float = 2.0) -> dict[str, Any]:
@@ -69,8 +75,11 @@ class PlainClient:
         raise AssertionError("no reply to the info query")
 
     def wait(
-        self, store: list[dict[str, Any]], predicate: Callable[[dict[str, Any]], bool],
-        timeout: float = 5.0, start: int = 0,
+        self,
+        store: list[dict[str, Any]],
+        predicate: Callable[[dict[str, Any]], bool],
+        timeout: float = 5.0,
+        start: int = 0,
     ) -> dict[str, Any]:
         """The first message in ``store[start:]`` satisfying ``predicate``; fails after timeout."""
         deadline = time.monotonic() + timeout
@@ -87,11 +96,17 @@ class PlainClient:
                     raise AssertionError(f"no matching message after {timeout} s; last: {last!r}")
                 self._cond.wait(left)
 
-    def state(self, predicate: Callable[[dict[str, Any]], bool] = lambda m: True,
-              timeout: float = 5.0, *, fresh: bool = True) -> dict[str, Any]:
+    def state(
+        self,
+        predicate: Callable[[dict[str, Any]], bool] = lambda m: True,
+        timeout: float = 5.0,
+        *,
+        fresh: bool = True,
+    ) -> dict[str, Any]:
         """The first state satisfying ``predicate`` (only ones arriving from now if fresh)."""
         return self.wait(self.states, predicate, timeout, len(self.states) if fresh else 0)
 
-    def event(self, predicate: Callable[[dict[str, Any]], bool], timeout: float = 5.0,
-              start: int = 0) -> dict[str, Any]:
+    def event(
+        self, predicate: Callable[[dict[str, Any]], bool], timeout: float = 5.0, start: int = 0
+    ) -> dict[str, Any]:
         return self.wait(self.events, predicate, timeout, start)

@@ -35,7 +35,9 @@ def load_config(path: str | Path) -> zenoh.Config:
         raise TeleopError(f"zenoh config {p.name} is not valid: {first[:200]}") from None
 
 
-def peer_config(*, listen: list[str] | None = None, connect: list[str] | None = None) -> zenoh.Config:
+def peer_config(
+    *, listen: list[str] | None = None, connect: list[str] | None = None
+) -> zenoh.Config:
     """A peer on explicit endpoints with multicast and gossip scouting off (tests, clients)."""
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')

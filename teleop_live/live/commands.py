@@ -31,34 +31,50 @@ STOP_TIMEOUT = 5.0  # s a child gets to stop after SIGINT before it is killed
 
 def default_scenario() -> str:
     """``sandbox`` if that preset exists, else ``paper_sim``."""
-    from teleop_live.scenario import list_presets
+    from teleop_live.scenario import list_presets  # noqa: PLC0415 (pinocchio only when run)
 
     return DEFAULT_SCENARIO if DEFAULT_SCENARIO in list_presets() else "paper_sim"
 
 
 def _zenoh_args(p: argparse.ArgumentParser, *, listen: bool) -> None:
-    p.add_argument("--zenoh-config", metavar="FILE", help="Zenoh JSON5 config used as is "
-                   "(default: the embedded loopback peer, web_config/zenoh/embedded.json5)")
+    p.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        help="Zenoh JSON5 config used as is "
+        "(default: the embedded loopback peer, web_config/zenoh/embedded.json5)",
+    )
     if listen:
-        p.add_argument("--zenoh-listen", metavar="ENDPOINT",
-                       help="endpoint the embedded sim listens on (default tcp/127.0.0.1:7447)")
+        p.add_argument(
+            "--zenoh-listen",
+            metavar="ENDPOINT",
+            help="endpoint the embedded sim listens on (default tcp/127.0.0.1:7447)",
+        )
     else:
-        p.add_argument("--zenoh-connect", metavar="ENDPOINT",
-                       help="endpoint of the sim to connect to (default tcp/127.0.0.1:7447)")
+        p.add_argument(
+            "--zenoh-connect",
+            metavar="ENDPOINT",
+            help="endpoint of the sim to connect to (default tcp/127.0.0.1:7447)",
+        )
     p.add_argument("--prefix", default=schema.DEFAULT_PREFIX, help="key-expression prefix")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``serve``, ``sim``, ``dashboard`` and ``listen``."""
-    p = sub.add_parser("serve", help="run the live simulation and the web dashboard",
-                       description="Start the simulation and the dashboard as two processes "
-                       "talking over Zenoh; Ctrl-C stops both.")
+    p = sub.add_parser(
+        "serve",
+        help="run the live simulation and the web dashboard",
+        description="Start the simulation and the dashboard as two processes "
+        "talking over Zenoh; Ctrl-C stops both.",
+    )
     p.add_argument("scenario", nargs="?", help="preset name or TOML file (default: sandbox)")
     p.add_argument("--host", default="127.0.0.1", help="dashboard bind address (loopback)")
     p.add_argument("--port", type=int, default=8080, help="dashboard HTTP port")
     _zenoh_args(p, listen=True)
-    p.add_argument("--headless", action="store_true",
-                   help="no dashboard: a counting subscriber instead; prints a summary")
+    p.add_argument(
+        "--headless",
+        action="store_true",
+        help="no dashboard: a counting subscriber instead; prints a summary",
+    )
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
     p.set_defaults(func=cmd_serve)
@@ -90,7 +106,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 # --- the single processes -----------------------------------------------------------------
 def cmd_sim(args: argparse.Namespace) -> int:
-    from teleop_live.live.processes import run_sim
+    from teleop_live.live.processes import run_sim  # noqa: PLC0415 (pinocchio only when run)
 
     if args.zenoh_config is None:
         bus.ensure_free(bus.embedded_endpoint(args.zenoh_listen))
@@ -106,7 +122,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_dashboard(args: argparse.Namespace) -> int:
-    from teleop_live.live.processes import run_dashboard_process
+    from teleop_live.live.processes import run_dashboard_process  # noqa: PLC0415 (pinocchio only when run)
 
     conf = bus.client_config(args.zenoh_config, args.zenoh_connect)
     run_dashboard_process(conf, args.prefix, args.host, args.port)
@@ -114,11 +130,12 @@ def cmd_dashboard(args: argparse.Namespace) -> int:
 
 
 def cmd_listen(args: argparse.Namespace) -> int:
-    from teleop_live.live.processes import run_listener
+    from teleop_live.live.processes import run_listener  # noqa: PLC0415 (pinocchio only when run)
 
     conf = bus.client_config(args.zenoh_config, args.zenoh_connect)
-    summary = run_listener(conf, args.prefix, args.duration, wait=args.wait,
-                           summary_file=args.summary_file)
+    summary = run_listener(
+        conf, args.prefix, args.duration, wait=args.wait, summary_file=args.summary_file
+    )
     if args.summary_file is None:
         print(json.dumps(summary), flush=True)
     return 0 if summary["received"] else 1
@@ -162,7 +179,9 @@ def _wait_ready(
     deadline = time.monotonic() + timeout
     while not ready.exists() and not stopping["flag"]:
         if not child.alive():
-            raise TeleopError(f"the {child.name} process exited with status {child.proc.returncode}")
+            raise TeleopError(
+                f"the {child.name} process exited with status {child.proc.returncode}"
+            )
         if time.monotonic() > deadline:
             child.stop()
             raise TeleopError(f"the {child.name} process was not ready after {timeout:.0f} s")
@@ -196,8 +215,19 @@ def cmd_serve(args: argparse.Namespace) -> int:
     scenario = args.scenario or default_scenario()
     with tempfile.TemporaryDirectory(prefix="teleop-serve-") as tmp:
         ready, sim_sum, sub_sum = Path(tmp, "ready"), Path(tmp, "sim.json"), Path(tmp, "sub.json")
-        sim_argv = ["sim", scenario, *zconf, "--prefix", args.prefix, "--rate-hz",
-                    str(args.rate_hz), "--ready-file", str(ready), "--summary-file", str(sim_sum)]
+        sim_argv = [
+            "sim",
+            scenario,
+            *zconf,
+            "--prefix",
+            args.prefix,
+            "--rate-hz",
+            str(args.rate_hz),
+            "--ready-file",
+            str(ready),
+            "--summary-file",
+            str(sim_sum),
+        ]
         children: list[Child] = []
         stopping = {"flag": False}
 
@@ -210,14 +240,37 @@ def cmd_serve(args: argparse.Namespace) -> int:
             children.append(sim)
             _wait_ready(sim, ready, stopping)
             if args.headless:
-                other = Child("listener", ["listen", *client, "--prefix", args.prefix,
-                                           "--duration", str(args.duration),
-                                           "--summary-file", str(sub_sum)])
+                other = Child(
+                    "listener",
+                    [
+                        "listen",
+                        *client,
+                        "--prefix",
+                        args.prefix,
+                        "--duration",
+                        str(args.duration),
+                        "--summary-file",
+                        str(sub_sum),
+                    ],
+                )
             else:
-                other = Child("dashboard", ["dashboard", *client, "--prefix", args.prefix,
-                                            "--host", args.host, "--port", str(args.port)])
-                print(f"teleop-live: dashboard at http://{args.host}:{args.port} "
-                      "(Ctrl-C to stop)", flush=True)
+                other = Child(
+                    "dashboard",
+                    [
+                        "dashboard",
+                        *client,
+                        "--prefix",
+                        args.prefix,
+                        "--host",
+                        args.host,
+                        "--port",
+                        str(args.port),
+                    ],
+                )
+                print(
+                    f"teleop-live: dashboard at http://{args.host}:{args.port} (Ctrl-C to stop)",
+                    flush=True,
+                )
             children.append(other)
             deadline = None if args.duration is None else time.monotonic() + args.duration
             while not stopping["flag"]:
@@ -227,8 +280,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
                     break
                 dead = [c for c in children if not c.alive()]
                 if dead:
-                    print(f"teleop-live: the {dead[0].name} process exited "
-                          f"(status {dead[0].proc.returncode}); stopping", file=sys.stderr)
+                    print(
+                        f"teleop-live: the {dead[0].name} process exited "
+                        f"(status {dead[0].proc.returncode}); stopping",
+                        file=sys.stderr,
+                    )
                     break
                 time.sleep(0.05)
         finally:
@@ -245,8 +301,10 @@ def _headless_report(sim: dict[str, Any] | None, sub: dict[str, Any] | None) -> 
         print("teleop-live: a process ended without a summary", file=sys.stderr)
         return 1
     print(format_sim_summary(sim))
-    print(f"subscriber: {sub['received']} state messages received ({sub['rate']:.1f} Hz), "
-          f"{sub['seq_gaps']} gaps, events {sub['events']}")
+    print(
+        f"subscriber: {sub['received']} state messages received ({sub['rate']:.1f} Hz), "
+        f"{sub['seq_gaps']} gaps, events {sub['events']}"
+    )
     ok = sub["received"] > 0 and sim["rtf"] >= 0.9
     if not ok:
         why = "no state message arrived" if sub["received"] == 0 else "the loop fell behind"

@@ -30,7 +30,7 @@ def unit_from_doc(doc: str) -> str:
         and any(c.isalpha() for c in unit)
         and all(len(w) <= 8 and w.lower() not in _NOT_UNIT for w in words)
         and re.fullmatch(r"[A-Za-z0-9/^()*\-. ]+", unit) is not None
-        and not unit[0] in "(-"
+        and unit[0] not in "(-"
     )
     return unit if ok else ""
 

@@ -151,12 +151,10 @@ def run_listener(
     return summary
 
 
-def run_dashboard_process(
-    zenoh_config: zenoh.Config, prefix: str, host: str, port: int
-) -> None:
+def run_dashboard_process(zenoh_config: zenoh.Config, prefix: str, host: str, port: int) -> None:
     """The viser dashboard until a signal (imported here: the sim side never loads it)."""
     try:
-        from teleop_live.dashboard import run_dashboard
+        from teleop_live.dashboard import run_dashboard  # noqa: PLC0415 (the sim never loads viser)
     except ImportError as exc:
         raise TeleopError(f"the dashboard is not available in this build: {exc}") from None
     with stop_on_signals() as stop:

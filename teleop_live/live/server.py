@@ -109,13 +109,18 @@ class SimServer:
     # --- life cycle -----------------------------------------------------------------------
     @classmethod
     def open(
-        cls, zenoh_config: zenoh.Config, scenario: Scenario | str | Path, config: ServerConfig | None = None
+        cls,
+        zenoh_config: zenoh.Config,
+        scenario: Scenario | str | Path,
+        config: ServerConfig | None = None,
     ) -> SimServer:
         """Open a session on ``zenoh_config`` that the server owns (closed by :meth:`stop`)."""
         try:
             session = zenoh.open(zenoh_config)
         except Exception as exc:  # zenoh.ZError: e.g. the listen port is taken
-            raise TeleopError(f"cannot open the zenoh session: {' '.join(str(exc).split())[:200]}") from None
+            raise TeleopError(
+                f"cannot open the zenoh session: {' '.join(str(exc).split())[:200]}"
+            ) from None
         try:
             return cls(session, scenario, config, owns_session=True)
         except BaseException:
@@ -260,8 +265,12 @@ class SimServer:
         if due > self.config.max_catch_up:
             self.dropped_steps += due - count
             self.pacer.drop_backlog(time.monotonic())
-            self._rate_limited("lag", "warning", f"loop fell behind by {lag * 1e3:.0f} ms; "
-                               f"dropped {due - count} steps (simulated time slips)")
+            self._rate_limited(
+                "lag",
+                "warning",
+                f"loop fell behind by {lag * 1e3:.0f} ms; "
+                f"dropped {due - count} steps (simulated time slips)",
+            )
         elif lag > self.config.lag_warning:
             self._rate_limited("lag", "warning", f"loop lags wall time by {lag * 1e3:.0f} ms")
         return taken
@@ -394,7 +403,10 @@ class SimServer:
             "states_sent": self.states_sent,
             "deadline_misses": self.deadline_misses,
             "dropped_steps": self.dropped_steps,
-            "violations": {"m": int(self.sim.violation_samples[0]), "s": int(self.sim.violation_samples[1])},
+            "violations": {
+                "m": int(self.sim.violation_samples[0]),
+                "s": int(self.sim.violation_samples[1]),
+            },
             "lag_p50": percentile(lags, 50),
             "lag_p99": percentile(lags, 99),
             "lag_max": max(lags) if lags else None,
