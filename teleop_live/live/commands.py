@@ -155,9 +155,12 @@ def format_sim_summary(s: dict[str, Any]) -> str:
 class Child:
     """A ``python -m teleop_live.live ...`` child process."""
 
-    def __init__(self, name: str, argv: list[str]) -> None:
+    def __init__(self, name: str, argv: list[str], *, quiet: bool = False) -> None:
         self.name = name
-        self.proc = subprocess.Popen([sys.executable, "-m", "teleop_live.live", *argv])
+        out = subprocess.DEVNULL if quiet else None
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "teleop_live.live", *argv], stdout=out, stderr=out
+        )
 
     def alive(self) -> bool:
         return self.proc.poll() is None
