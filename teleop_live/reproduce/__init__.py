@@ -18,10 +18,17 @@ from teleop_live.errors import ConfigError
 
 def reproduce(out: str | Path, quick: bool = False, jobs: int = 2) -> dict[str, Any]:
     """Run everything into ``out``; return the metrics written to ``out/metrics.json``."""
-    from teleop_live.recording import read_recording
-    from teleop_live.reproduce.figures import make_figures
-    from teleop_live.reproduce.report import build_metrics, run_entry, write_metrics, write_report
-    from teleop_live.reproduce.runs import run_all, run_matrix
+    # Imported here, not at the top: the CLI imports this package for every command, and
+    # matplotlib and the simulation are too slow to load for `teleop-live --help`.
+    from teleop_live.recording import read_recording  # noqa: PLC0415
+    from teleop_live.reproduce.figures import make_figures  # noqa: PLC0415
+    from teleop_live.reproduce.report import (  # noqa: PLC0415
+        build_metrics,
+        run_entry,
+        write_metrics,
+        write_report,
+    )
+    from teleop_live.reproduce.runs import run_all, run_matrix  # noqa: PLC0415
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -40,8 +47,10 @@ def reproduce(out: str | Path, quick: bool = False, jobs: int = 2) -> dict[str, 
     fig_start = time.perf_counter()
     figures = make_figures(recs, out / "figures")
     fig_wall = time.perf_counter() - fig_start
-    wall = (f"{sim_wall + fig_wall:.1f} s ({sim_wall:.1f} s for {len(specs)} runs with "
-            f"{jobs} job(s), {fig_wall:.1f} s for {len(figures)} figures); varies per machine.")
+    wall = (
+        f"{sim_wall + fig_wall:.1f} s ({sim_wall:.1f} s for {len(specs)} runs with "
+        f"{jobs} job(s), {fig_wall:.1f} s for {len(figures)} figures); varies per machine."
+    )
     write_report(out / "report.md", metrics, metas, figures, wall)
     print(f"reproduce: {wall}", file=sys.stderr)
     print(f"report: {out / 'report.md'}", file=sys.stderr)
@@ -52,8 +61,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
     metrics = reproduce(args.out, quick=args.quick, jobs=args.jobs)
-    for key, c in metrics["claims"].items():
-        print(f"({key}) {c['verdict']}: {c['claim']}")
+    for c in metrics["claims"].values():
+        print(f"{c['verdict']}: {c['claim']}")
     return 0
 
 

@@ -30,6 +30,11 @@ def _status(run: dict[str, Any]) -> str:
     return f"diverged ({run['error']})" if run["error"] else "ran to the end"
 
 
+def _max_xi(runs: Runs, scenario: str, controller: str) -> float:
+    r = _run(runs, scenario, controller)
+    return max(r["max_abs_xi"]["master"] + r["max_abs_xi"]["slave"]) if r else float("nan")
+
+
 def _verdict(ok: bool) -> str:
     return REPRODUCED if ok else NOT_REPRODUCED
 
@@ -46,27 +51,41 @@ def claim_a(runs: Runs) -> dict[str, Any]:
         peak = (r["metrics"]["master"]["peak_xi"], r["metrics"]["slave"]["peak_xi"])
         good = om == 0 and os_ == 0 and not r["error"] and sum(clamps) == 0
         ok = ok and good
-        numbers[scn] = {"outside_samples": [om, os_], "barrier_clamps": clamps,
-                        "max_abs_xi": r["max_abs_xi"], "error": r["error"]}
+        numbers[scn] = {
+            "outside_samples": [om, os_],
+            "barrier_clamps": clamps,
+            "max_abs_xi": r["max_abs_xi"],
+            "error": r["error"],
+        }
         parts.append(
             f"{scn}: {om} master / {os_} slave samples outside, max |xi_j| "
             f"{max(r['max_abs_xi']['master']):.3f} / {max(r['max_abs_xi']['slave']):.3f} "
             f"(peak ||xi|| {peak[0]:.3f} / {peak[1]:.3f}), D <= 0 clamps {clamps[0]} / "
             f"{clamps[1]}, {_status(r)}"
         )
-    why = ("every sample of every (16) run keeps |xi_j| < 1" if ok
-           else "some (16) run left the envelope, crossed the barrier or diverged")
-    return {"claim": "(a) the constraints are never violated under (16)",
-            "verdict": _verdict(ok and bool(parts)), "detail": "; ".join(parts) + f". So {why}.",
-            "numbers": numbers}
+    why = (
+        "every sample of every (16) run keeps |xi_j| < 1"
+        if ok
+        else "some (16) run left the envelope, crossed the barrier or diverged"
+    )
+    return {
+        "claim": "(a) the constraints are never violated under (16)",
+        "verdict": _verdict(ok and bool(parts)),
+        "detail": "; ".join(parts) + f". So {why}.",
+        "numbers": numbers,
+    }
 
 
 def claim_b(runs: Runs) -> dict[str, Any]:
     """(b) With the same gains, (38) lets the errors leave the envelope (paper_sim, Figs 3-4)."""
     r = _run(runs, SIM, "nftsm")
     if r is None:
-        return {"claim": "(b) (38) violates the constraints with equal gains",
-                "verdict": NOT_REPRODUCED, "detail": "the (38) run is missing.", "numbers": {}}
+        return {
+            "claim": "(b) (38) violates the constraints with equal gains",
+            "verdict": NOT_REPRODUCED,
+            "detail": "the (38) run is missing.",
+            "numbers": {},
+        }
     om, os_ = _outside(r)
     m = r["metrics"]
     ok = om + os_ > 0
@@ -77,10 +96,14 @@ def claim_b(runs: Runs) -> dict[str, Any]:
         f"{_status(r)}."
     )
     if not ok:
-        detail += (" With our chosen plant, gains and F_h (Table I is lost) the unconstrained "
-                   "NFTSM is fast enough to stay inside the envelope, so the paper's Figs 3-4 "
-                   "are not reproduced; the violation the paper shows depends on values we do "
-                   "not have.")
+        detail += (
+            " With our chosen plant, gains and F_h (Table I is lost) the unconstrained "
+            "(38) stays inside the envelope, though closer to it than (16) (max |xi_j| "
+            f"{max(r['max_abs_xi']['master'] + r['max_abs_xi']['slave']):.3f} against "
+            f"{_max_xi(runs, SIM, 'proposed'):.3f}), so the violation of Figs 3-4 is not "
+            "reproduced. Whether (38) violates depends on values only Table I had; we "
+            "did not retune anything to make it violate."
+        )
     others = []
     for c in ("p_d", "pd_d"):
         rb = _run(runs, SIM, c)
@@ -96,11 +119,15 @@ def claim_b(runs: Runs) -> dict[str, Any]:
     if others:
         detail += " For contrast, the classic laws on the same scenario: " + ", ".join(others) + "."
     if extra:
-        detail += " (38) on the experiment presets (not a claim of the paper): " + "; ".join(
-            extra) + "."
-    return {"claim": "(b) (38) violates the constraints with equal gains (Figs 3-4)",
-            "verdict": _verdict(ok), "detail": detail,
-            "numbers": {"outside_samples": [om, os_], "max_abs_xi": r["max_abs_xi"]}}
+        detail += (
+            " (38) on the experiment presets (not a claim of the paper): " + "; ".join(extra) + "."
+        )
+    return {
+        "claim": "(b) (38) violates the constraints with equal gains (Figs 3-4)",
+        "verdict": _verdict(ok),
+        "detail": detail,
+        "numbers": {"outside_samples": [om, os_], "max_abs_xi": r["max_abs_xi"]},
+    }
 
 
 def claim_c(runs: Runs) -> dict[str, Any]:
@@ -114,12 +141,16 @@ def claim_c(runs: Runs) -> dict[str, Any]:
             conv[c] = max(m["master"]["convergence_time"], m["slave"]["convergence_time"])
             end[c] = m["duration"]
     if "proposed" not in conv:
-        return {"claim": "(c) finite-time convergence, faster than the baselines",
-                "verdict": NOT_REPRODUCED, "detail": "the (16) run is missing.", "numbers": {}}
+        return {
+            "claim": "(c) finite-time convergence, faster than the baselines",
+            "verdict": NOT_REPRODUCED,
+            "detail": "the (16) run is missing.",
+            "numbers": {},
+        }
     mine = conv["proposed"]
     settled = mine < end["proposed"]
-    slower = [c for c in conv if c != "proposed" and conv[c] <= mine]
-    ok = settled and not slower
+    not_beaten = [c for c in conv if c != "proposed" and conv[c] <= mine]
+    ok = settled and not not_beaten
     listing = ", ".join(
         f"{LABELS[c]} {v:.3f} s" + (" (never settled)" if v >= end[c] else "")
         for c, v in conv.items()
@@ -133,12 +164,44 @@ def claim_c(runs: Runs) -> dict[str, Any]:
     elif not settled:
         detail += " (16) never settles inside the final band."
     else:
-        detail += (" (16) is not faster than " + ", ".join(LABELS[c] for c in slower) +
-                   ", so the ranking the paper implies does not hold here.")
-    detail += (" A simulation cannot prove finite time; it shows a settling time, and (16)'s is "
-               "partly set by the envelope itself, which shrinks to 0.05 within ~3 s.")
-    return {"claim": "(c) finite-time convergence, faster than the baselines",
-            "verdict": _verdict(ok), "detail": detail, "numbers": {"convergence_time": conv}}
+        detail += (
+            " (16) is not faster than "
+            + ", ".join(LABELS[c] for c in not_beaten)
+            + ", so the ranking the paper implies does not hold here."
+        )
+    if "nftsm" in conv:
+        detail += (
+            f" The margin over (38), which shares the surface and the gains, is "
+            f"{conv['nftsm'] - mine:.3f} s."
+        )
+    exp = []
+    for scn in (EXP_200, EXP_600):
+        parts = []
+        for c in LABELS:
+            r = _run(runs, scn, c)
+            if r is not None:
+                m = r["metrics"]
+                worst = max(m["master"]["convergence_time"], m["slave"]["convergence_time"])
+                parts.append(f"{LABELS[c]} {worst:.3f} s")
+        if parts:
+            exp.append(f"{scn}: " + ", ".join(parts))
+    if exp:
+        detail += (
+            " On the experiment presets (not part of this claim in the paper): "
+            + "; ".join(exp)
+            + "."
+        )
+    detail += (
+        " A simulation cannot prove finite time; it shows a settling time. (16)'s is "
+        "partly imposed by the envelope, which shrinks to k_inf + 1.45 exp(-1.6 t), "
+        "below 0.1 rad after ~2 s."
+    )
+    return {
+        "claim": "(c) finite-time convergence, faster than the baselines",
+        "verdict": _verdict(ok),
+        "detail": detail,
+        "numbers": {"convergence_time": conv},
+    }
 
 
 def claim_d(runs: Runs) -> dict[str, Any]:
@@ -153,18 +216,31 @@ def claim_d(runs: Runs) -> dict[str, Any]:
         peak_j = max(r["max_abs_xi"]["slave"])
         good = peak_j < 1.0 and not r["error"]
         ok = ok and good
-        numbers[scn] = {"max_abs_xi_slave": r["max_abs_xi"]["slave"],
-                        "peak_norm_xi_slave": r["metrics"]["slave"]["peak_xi"]}
+        numbers[scn] = {
+            "max_abs_xi_slave": r["max_abs_xi"]["slave"],
+            "peak_norm_xi_slave": r["metrics"]["slave"]["peak_xi"],
+        }
+        quarters = ", ".join(f"{v:.3f}" for v in r["max_abs_xi_quarters"]["slave"])
         parts.append(
-            f"{scn}: max_t |xi_sj| = " + ", ".join(f"{v:.3f}" for v in r["max_abs_xi"]["slave"])
+            f"{scn}: max_t |xi_sj| = "
+            + ", ".join(f"{v:.3f}" for v in r["max_abs_xi"]["slave"])
             + f" (joints 1-3), peak ||xi_s|| = {r['metrics']['slave']['peak_xi']:.3f}, "
+            + f"max_j |xi_sj| by quarter of the run {quarters}, "
             + _status(r)
         )
     detail = "; ".join(parts) + "."
-    detail += (" The paper's claim is per joint (xi_s1..xi_s3 < 1); the Euclidean norm over "
-               "three joints may exceed 1 without any joint leaving its envelope.")
-    return {"claim": "(d) experiment: |xi_s| < 1 at T = 200 ms and 600 ms (Figs 11, 14)",
-            "verdict": _verdict(ok), "detail": detail, "numbers": numbers}
+    detail += (
+        " The paper's claim is per joint (xi_s1..xi_s3 < 1); the Euclidean norm over "
+        "three joints may exceed 1 without any joint leaving its envelope. The quarter "
+        "maxima show whether the margin shrinks while k(t) decays to k_inf; the claim is "
+        "checked over the run's length only."
+    )
+    return {
+        "claim": "(d) experiment: |xi_s| < 1 at T = 200 ms and 600 ms (Figs 11, 14)",
+        "verdict": _verdict(ok),
+        "detail": detail,
+        "numbers": numbers,
+    }
 
 
 def judge_all(runs: Runs) -> dict[str, dict[str, Any]]:

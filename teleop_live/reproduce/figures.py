@@ -26,8 +26,18 @@ Rec = tuple[dict[str, np.ndarray], dict[str, Any]]
 def _shade(ax: Any, t: np.ndarray, mask: np.ndarray, label: str | None = None) -> None:
     """Shade the time spans where ``mask`` holds, the full height of the axes."""
     if mask.any():
-        ax.fill_between(t, 0, 1, where=mask, color="red", alpha=0.25, step="mid",
-                        transform=ax.get_xaxis_transform(), label=label, linewidth=0)
+        ax.fill_between(
+            t,
+            0,
+            1,
+            where=mask,
+            color="red",
+            alpha=0.25,
+            step="mid",
+            transform=ax.get_xaxis_transform(),
+            label=label,
+            linewidth=0,
+        )
 
 
 def _ylim(e: np.ndarray, k: float) -> float:
@@ -52,8 +62,11 @@ def fig_force(rec: Rec, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 3.6))
     for j in range(a["fh"].shape[1]):
         ax.plot(a["t"], a["fh"][:, j], label=f"F_h{j + 1}")
-    ax.set(xlabel="time t (s)", ylabel="F_h (N m, joint space)",
-           title=f"Human force on the master ({meta['sim']['name']})")
+    ax.set(
+        xlabel="time t (s)",
+        ylabel="F_h (N m, joint space)",
+        title=f"Human force on the master ({meta['sim']['name']})",
+    )
     ax.grid(True, alpha=0.4)
     ax.legend()
     _save(fig, path)
@@ -74,12 +87,22 @@ def fig_errors(rec: Rec, side: str, controller: str, path: Path) -> None:
         _shade(ax, t, out, label=f"outside envelope ({int(out.sum())} samples)")
         lim = _ylim(e[:, j], float(max(a[f"kb{s}"][0, j], a[f"ka{s}"][0, j])))
         ax.set_ylim(-lim, lim)
-        ax.set_ylabel(f"e_{s}{j + 1} (rad)")
+        # Linear inside the final band, logarithmic outside: the start (k0) and the end
+        # (k_inf) of the envelope are both readable.
+        k_inf = float(min(a[f"kb{s}"][-1, j], a[f"ka{s}"][-1, j])) if t.size else 0.05
+        ax.set_yscale("symlog", linthresh=k_inf, linscale=1.0)
+        ticks = [v for v in (0.2, 0.5, 1.0, 2.0, 4.0) if v < lim and v > 2 * k_inf]
+        ticks = sorted({0.0, k_inf, -k_inf, *ticks, *(-v for v in ticks)})
+        ax.set_yticks(ticks, [f"{v:g}" for v in ticks])
+        ax.set_ylabel(f"e_{s}{j + 1} (rad, symlog)")
         ax.grid(True, alpha=0.4)
         ax.legend(loc="upper right", fontsize=8, ncol=2)
     axes[-1, 0].set_xlabel("time t (s)")
-    axes[0, 0].set_title(f"{side.capitalize()} position errors with the constraint, "
-                         f"{LABELS[controller]} ({_title_suffix(meta)})")
+    axes[0, 0].set_title(
+        f"{side.capitalize()} position errors and the constraint, "
+        f"{LABELS[controller]} ({_title_suffix(meta)})",
+        fontsize=10,
+    )
     _save(fig, path)
 
 
@@ -92,8 +115,14 @@ def fig_slave_positions(rec: Rec, controller: str, path: Path) -> None:
     fig, axes = plt.subplots(n, 1, figsize=(7.5, 2.4 * n + 0.6), sharex=True, squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
         out = np.abs(a["xis"][:, j]) >= 1.0
-        ax.fill_between(t, ref[:, j] - a["kas"][:, j], ref[:, j] + a["kbs"][:, j],
-                        color="tab:gray", alpha=0.25, label="allowed: q_m(t-T_m) - k_a .. + k_b")
+        ax.fill_between(
+            t,
+            ref[:, j] - a["kas"][:, j],
+            ref[:, j] + a["kbs"][:, j],
+            color="tab:gray",
+            alpha=0.25,
+            label="allowed: q_m(t-T_m) - k_a .. + k_b",
+        )
         ax.plot(t, ref[:, j], "k--", lw=1, label="q_m(t - T_m)")
         ax.plot(t, qs[:, j], color="tab:blue", label=f"q_s{j + 1}")
         _shade(ax, t, out, label=f"outside ({int(out.sum())} samples)")
@@ -118,10 +147,17 @@ def fig_exp_positions(rec: Rec, path: Path) -> None:
         ax.plot(t, a["qs"][:, j], color="tab:red", label=f"q_s{j + 1}")
         ax.set_ylabel(f"joint {j + 1} (rad)")
         ax.grid(True, alpha=0.4)
-        ax.legend(loc="upper right", fontsize=8, ncol=3)
     axes[-1, 0].set_xlabel("time t (s)")
-    axes[0, 0].set_title(f"Joint positions of the master and the slave, (16) "
-                         f"({_title_suffix(meta)})")
+    # One legend above the panels: inside, it would hide the curves.
+    axes[0, 0].legend(
+        ["q_md = 0.1 + 0.2 sin(0.2 t) (virtual operator's target)", "q_m (master)", "q_s (slave)"],
+        loc="lower center",
+        bbox_to_anchor=(0.5, 1.0),
+        ncol=3,
+        fontsize=8,
+        frameon=False,
+    )
+    fig.suptitle(f"Joint positions of the master and the slave, (16) ({_title_suffix(meta)})")
     _save(fig, path)
 
 
@@ -138,8 +174,11 @@ def fig_exp_xi(rec: Rec, path: Path) -> None:
     _shade(ax, t, out, label=f"some |xi_sj| >= 1 ({int(out.sum())} samples)")
     lim = max(1.2, min(1.1 * float(np.nanmax(np.abs(xi))) if xi.size else 1.2, 3.0))
     ax.set_ylim(-lim, lim)
-    ax.set(xlabel="time t (s)", ylabel="xi_sj = e_sj / k_j (-)",
-           title=f"Transformed slave errors with the constraint, (16) ({_title_suffix(meta)})")
+    ax.set(
+        xlabel="time t (s)",
+        ylabel="xi_sj = e_sj / k_j (-)",
+        title=f"Transformed slave errors with the constraint, (16) ({_title_suffix(meta)})",
+    )
     ax.grid(True, alpha=0.4)
     ax.legend(loc="upper right", fontsize=8, ncol=2)
     _save(fig, path)
@@ -155,8 +194,11 @@ def fig_exp_torque(rec: Rec, path: Path) -> None:
     if np.abs(tau).max(initial=0.0) > 0.5 * lim:
         ax.axhline(lim, color="k", ls=":", lw=1, label=f"torque limit +-{lim:g} N m")
         ax.axhline(-lim, color="k", ls=":", lw=1)
-    ax.set(xlabel="time t (s)", ylabel="tau_s (N m)",
-           title=f"Control torque at the slave side, (16) ({_title_suffix(meta)})")
+    ax.set(
+        xlabel="time t (s)",
+        ylabel="tau_s (N m)",
+        title=f"Control torque at the slave side, (16) ({_title_suffix(meta)})",
+    )
     ax.grid(True, alpha=0.4)
     ax.legend(loc="upper right", fontsize=8)
     _save(fig, path)
@@ -173,10 +215,16 @@ def fig_compare(recs: dict[str, Rec], scenario: str, path: Path) -> None:
         a, meta = rec
         meta0 = meta0 or meta
         for col, s in enumerate("ms"):
-            axes[0, col].plot(a["t"], np.linalg.norm(a[f"xi{s}"], axis=1), color=COLORS[c],
-                              lw=1, label=LABELS[c])
-            axes[1, col].semilogy(a["t"], np.maximum(np.linalg.norm(a[f"e{s}"], axis=1), 1e-6),
-                                  color=COLORS[c], lw=1, label=LABELS[c])
+            axes[0, col].plot(
+                a["t"], np.linalg.norm(a[f"xi{s}"], axis=1), color=COLORS[c], lw=1, label=LABELS[c]
+            )
+            axes[1, col].semilogy(
+                a["t"],
+                np.maximum(np.linalg.norm(a[f"e{s}"], axis=1), 1e-6),
+                color=COLORS[c],
+                lw=1,
+                label=LABELS[c],
+            )
     for col, side in enumerate(("master", "slave")):
         s = side[0]
         ax = axes[0, col]
@@ -188,7 +236,7 @@ def fig_compare(recs: dict[str, Rec], scenario: str, path: Path) -> None:
         if meta0 is not None:
             k_inf = float(meta0["envelope"]["k_inf"][0])
             ax.axhline(k_inf, color="k", ls=":", lw=1, label=f"k_inf = {k_inf:g} rad")
-        ax.set_ylim(1e-5, None)
+        ax.set_ylim(1e-4, None)
         ax.set(xlabel="time t (s)", ylabel=f"||e_{s}|| (rad, log)", title=f"{side}: ||e_{s}||")
         for r in range(2):
             axes[r, col].grid(True, which="both", alpha=0.3)
@@ -209,35 +257,91 @@ def make_figures(recs: dict[str, Rec], fig_dir: Path) -> list[tuple[str, str]]:
 
     sim_p, sim_n = recs.get(f"{SIM}__proposed"), recs.get(f"{SIM}__nftsm")
     if sim_p is not None:
-        add("fig02_human_force.png", "Fig 2: the human force F_h on the master (paper_sim, "
-            "profile chosen)", fig_force, sim_p)
+        add(
+            "fig02_human_force.png",
+            "Fig 2: the human force F_h on the master (paper_sim, profile chosen)",
+            fig_force,
+            sim_p,
+        )
     if sim_n is not None:
-        add("fig03_master_errors_nftsm.png", "Fig 3: master errors e_m with [-k_a, k_b] under "
-            "(38)", fig_errors, sim_n, "master", "nftsm")
-        add("fig04_slave_errors_nftsm.png", "Fig 4: slave errors e_s with [-k_a, k_b] under (38)",
-            fig_errors, sim_n, "slave", "nftsm")
-        add("fig05_slave_positions_nftsm.png", "Fig 5: slave joint positions under (38), with "
-            "the band the constraint allows", fig_slave_positions, sim_n, "nftsm")
+        add(
+            "fig03_master_errors_nftsm.png",
+            "Fig 3: master errors e_m with [-k_a, k_b] under (38)",
+            fig_errors,
+            sim_n,
+            "master",
+            "nftsm",
+        )
+        add(
+            "fig04_slave_errors_nftsm.png",
+            "Fig 4: slave errors e_s with [-k_a, k_b] under (38)",
+            fig_errors,
+            sim_n,
+            "slave",
+            "nftsm",
+        )
+        add(
+            "fig05_slave_positions_nftsm.png",
+            "Fig 5: slave joint positions under (38), with the band the constraint allows",
+            fig_slave_positions,
+            sim_n,
+            "nftsm",
+        )
     if sim_p is not None:
-        add("fig06_master_errors_proposed.png", "Fig 6: master errors e_m with [-k_a, k_b] under "
-            "(16)", fig_errors, sim_p, "master", "proposed")
-        add("fig07_slave_errors_proposed.png", "Fig 7: slave errors e_s with [-k_a, k_b] under "
-            "(16)", fig_errors, sim_p, "slave", "proposed")
-        add("fig08_slave_positions_proposed.png", "Fig 8: slave joint positions under (16), with "
-            "the band the constraint allows", fig_slave_positions, sim_p, "proposed")
+        add(
+            "fig06_master_errors_proposed.png",
+            "Fig 6: master errors e_m with [-k_a, k_b] under (16)",
+            fig_errors,
+            sim_p,
+            "master",
+            "proposed",
+        )
+        add(
+            "fig07_slave_errors_proposed.png",
+            "Fig 7: slave errors e_s with [-k_a, k_b] under (16)",
+            fig_errors,
+            sim_p,
+            "slave",
+            "proposed",
+        )
+        add(
+            "fig08_slave_positions_proposed.png",
+            "Fig 8: slave joint positions under (16), with the band the constraint allows",
+            fig_slave_positions,
+            sim_p,
+            "proposed",
+        )
     for scn, first in ((EXP_200, 10), (EXP_600, 13)):
         rec = recs.get(f"{scn}__proposed")
         if rec is None:
             continue
         ms = scn.rsplit("_", 1)[-1]
-        add(f"fig{first:02d}_exp_{ms}_positions.png", f"Fig {first}: experiment, master and "
-            f"slave joint positions, T = {ms}", fig_exp_positions, rec)
-        add(f"fig{first + 1:02d}_exp_{ms}_xi_slave.png", f"Fig {first + 1}: experiment, xi_s "
-            f"against +-1, T = {ms}", fig_exp_xi, rec)
-        add(f"fig{first + 2:02d}_exp_{ms}_torque_slave.png", f"Fig {first + 2}: experiment, "
-            f"slave torques, T = {ms}", fig_exp_torque, rec)
+        add(
+            f"fig{first:02d}_exp_{ms}_positions.png",
+            f"Fig {first}: experiment, master and slave joint positions, T = {ms}",
+            fig_exp_positions,
+            rec,
+        )
+        add(
+            f"fig{first + 1:02d}_exp_{ms}_xi_slave.png",
+            f"Fig {first + 1}: experiment, xi_s against +-1, T = {ms}",
+            fig_exp_xi,
+            rec,
+        )
+        add(
+            f"fig{first + 2:02d}_exp_{ms}_torque_slave.png",
+            f"Fig {first + 2}: experiment, slave torques, T = {ms}",
+            fig_exp_torque,
+            rec,
+        )
     for scn in SCENARIOS:
         if any(f"{scn}__{c}" in recs for c in LABELS):
-            add(f"compare_{scn}.png", f"All controllers on {scn}: ||xi|| and ||e|| of both "
-                "sides (not a figure of the paper)", fig_compare, recs, scn)
+            add(
+                f"compare_{scn}.png",
+                f"All controllers on {scn}: ||xi|| and ||e|| of both "
+                "sides (not a figure of the paper)",
+                fig_compare,
+                recs,
+                scn,
+            )
     return made

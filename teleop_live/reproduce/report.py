@@ -19,7 +19,7 @@ from teleop_live.reproduce.claims import judge_all
 from teleop_live.reproduce.runs import LABELS, QUICK_DURATION, SCENARIOS, SIM, RunSpec
 
 COLUMNS = (
-    ("peak ||xi||", "peak_xi", 4),
+    ("peak norm xi", "peak_xi", 4),
     ("samples outside", "outside_samples", None),
     ("time outside (s)", "outside_time", 3),
     ("convergence (s)", "convergence_time", 3),
@@ -56,8 +56,43 @@ def run_entry(
             side: [float(v) for v in np.abs(arrays[f"xi{side[0]}"]).max(axis=0, initial=0.0)]
             for side in ("master", "slave")
         },
+        "max_abs_xi_quarters": {
+            side: _quarter_max(arrays["t"], np.abs(arrays[f"xi{side[0]}"]))
+            for side in ("master", "slave")
+        },
+        "slave_tail_swing": _tail_swing(arrays["t"], arrays["qs"]),
+        "master_qmd_rms": _qmd_rms(arrays, meta),
         "metrics": run_metrics(arrays, meta),
     }
+
+
+def _quarter_max(t: np.ndarray, x: np.ndarray) -> list[float]:
+    """max over joints and time of x in each quarter of the run (shows a trend)."""
+    if t.size == 0:
+        return [0.0] * 4
+    edges = np.linspace(t[0], t[-1] + 1e-12, 5)
+    out = []
+    for i in range(4):
+        sel = (t >= edges[i]) & (t < edges[i + 1])
+        out.append(float(x[sel].max()) if sel.any() else 0.0)
+    return out
+
+
+def _tail_swing(t: np.ndarray, q: np.ndarray) -> list[float]:
+    """max - min of each joint of q over the last 20 % of the run (rad): how far it still moves."""
+    if t.size == 0:
+        return []
+    tail = t >= t[0] + 0.8 * (t[-1] - t[0])
+    return [float(v) for v in q[tail].max(axis=0) - q[tail].min(axis=0)]
+
+
+def _qmd_rms(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> list[float] | None:
+    """RMS of q_m - q_md per joint (rad) when a virtual operator drives the master, else None."""
+    h = meta["human"]
+    if h["kind"] != "operator" or arrays["t"].size == 0:
+        return None
+    qmd = h["offset"] + h["amplitude"] * np.sin(h["omega"] * arrays["t"])
+    return [float(v) for v in np.sqrt(np.mean((arrays["qm"] - qmd[:, None]) ** 2, axis=0))]
 
 
 def build_metrics(entries: dict[str, dict[str, Any]], quick: bool) -> dict[str, Any]:
@@ -80,15 +115,13 @@ def _clean(x: Any) -> Any:
 
 
 def write_metrics(path: Path, metrics: dict[str, Any]) -> None:
-    path.write_text(json.dumps(_clean(metrics), indent=2, sort_keys=True) + "\n",
-                    encoding="utf-8")
+    path.write_text(json.dumps(_clean(metrics), indent=2, sort_keys=True) + "\n", encoding="utf-8")
 
 
 def metrics_table(runs: dict[str, dict[str, Any]]) -> list[str]:
     """The markdown table: one row per run and side."""
-    lines = ["| " + " | ".join(TABLE_HEAD) + " |",
-             "|" + "|".join("---" for _ in TABLE_HEAD) + "|"]
-    for key, r in runs.items():
+    lines = ["| " + " | ".join(TABLE_HEAD) + " |", "|" + "|".join("---" for _ in TABLE_HEAD) + "|"]
+    for r in runs.values():
         status = "ok" if not r["error"] else f"diverged at {r['simulated_time']:.3f} s"
         for side in ("master", "slave"):
             m = r["metrics"][side]
@@ -96,19 +129,19 @@ def metrics_table(runs: dict[str, dict[str, Any]]) -> list[str]:
             cells += [fmt_cell(m[k], d) for _, k, d in COLUMNS]
             cells.append(status)
             lines.append("| " + " | ".join(cells) + " |")
-        del key
     return lines
 
 
 # --- parameters ------------------------------------------------------------------------
 
-def _num(x: Any) -> str:
+
+def _num(x: Any, digits: int = 6) -> str:
     if isinstance(x, float):
-        return f"{x:.6g}"
+        return f"{x:.{digits}g}"
     if isinstance(x, list | tuple):
-        return "[" + ", ".join(_num(v) for v in x) + "]"
+        return "[" + ", ".join(_num(v, digits) for v in x) + "]"
     if isinstance(x, dict):
-        return "{" + ", ".join(f"{k}: {_num(v)}" for k, v in x.items()) + "}"
+        return "{" + ", ".join(f"{k}: {_num(v, digits)}" for k, v in x.items()) + "}"
     return str(x)
 
 
@@ -132,10 +165,16 @@ def parameter_rows(scenario: str, meta: dict[str, Any]) -> list[tuple[str, str]]
     """(name, value) of every scenario-level parameter of a run's meta."""
     rows: list[tuple[str, str]] = []
     sim = meta["sim"]
-    rows += [("sim.duration (s)", _num(sim["duration"])), ("sim.dt (s)", _num(sim["dt"])),
-             ("sim.seed", _num(sim["seed"])), ("sim.integrator", meta.get("integrator", "?"))]
-    rows += [("robot.urdf", Path(meta["robot"]["urdf"]).name),
-             ("robot.gravity (m/s^2)", _num(meta["robot"]["gravity"]))]
+    rows += [
+        ("sim.duration (s)", _num(sim["duration"])),
+        ("sim.dt (s)", _num(sim["dt"])),
+        ("sim.seed", _num(sim["seed"])),
+        ("sim.integrator", meta.get("integrator", "?")),
+    ]
+    rows += [
+        ("robot.urdf", Path(meta["robot"]["urdf"]).name),
+        ("robot.gravity (m/s^2)", _num(meta["robot"]["gravity"])),
+    ]
     models = meta.get("models", {})
     for kind in ("nominal", "actual"):
         if models.get(kind):
@@ -145,8 +184,9 @@ def parameter_rows(scenario: str, meta: dict[str, Any]) -> list[tuple[str, str]]
     for k, v in meta["plant"].items():
         rows.append((f"plant.{k}", _num(v)))
     for k, v in meta["initial"].items():
-        rows.append((f"initial.{k} (rad{'/s' if k.startswith('dq') else ''})",
-                     _num(v) if v else "zero"))
+        rows.append(
+            (f"initial.{k} (rad{'/s' if k.startswith('dq') else ''})", _num(v) if v else "zero")
+        )
     ch = meta["channel"]
     rows += [("channel.T_m", _delay(ch["T_m"])), ("channel.T_s", _delay(ch["T_s"]))]
     for k in ("jitter_m", "jitter_s", "loss_m", "loss_s", "accel_cutoff"):
@@ -155,9 +195,13 @@ def parameter_rows(scenario: str, meta: dict[str, Any]) -> list[tuple[str, str]]
         rows.append((f"envelope.{k}", _num(meta["envelope"][k])))
     rows.append(("controller.torque_limit (N m)", _num(meta["controller"]["torque_limit"])))
     h = meta["human"]
-    keep = (("kind", "times", "forces") if h["kind"] == "profile"
-            else ("kind", "offset", "amplitude", "omega", "kp", "kd") if h["kind"] == "operator"
-            else tuple(h))
+    keep = (
+        ("kind", "times", "forces")
+        if h["kind"] == "profile"
+        else ("kind", "offset", "amplitude", "omega", "kp", "kd")
+        if h["kind"] == "operator"
+        else tuple(h)
+    )
     for k in keep:
         rows.append((f"human.{k}", _num(h[k])))
     env = meta["environment"]
@@ -166,15 +210,19 @@ def parameter_rows(scenario: str, meta: dict[str, Any]) -> list[tuple[str, str]]
 
 
 def _source(scenario: str, name: str) -> str:
-    base = name.split(" ")[0]
+    base = name.split(" ", maxsplit=1)[0]
     return "paper" if base in _paper_keys(scenario) else "**CHOSEN**"
 
 
 def parameters_section(metas: dict[str, dict[str, Any]]) -> list[str]:
-    lines = ["## Parameters", "",
-             "Read from each run's recording meta. *paper* = stated in the paper's text; "
-             "**CHOSEN** = ours (Table I, with the plant values and gains, did not survive the "
-             "extraction; the F_h profile, durations and torque limits are ours too).", ""]
+    lines = [
+        "## Parameters",
+        "",
+        "Read from each run's recording meta. *paper* = stated in the paper's text; "
+        "**CHOSEN** = ours (Table I, with the plant values and gains, did not survive the "
+        "extraction; the F_h profile, durations and torque limits are ours too).",
+        "",
+    ]
     for scn in SCENARIOS:
         keys = [k for k in metas if k.startswith(f"{scn}__")]
         if not keys:
@@ -183,8 +231,13 @@ def parameters_section(metas: dict[str, dict[str, Any]]) -> list[str]:
         lines += [f"### {scn}", "", "| parameter | value | source |", "|---|---|---|"]
         for name, value in parameter_rows(scn, meta):
             lines.append(f"| {name} | {value} | {_source(scn, name)} |")
-        lines += ["", "Gains (all **CHOSEN**; (38) uses the gains of (16)):", "",
-                  "| controller | gains |", "|---|---|"]
+        lines += [
+            "",
+            "Gains (all **CHOSEN**; (38) uses the gains of (16)):",
+            "",
+            "| controller | gains |",
+            "|---|---|",
+        ]
         for k in keys:
             m = metas[k]
             c = m["controller"]["name"]
@@ -195,6 +248,7 @@ def parameters_section(metas: dict[str, dict[str, Any]]) -> list[str]:
 
 
 # --- the report ------------------------------------------------------------------------
+
 
 def write_report(
     path: Path,
@@ -207,38 +261,80 @@ def write_report(
     quick = metrics["mode"] == "quick"
     lines = ["# Reproduction of Yang, Hua, Guan (IEEE T-Cyb), Section IV", ""]
     if quick:
-        lines += [f"> **Quick mode**: every run is {QUICK_DURATION:g} s long. The numbers check "
-                  "the pipeline; the verdicts below do not test the paper.", ""]
+        lines += [
+            f"> **Quick mode**: every run is {QUICK_DURATION:g} s long. The numbers check "
+            "the pipeline; the verdicts below do not test the paper.",
+            "",
+        ]
     lines += [
         "Command: `teleop-live reproduce" + (" --quick" if quick else "") + "`. Every number "
         "below is `run_metrics` of the recording in `runs/` (also in `metrics.json`); the "
-        "simulation is deterministic per scenario and seed.", "",
-        f"Wall time: {wall_line}", "",
-        "## Claims", "",
+        "simulation is deterministic per scenario and seed.",
+        "",
+        f"Wall time: {wall_line}",
+        "",
+        "## Claims",
+        "",
     ]
     for key in "abcd":
         c = claims[key]
-        lines += [f"- **{c['claim']}**", f"  Verdict ({key}): **{c['verdict']}**. {c['detail']}",
-                  ""]
-    lines += ["## Metrics", "",
-              "Per side: peak ||xi|| over time; samples (and seconds) with some |xi_j| >= 1; "
-              "convergence = the last time some e_j is outside the final band (-k_a_inf, "
-              "k_b_inf), the run's end if it never settles; RMS of e over the last 20 % of the "
-              "run; peak |tau_j|; effort = integral of ||tau||^2 dt.", ""]
+        lines += [
+            f"- **{c['claim']}**",
+            f"  Verdict ({key}): **{c['verdict']}**. {c['detail']}",
+            "",
+        ]
+    lines += [
+        "## Metrics",
+        "",
+        "Per side: peak ||xi|| over time; samples (and seconds) with some |xi_j| >= 1; "
+        "convergence = the last time some e_j is outside the final band (-k_a_inf, "
+        "k_b_inf), the run's end if it never settles; RMS of e over the last 20 % of the "
+        "run; peak |tau_j|; effort = integral of ||tau||^2 dt.",
+        "",
+    ]
     lines += metrics_table(runs)
-    lines += ["", "Per-joint max_t |xi_j| (the constraint holds on joint j iff < 1):", "",
-              "| scenario | controller | master | slave | D <= 0 clamps (m / s) |",
-              "|---|---|---|---|---|"]
+    lines += [
+        "",
+        "Per-joint max_t |xi_j| (the constraint holds on joint j iff < 1):",
+        "",
+        "| scenario | controller | master | slave | D <= 0 clamps (m / s) |",
+        "|---|---|---|---|---|",
+    ]
     for r in runs.values():
         mx = r["max_abs_xi"]
-        lines.append(f"| {r['scenario']} | {r['controller']} | {_num(mx['master'])} | "
-                     f"{_num(mx['slave'])} | {r['barrier_clamps'][0]} / "
-                     f"{r['barrier_clamps'][1]} |")
-    lines += ["", "## Figures", "",
-              "Red shading marks samples outside the envelope. The experiment figures use a "
-              "serial 3-DOF approximation of the PHANToM Premium 1.5 (urdf/phantom_3dof.urdf) and "
-              "a virtual operator (a PD spring pulling the master to q_md), not the real "
-              "devices.", ""]
+        lines.append(
+            f"| {r['scenario']} | {r['controller']} | {_num(mx['master'])} | "
+            f"{_num(mx['slave'])} | {r['barrier_clamps'][0]} / "
+            f"{r['barrier_clamps'][1]} |"
+        )
+    lines += [
+        "",
+        "Beyond the metrics: max |xi_j| in each quarter of the run (a trend), how far "
+        "each slave joint still swings over the last 20 % (max - min), and, on the "
+        "experiment, how well the master follows q_md (RMS of q_m - q_md):",
+        "",
+        "| scenario | controller | max abs xi by quarter, master | ... slave | "
+        "slave swing, last 20 % (rad) | RMS q_m - q_md (rad) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in runs.values():
+        qx = r["max_abs_xi_quarters"]
+        qmd = r["master_qmd_rms"]
+        lines.append(
+            f"| {r['scenario']} | {r['controller']} | {_num(qx['master'], 3)} | "
+            f"{_num(qx['slave'], 3)} | {_num(r['slave_tail_swing'], 3)} | "
+            f"{_num(qmd, 3) if qmd is not None else '-'} |"
+        )
+    lines += [
+        "",
+        "## Figures",
+        "",
+        "Red shading marks samples outside the envelope. The experiment figures use a "
+        "serial 3-DOF approximation of the PHANToM Premium 1.5 (urdf/phantom_3dof.urdf) and "
+        "a virtual operator (a PD spring pulling the master to q_md), not the real "
+        "devices.",
+        "",
+    ]
     for name, caption in figures:
         lines += [f"### {caption}", "", f"![{caption}](figures/{name})", ""]
     lines += parameters_section(metas)

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from teleop_live.errors import ConfigError
+from teleop_live.runner import simulate
+from teleop_live.scenario import load_scenario
 
 SIM = "paper_sim"
 EXP_200 = "paper_exp_200ms"
@@ -87,9 +89,6 @@ def recording_path(out: Path, spec: RunSpec) -> Path:
 
 def run_one(spec: RunSpec, path: str, progress: bool = False) -> RunResult:
     """Simulate one run and write its recording (a worker entry point: top level, picklable)."""
-    from teleop_live.runner import simulate
-    from teleop_live.scenario import load_scenario
-
     scenario = load_scenario(spec.scenario).with_controller(spec.controller)
     scenario = scenario.with_duration(spec.duration)
     start = time.perf_counter()
