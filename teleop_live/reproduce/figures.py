@@ -47,6 +47,8 @@ def _ylim(e: np.ndarray, k: float) -> float:
 
 
 def _save(fig: Any, path: Path) -> None:
+    for ax in fig.axes:
+        ax.title.set_fontsize(10)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)

@@ -132,6 +132,58 @@ def metrics_table(runs: dict[str, dict[str, Any]]) -> list[str]:
     return lines
 
 
+def notes(runs: dict[str, dict[str, Any]], metas: dict[str, dict[str, Any]]) -> list[str]:
+    """Plain remarks the table alone hides, each computed from the numbers."""
+    out = ["### Notes", ""]
+    sat = []
+    for key, r in runs.items():
+        limit = float(metas[key]["controller"]["torque_limit"])
+        hit = [s for s in ("master", "slave") if r["metrics"][s]["peak_torque"] >= limit - 1e-9]
+        if hit:
+            sat.append(f"{r['scenario']} / {r['controller']} ({', '.join(hit)}, {limit:g} N m)")
+    if sat:
+        out.append(
+            "- Runs whose torque reaches the limit (saturated at some instant): "
+            + "; ".join(sat)
+            + "."
+        )
+    base = sorted(
+        {
+            f"{LABELS[c]} {_num(metas[k]['gains'].get(c))}"
+            for k in metas
+            for c in ("p_d", "pd_d")
+            if metas[k]["controller"]["name"] == c
+        }
+    )
+    same = len(base) <= 2
+    out.append(
+        "- P+d and PD+d gains (from each run's meta, listed under Parameters): "
+        + "; ".join(base)
+        + (", the same on every preset" if same else "")
+        + ". They were not scaled for the ~100x lighter PHANToM-like arms, so the baselines' "
+        "numbers on the experiment presets are an untuned comparison; the paper makes no "
+        "baseline claim on the experiment."
+    )
+    for scn in SCENARIOS[1:]:
+        p, n = runs.get(f"{scn}__proposed"), runs.get(f"{scn}__nftsm")
+        if p and n:
+            better = [
+                k
+                for k in ("peak_xi", "rms_steady")
+                if n["metrics"]["slave"][k] < p["metrics"]["slave"][k]
+            ]
+            if better:
+                out.append(
+                    f"- On {scn}, (38) beats (16) on the slave's "
+                    + " and ".join(better)
+                    + f" ({n['metrics']['slave']['peak_xi']:.3f} "
+                    f"vs {p['metrics']['slave']['peak_xi']:.3f} peak norm xi, "
+                    f"{n['metrics']['slave']['rms_steady']:.5f} vs "
+                    f"{p['metrics']['slave']['rms_steady']:.5f} rad steady RMS)."
+                )
+    return out
+
+
 # --- parameters ------------------------------------------------------------------------
 
 
@@ -325,6 +377,7 @@ def write_report(
             f"{_num(qx['slave'], 3)} | {_num(r['slave_tail_swing'], 3)} | "
             f"{_num(qmd, 3) if qmd is not None else '-'} |"
         )
+    lines += ["", *notes(runs, metas)]
     lines += [
         "",
         "## Figures",
