@@ -32,7 +32,7 @@ import zenoh
 from teleop_live import schema
 from teleop_live.errors import TeleopError
 from teleop_live.live import bus
-from teleop_live.live.commands import Child, _read_json, _wait_ready
+from teleop_live.live.commands import HELPER_NICE, Child, _read_json, _wait_ready
 from teleop_live.scenario import list_presets
 
 COMMAND_HZ = 20.0
@@ -144,7 +144,15 @@ def run_live_bench(
                 children.append(
                     Child(
                         "dashboard",
-                        ["dashboard", "--zenoh-connect", endpoint, "--port", str(_free_port())],
+                        [
+                            "dashboard",
+                            "--zenoh-connect",
+                            endpoint,
+                            "--port",
+                            str(_free_port()),
+                            "--nice",
+                            str(HELPER_NICE),
+                        ],  # fmt: skip
                         quiet=True,
                     )
                 )
@@ -158,6 +166,8 @@ def run_live_bench(
                     str(duration),
                     "--summary-file",
                     str(sub_sum),
+                    "--nice",
+                    str(HELPER_NICE),
                 ],
             )
             children.append(listener)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -27,6 +28,7 @@ from teleop_live.live.config import ServerConfig
 DEFAULT_SCENARIO = "sandbox"
 READY_TIMEOUT = 60.0  # s for the sim process to import, load and listen
 STOP_TIMEOUT = 5.0  # s a child gets to stop after SIGINT before it is killed
+HELPER_NICE = 5  # the dashboard and the listener yield the CPU to the 1 kHz loop
 
 
 def default_scenario() -> str:
@@ -94,6 +96,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--host", default="127.0.0.1", help="bind address (loopback)")
     p.add_argument("--port", type=int, default=8080, help="HTTP port")
     _zenoh_args(p, listen=False)
+    p.add_argument("--nice", type=int, default=0, help=argparse.SUPPRESS)
     p.set_defaults(func=cmd_dashboard)
 
     p = sub.add_parser("listen", help="count the state messages of a running sim")
@@ -101,6 +104,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=5.0, help="seconds to count")
     p.add_argument("--wait", type=float, default=30.0, help="seconds to wait for a first state")
     p.add_argument("--summary-file", help=argparse.SUPPRESS)
+    p.add_argument("--nice", type=int, default=0, help=argparse.SUPPRESS)
     p.set_defaults(func=cmd_listen)
 
 
@@ -121,10 +125,17 @@ def cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _be_nice(increment: int) -> None:
+    """Lower this process's priority (serve does it for the helpers of the 1 kHz loop)."""
+    if increment > 0:
+        os.nice(increment)
+
+
 def cmd_dashboard(args: argparse.Namespace) -> int:
     from teleop_live.live.processes import run_dashboard_process  # noqa: PLC0415 (pinocchio only when run)
 
     conf = bus.client_config(args.zenoh_config, args.zenoh_connect)
+    _be_nice(args.nice)
     run_dashboard_process(conf, args.prefix, args.host, args.port)
     return 0
 
@@ -133,6 +144,7 @@ def cmd_listen(args: argparse.Namespace) -> int:
     from teleop_live.live.processes import run_listener  # noqa: PLC0415 (pinocchio only when run)
 
     conf = bus.client_config(args.zenoh_config, args.zenoh_connect)
+    _be_nice(args.nice)
     summary = run_listener(
         conf, args.prefix, args.duration, wait=args.wait, summary_file=args.summary_file
     )
@@ -254,6 +266,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
                         str(args.duration),
                         "--summary-file",
                         str(sub_sum),
+                        "--nice",
+                        str(HELPER_NICE),
                     ],
                 )
             else:
@@ -268,6 +282,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
                         args.host,
                         "--port",
                         str(args.port),
+                        "--nice",
+                        str(HELPER_NICE),
                     ],
                 )
                 print(

@@ -14,6 +14,7 @@ counted. A wakeup that finds simulated time behind wall time by more than
 
 from __future__ import annotations
 
+import gc
 import queue
 import threading
 import time
@@ -149,6 +150,8 @@ class SimServer:
         ]
         self._started = time.monotonic()
         self._publish_info()
+        gc.collect()
+        gc.freeze()  # the long-lived objects built so far are never scanned again: shorter pauses
         self._thread = threading.Thread(target=self._run, name="teleop-sim", daemon=True)
         self._thread.start()
 
