@@ -203,7 +203,7 @@ def _paper_keys(scenario: str) -> set[str]:
     if scenario == SIM:
         keys |= {"initial.q_m", "initial.q_s", "initial.dq_m", "initial.dq_s"}
     else:
-        keys |= {"human.offset", "human.amplitude", "human.omega", "human.kind"}
+        keys |= {"human.offset", "human.amplitude", "human.omega"}
     return keys
 
 
@@ -283,9 +283,12 @@ def parameters_section(metas: dict[str, dict[str, Any]]) -> list[str]:
         lines += [f"### {scn}", "", "| parameter | value | source |", "|---|---|---|"]
         for name, value in parameter_rows(scn, meta):
             lines.append(f"| {name} | {value} | {_source(scn, name)} |")
+        g = meta["gains"]
+        shared = g.get("nftsm") is None or g.get("nftsm") == g.get("proposed")
+        same = "(38) uses the gains of (16)" if shared else "(38) and (16) gains DIFFER"
         lines += [
             "",
-            "Gains (all **CHOSEN**; (38) uses the gains of (16)):",
+            f"Gains (all **CHOSEN**; {same}):",
             "",
             "| controller | gains |",
             "|---|---|",
