@@ -305,3 +305,15 @@ def test_server_config_is_validated():
         ServerConfig(publish_hz=float("nan"))
     with pytest.raises(ConfigError, match=r"server.max_catch_up must be >= 1, got 0"):
         ServerConfig(max_catch_up=0)
+
+
+def test_leaving_the_envelope_is_a_rate_limited_violation_event(live):
+    _, client = live
+    start = len(client.events)
+    command(client, {"type": "envelope", "k0": 0.001, "k_inf": 0.001, "l": 0.0})
+    ev = client.event(lambda e: e["kind"] == "violation", timeout=3.0, start=start)
+    assert ev["side"] in ("m", "s") and "left its envelope" in ev["message"]
+    assert client.state(lambda m: m["violations"][ev["side"]] > 0, 2.0)
+    time.sleep(1.5)
+    violations = [e for e in client.events[start:] if e["kind"] == "violation"]
+    assert len(violations) <= 2 * 3  # at most one a second per side
