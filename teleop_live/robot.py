@@ -125,7 +125,14 @@ class RobotModel:
         model.gravity.linear = np.asarray(gravity, dtype=float)
         if perturbation is not None:
             _perturb(model, perturbation)
-        return cls(path, model, _pick_ee_frame(model, ee_frame, path))
+        robot = cls(path, model, _pick_ee_frame(model, ee_frame, path))
+        q = np.linspace(0.3, 0.9, model.nq)
+        if np.linalg.eigvalsh(robot.mass_matrix(q)).min() <= 1e-12:
+            raise RobotModelError(
+                f"URDF {path.name}: the inertia matrix is singular (a moving link without "
+                "<inertial> mass or inertia?)"
+            )
+        return robot
 
     @property
     def n(self) -> int:

@@ -104,3 +104,13 @@ def test_prismatic_joint_is_refused(tmp_path, planar_urdf):
 def test_missing_urdf(tmp_path):
     with pytest.raises(RobotModelError, match="URDF not found"):
         RobotModel.from_urdf(tmp_path / "nope.urdf")
+
+
+def test_massless_links_are_refused(tmp_path, planar_urdf):
+    import re
+
+    text = re.sub(r"<inertial>.*?</inertial>", "", planar_urdf.read_text(), flags=re.S)
+    path = tmp_path / "massless.urdf"
+    path.write_text(text)
+    with pytest.raises(RobotModelError, match="inertia matrix is singular"):
+        RobotModel.from_urdf(path)
