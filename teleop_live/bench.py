@@ -149,12 +149,18 @@ def report(results: dict[str, Any]) -> str:
     r = results["arms"]["planar_2dof"]
     ratio = r["proposed"] / r["bare"]
     verdict = "met" if ratio <= TARGET_RATIO else "NOT met"
-    lines += ["", f"target: proposed on 2-DOF <= {TARGET_RATIO:.1f}x bare: {ratio:.2f}x ({verdict})", ""]
+    lines += [
+        "",
+        f"target: proposed on 2-DOF <= {TARGET_RATIO:.1f}x bare: {ratio:.2f}x ({verdict})",
+        "",
+    ]
     g = results["growth"]
     lines.append("growth, serial chains of n revolute joints (proposed controller):")
     lines.append(f"  {'n':>2s} {'bare us':>9s} {'step us':>9s} {'step/bare':>10s}")
     for n, row in g.items():
-        lines.append(f"  {n:>2d} {row['bare']:9.1f} {row['proposed']:9.1f} {row['proposed'] / row['bare']:10.2f}")
+        lines.append(
+            f"  {n:>2d} {row['bare']:9.1f} {row['proposed']:9.1f} {row['proposed'] / row['bare']:10.2f}"
+        )
     step_growth = g[7]["proposed"] / g[2]["proposed"]
     bare_growth = g[7]["bare"] / g[2]["bare"]
     verdict = "met" if step_growth <= bare_growth else "NOT met"
@@ -162,7 +168,11 @@ def report(results: dict[str, Any]) -> str:
         f"  2 -> 7 joints: step cost x{step_growth:.2f}, pinocchio calls x{bare_growth:.2f} ({verdict})"
     )
     if "profile" in results:
-        lines += ["", "where the time goes (cProfile, proposed, 2-DOF, by own time):", results["profile"]]
+        lines += [
+            "",
+            "where the time goes (cProfile, proposed, 2-DOF, by own time):",
+            results["profile"],
+        ]
     return "\n".join(lines)
 
 

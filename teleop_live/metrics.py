@@ -32,7 +32,9 @@ def _final_bounds(meta: dict[str, Any], side: str, n: int) -> tuple[np.ndarray, 
     return out[0], out[1]
 
 
-def side_metrics(arrays: dict[str, np.ndarray], meta: dict[str, Any], side: str) -> dict[str, float]:
+def side_metrics(
+    arrays: dict[str, np.ndarray], meta: dict[str, Any], side: str
+) -> dict[str, float]:
     """Metrics of one side, 'master' or 'slave'."""
     s = "m" if side == "master" else "s"
     t = arrays["t"]

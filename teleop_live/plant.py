@@ -78,9 +78,7 @@ class HumanForce:
         if kind == "sine":
             return self.force * math.sin(2.0 * math.pi * self.spec.frequency * t)
         if kind == "profile":
-            return np.array(
-                [np.interp(t, self.times, self.forces[:, j]) for j in range(self.n)]
-            )
+            return np.array([np.interp(t, self.times, self.forces[:, j]) for j in range(self.n)])
         qd, dqd = self.reference(t)
         return self.spec.kp * (qd - q) + self.spec.kd * (dqd - dq)
 

@@ -80,7 +80,10 @@ def summary(sim: Simulation, rec: Recorder, error: str | None) -> dict[str, Any]
     metrics = run_metrics(rec.arrays(), rec.meta)
     metrics["controller"] = sim.controller.name
     metrics["scenario"] = sim.scenario.sim.name
-    metrics["barrier_clamps"] = {"master": int(sim.barrier_clamps[0]), "slave": int(sim.barrier_clamps[1])}
+    metrics["barrier_clamps"] = {
+        "master": int(sim.barrier_clamps[0]),
+        "slave": int(sim.barrier_clamps[1]),
+    }
     metrics["error"] = error
     return metrics
 
@@ -100,7 +103,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         raise ConfigError(f"--out must end in .npz or .csv, got '{args.out}'")
     try:
-        sim, rec, error = simulate(scenario, args.out, progress=sys.stderr.isatty() and not args.json)
+        sim, rec, error = simulate(
+            scenario, args.out, progress=sys.stderr.isatty() and not args.json
+        )
     except KeyboardInterrupt:
         if args.out:
             print(f"\ninterrupted: the recording so far is in {args.out}", file=sys.stderr)
@@ -109,8 +114,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(m, indent=2))
     else:
-        print(f"scenario {m['scenario']}, controller {m['controller']}: {m['samples']} samples, "
-              f"{m['duration']:.3f} s simulated")
+        print(
+            f"scenario {m['scenario']}, controller {m['controller']}: {m['samples']} samples, "
+            f"{m['duration']:.3f} s simulated"
+        )
         print(format_metrics(m))
         bc = m["barrier_clamps"]
         print(f"barrier crossings (D <= 0 clamped): master {bc['master']}, slave {bc['slave']}")

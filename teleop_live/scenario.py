@@ -317,7 +317,9 @@ class Scenario:
     """The file it was read from (URDF paths are relative to it)."""
 
     def urdf_path(self, side: str = "master") -> Path:
-        name = self.robot.urdf_slave if side == "slave" and self.robot.urdf_slave else self.robot.urdf
+        name = (
+            self.robot.urdf_slave if side == "slave" and self.robot.urdf_slave else self.robot.urdf
+        )
         return resolve_urdf(name, Path(self.path).parent if self.path else None)
 
     def gains_for(self, name: str) -> Any:
@@ -373,7 +375,9 @@ def scenario_from_dict(data: dict[str, Any], path: str = "") -> Scenario:
 
     unknown = sorted(set(data) - set(SECTIONS) - {"gains"})
     if unknown:
-        raise ConfigError(f"unknown section [{unknown[0]}] (known: {', '.join([*SECTIONS, 'gains'])})")
+        raise ConfigError(
+            f"unknown section [{unknown[0]}] (known: {', '.join([*SECTIONS, 'gains'])})"
+        )
     parts: dict[str, Any] = {}
     for name, cls in SECTIONS.items():
         table = data.get(name, {})

@@ -109,7 +109,9 @@ class Command:
     id: Any = None
 
 
-def _number(obj: dict[str, Any], name: str, lo: float, hi: float, *, lo_open: bool = False) -> float:
+def _number(
+    obj: dict[str, Any], name: str, lo: float, hi: float, *, lo_open: bool = False
+) -> float:
     value = obj[name]
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise CommandError(f"{name} must be a number, got {type(value).__name__}")
@@ -150,7 +152,9 @@ def parse_command(payload: bytes | bytearray | memoryview | dict[str, Any], n: i
     obj = payload if isinstance(payload, dict) else decode(payload)
     version = obj.get("v", SCHEMA_VERSION)
     if version != SCHEMA_VERSION:
-        raise CommandError(f"schema version {version!r} is not supported (this is {SCHEMA_VERSION})")
+        raise CommandError(
+            f"schema version {version!r} is not supported (this is {SCHEMA_VERSION})"
+        )
     kind = obj.get("type")
     if not isinstance(kind, str) or kind not in COMMANDS:
         raise CommandError(f"unknown command type {kind!r}; known: {', '.join(COMMANDS)}")

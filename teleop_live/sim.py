@@ -88,7 +88,9 @@ class Simulation:
                 "joint-space teleoperation needs the same number"
             )
         self.n = n
-        self.q0 = np.stack([self._initial(sc.initial.q_m, "q_m"), self._initial(sc.initial.q_s, "q_s")])
+        self.q0 = np.stack(
+            [self._initial(sc.initial.q_m, "q_m"), self._initial(sc.initial.q_s, "q_s")]
+        )
         self.dq0 = np.stack(
             [self._initial(sc.initial.dq_m, "dq_m"), self._initial(sc.initial.dq_s, "dq_s")]
         )
@@ -135,7 +137,9 @@ class Simulation:
             for side in SIDES:
                 spec = env.bound(f"{side}_{bound}")
                 for key in params:
-                    rows[key].append(per_joint(getattr(spec, key), n, f"envelope.{side}_{bound}.{key}"))
+                    rows[key].append(
+                        per_joint(getattr(spec, key), n, f"envelope.{side}_{bound}.{key}")
+                    )
             for key in params:
                 params[key].append(rows[key])
         self.k0, self.k_inf, self.l = (np.asarray(params[key]) for key in ("k0", "k_inf", "l"))
@@ -191,11 +195,15 @@ class Simulation:
         xi, dxi = transformed_error(e, de, k_act, dk_act)  # (10)-(11)
         needs = self.controller.needs
         nom = self.nominal
-        inp = ControlInput(t, q, dq, self.ddq_sent, q_d, dq_d, ddq_d, e, de, k_act, dk_act, ddk_act, xi, dxi)
+        inp = ControlInput(
+            t, q, dq, self.ddq_sent, q_d, dq_d, ddq_d, e, de, k_act, dk_act, ddk_act, xi, dxi
+        )
         if "M" in needs:
             inp.M = np.stack((nom[0].mass_matrix(q[0]), nom[1].mass_matrix(q[1])))
         if "h" in needs:
-            inp.h = np.stack((nom[0].nonlinear_effects(q[0], dq[0]), nom[1].nonlinear_effects(q[1], dq[1])))
+            inp.h = np.stack(
+                (nom[0].nonlinear_effects(q[0], dq[0]), nom[1].nonlinear_effects(q[1], dq[1]))
+            )
         if "G" in needs:
             inp.G = np.stack((nom[0].gravity(q[0]), nom[1].gravity(q[1])))
         tau = self.controller.torque(inp)
@@ -300,7 +308,10 @@ class Simulation:
         key = self.controller.name
         new = make_gains(key, gains, self.gains[key])
         self.gains[key] = new
-        if getattr(self.controller, "nn", None) is not None and new.neurons != self.controller.gains.neurons:
+        if (
+            getattr(self.controller, "nn", None) is not None
+            and new.neurons != self.controller.gains.neurons
+        ):
             self.controller = self._make_controller(key)
         else:
             self.controller.gains = new

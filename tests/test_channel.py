@@ -27,7 +27,9 @@ def _drive(ch, steps, t0=0):
 
 
 def test_constant_delay_and_initial_rest():
-    ch = Channel(1, DT, np.array([[5.0], [7.0]]), (DelaySpec("constant", 0.05), DelaySpec("constant", 0.02)))
+    ch = Channel(
+        1, DT, np.array([[5.0], [7.0]]), (DelaySpec("constant", 0.05), DelaySpec("constant", 0.02))
+    )
     got = _drive(ch, 200)
     # Before the delay has elapsed each side sees the other's initial state.
     assert got[10][0].tolist() == [7.0, 5.0]
@@ -87,12 +89,18 @@ def test_bad_delay_specs():
 
 @pytest.mark.parametrize(
     "T_s",
-    [DelaySpec("constant", 0.25), DelaySpec("sine", 0.3, 0.1, 0.7), DelaySpec("random_walk", 0.2, step=0.3, lower=0.1, upper=0.4)],
+    [
+        DelaySpec("constant", 0.25),
+        DelaySpec("sine", 0.3, 0.1, 0.7),
+        DelaySpec("random_walk", 0.2, step=0.3, lower=0.1, upper=0.4),
+    ],
 )
 def test_recording_error_is_rebuilt_from_own_history(tmp_path, T_s):
     """e_m(t) = q_m(t) - q_s(t - T_s(t)) with q_s from the same recording."""
     sc = load_scenario("paper_sim").with_controller("p_d").with_duration(2.0)
-    sc = dataclasses.replace(sc, channel=dataclasses.replace(sc.channel, T_s=T_s, T_m=DelaySpec("constant", 0.1)))
+    sc = dataclasses.replace(
+        sc, channel=dataclasses.replace(sc.channel, T_s=T_s, T_m=DelaySpec("constant", 0.1))
+    )
     out = tmp_path / "run.npz"
     simulate(sc, out)
     a, meta = read_recording(out)

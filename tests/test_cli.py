@@ -24,7 +24,10 @@ PAPER = (ROOT / "web_config" / "scenarios" / "paper_sim.toml").read_text()
 def _cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "teleop_live", *args],
-        capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
     )
 
 
@@ -74,8 +77,10 @@ def test_bad_scenarios_exit_2_with_one_line(tmp_path, edit, message):
 
 
 def test_prismatic_urdf_exits_2(tmp_path):
-    urdf = (ROOT / "urdf" / "planar_2dof.urdf").read_text().replace(
-        'name="joint2" type="revolute"', 'name="joint2" type="prismatic"'
+    urdf = (
+        (ROOT / "urdf" / "planar_2dof.urdf")
+        .read_text()
+        .replace('name="joint2" type="revolute"', 'name="joint2" type="prismatic"')
     )
     (tmp_path / "slide.urdf").write_text(urdf)
     path = _bad(tmp_path, PAPER.replace('"../../urdf/planar_2dof.urdf"', '"slide.urdf"'))
@@ -94,8 +99,21 @@ def test_missing_scenario_and_bad_duration():
 def test_ctrl_c_leaves_a_readable_recording(tmp_path):
     out = tmp_path / "interrupted.npz"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "teleop_live", "run", "paper_sim", "--duration", "600", "--out", str(out)],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            sys.executable,
+            "-m",
+            "teleop_live",
+            "run",
+            "paper_sim",
+            "--duration",
+            "600",
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
     deadline = time.monotonic() + 60

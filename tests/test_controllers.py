@@ -21,15 +21,32 @@ def _input(rng, n=2, t=0.5):
     q_d = q - rng.uniform(-0.2, 0.2, (2, n))
     dq_d = rng.uniform(-1, 1, (2, n))
     e, de = q - q_d, dq - dq_d
-    kk, dk, ddk = exp_envelope(t, np.full((2, 2, n), 1.5), np.full((2, 2, n), 0.05), np.full((2, 2, n), 1.6))
+    kk, dk, ddk = exp_envelope(
+        t, np.full((2, 2, n), 1.5), np.full((2, 2, n), 0.05), np.full((2, 2, n), 1.6)
+    )
     up = e > 0
     k, dkk, ddkk = (np.where(up, x[1], x[0]) for x in (kk, dk, ddk))
     xi, dxi = transformed_error(e, de, k, dkk)
     A = rng.uniform(-1, 1, (2, n, n))
     M = A @ A.transpose(0, 2, 1) + n * np.eye(n)
     return ControlInput(
-        t, q, dq, np.zeros((2, n)), q_d, dq_d, rng.uniform(-1, 1, (2, n)), e, de, k, dkk, ddkk,
-        xi, dxi, M=M, h=rng.uniform(-1, 1, (2, n)), G=rng.uniform(-1, 1, (2, n)),
+        t,
+        q,
+        dq,
+        np.zeros((2, n)),
+        q_d,
+        dq_d,
+        rng.uniform(-1, 1, (2, n)),
+        e,
+        de,
+        k,
+        dkk,
+        ddkk,
+        xi,
+        dxi,
+        M=M,
+        h=rng.uniform(-1, 1, (2, n)),
+        G=rng.uniform(-1, 1, (2, n)),
     )
 
 
@@ -64,9 +81,7 @@ def test_baselines_formulas():
     np.testing.assert_allclose(pd.torque(inp), -7.0 * inp.e - 2.0 * inp.dq + inp.G)
     g = REGISTRY["pd_d"].Gains(Kp=5.0, Kd=1.5, Kdis=0.5, Peps=0.25)
     pdd = REGISTRY["pd_d"](g, 2, 1e-3)
-    np.testing.assert_allclose(
-        pdd.torque(inp), -1.5 * inp.de - 5.0 * inp.e - 0.75 * inp.dq + inp.G
-    )
+    np.testing.assert_allclose(pdd.torque(inp), -1.5 * inp.de - 5.0 * inp.e - 0.75 * inp.dq + inp.G)
 
 
 def test_barrier_is_clamped_and_counted():

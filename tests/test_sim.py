@@ -100,6 +100,10 @@ def test_handle_spring_points_along_the_drag():
 
 def test_wall_pushes_back():
     sc = load_scenario("sandbox")
-    sim = Simulation(dataclasses.replace(sc, environment=dataclasses.replace(sc.environment, wall=True, point=(0.3, 0.0, 0.0))))
+    sim = Simulation(
+        dataclasses.replace(
+            sc, environment=dataclasses.replace(sc.environment, wall=True, point=(0.3, 0.0, 0.0))
+        )
+    )
     sim.step()
     assert sim.fe_cart[0] < 0  # the slave's tip is beyond x = 0.3: pushed back along -x

@@ -117,7 +117,9 @@ class AdaptiveNN:
 
     def torque(self, phi: np.ndarray, w: np.ndarray) -> np.ndarray:
         """tau2 of (19): -W_hat^T phi - psi_hat / (2 delta1) w, (2, n)."""
-        return -np.einsum("sin,si->sn", self.W, phi) - (self.psi / (2.0 * self.g.delta1))[:, None] * w
+        return (
+            -np.einsum("sin,si->sn", self.W, phi) - (self.psi / (2.0 * self.g.delta1))[:, None] * w
+        )
 
     def adapt(self, phi: np.ndarray, w: np.ndarray, dt: float) -> None:
         g = self.g
@@ -143,7 +145,10 @@ def proposed_tau1_direction(
     Dc = D[:, None]
     xi_dxi = np.einsum("sj,sj->s", xi, dxi)[:, None]
     r = (-2.0 * dk * de - ddk * e) / k + 2.0 * dk * dk * e / (k * k)
-    return -k * (s * xi_dxi / Dc + dl * dxi + K1 * s + K2 * sig(s, rho) / Dc ** ((rho - 1.0) / 2.0)) - r
+    return (
+        -k * (s * xi_dxi / Dc + dl * dxi + K1 * s + K2 * sig(s, rho) / Dc ** ((rho - 1.0) / 2.0))
+        - r
+    )
 
 
 class ProposedController(Controller):
