@@ -15,9 +15,9 @@ import numpy as np
 
 
 def exp_envelope(
-    t: float, k0: np.ndarray, k_inf: np.ndarray, l: np.ndarray
+    t: float | np.ndarray, k0: np.ndarray, k_inf: np.ndarray, l: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """k, k', k'' of (8) at time ``t`` (seconds); parameters broadcast elementwise."""
+    """k, k', k'' of (8) at time ``t`` (seconds, or an array); all broadcast elementwise."""
     decay = (k0 - k_inf) * np.exp(-l * t)
     return decay + k_inf, -l * decay, l * l * decay
 

@@ -34,12 +34,13 @@ def adapt(
     phi: np.ndarray,
     w: np.ndarray,
     dt: float,
-    gamma: float,
+    gamma: float | np.ndarray,
     pi: float,
-    delta1: float,
+    delta1: float | np.ndarray,
     delta2: float,
     delta3: float,
 ) -> None:
-    """One explicit-Euler step of (20), in place. W (2, N, n), psi (2,), phi (2, N), w (2, n)."""
+    """One explicit-Euler step of (20), in place. W (2, N, n), psi (2,), phi (2, N), w (2, n);
+    gamma broadcasts against W (e.g. (2, 1, 1)), delta1 against psi."""
     W += dt * gamma * (phi[:, :, None] * w[:, None, :] - delta2 * W)
     psi += dt * pi * (np.einsum("si,si->s", w, w) / (2.0 * delta1) - delta3 * psi)

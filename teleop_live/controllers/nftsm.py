@@ -29,13 +29,28 @@ class NftsmController(Controller):
     needs: ClassVar[frozenset[str]] = frozenset({"M", "h"})
     equation: ClassVar[str] = "(38)"
 
-    def __init__(self, gains: SlidingGains, n: int, dt: float) -> None:
-        self.nn = AdaptiveNN(gains, n)
-        super().__init__(gains, n, dt)
+    def __init__(
+        self,
+        gains: SlidingGains,
+        n: int,
+        dt: float,
+        *,
+        safe: bool = False,
+        inertia: np.ndarray | None = None,
+    ) -> None:
+        self.nn = AdaptiveNN(gains, n, inertia)
+        super().__init__(gains, n, dt, safe=safe, inertia=inertia)
 
     def reset(self) -> None:
         super().reset()
         self.nn.reset()
+
+    def set_gains(self, gains: SlidingGains) -> bool:
+        if gains.neurons != self.gains.neurons:
+            return False
+        self.gains = gains
+        self.nn.set_gains(gains)
+        return True
 
     def torque(self, inp: ControlInput) -> np.ndarray:
         g: SlidingGains = self.gains

@@ -11,8 +11,17 @@ with D = 1 - xi^T xi and the adaptation (20) in :mod:`teleop_live.rbf`. With thi
 derivative of V1 = 1/2 s^T s / D is -s^T K1 s / D - s^T K2 sig(s)^rho / D^((rho+1)/2) plus the
 NN terms (checked in tests/test_controllers.py).
 
-D can reach 0 in discrete time although the continuous law forbids it: the law never divides
-by D <= D_MIN; it clamps, and counts each clamped step in ``barrier_clamps``.
+D can reach 0 in discrete time although the continuous law forbids it. Two forms:
+
+- the paper's (``safe=False``, recovery "none"): the law never divides by D <= D_MIN; it
+  clamps, and counts each clamped step in ``barrier_clamps``. This is (16) as written, kept
+  bit for bit for the reproduction; one clamped step is enough to destabilise it;
+- the discrete-time-safe form (``safe=True``): D_eff = max(D, barrier_floor(...)) and the
+  robust coefficient is capped (:mod:`teleop_live.barrier`), so no gain times dt ever leaves
+  the sampled loop's stability region. It equals (16) bit for bit while D is above the
+  floor; each step below it is counted in ``barrier_clamps``.
+
+In both forms the adaptive constants can follow the arm's inertia (``inertia_ref``).
 """
 
 from __future__ import annotations
@@ -22,7 +31,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from teleop_live.config import in_range, positive
+from teleop_live.barrier import barrier_floor, robust_coefficient, velocity_gain
+from teleop_live.config import in_range, non_negative, positive
 from teleop_live.controllers.base import ControlInput, Controller
 from teleop_live.rbf import adapt, rbf_centres, rbf_features
 from teleop_live.surface import dlam, lam, sig
@@ -71,6 +81,12 @@ class SlidingGains:
     """sigma-modification delta_2 of the NN weights (20), 1/s."""
     delta3: float = 0.1
     """sigma-modification delta_3 of psi_hat (20), 1/s."""
+    inertia_ref: float = 0.0094
+    """Inertia at which Gamma and delta1 are given, kg m^2 (0: use them as they are). On an
+    arm whose nominal M_o at the initial pose has smallest eigenvalue m, the law uses
+    Gamma (m / inertia_ref)^2 and delta1 (inertia_ref / m)^2: the network and the robust
+    term then act the same on a light or a heavy arm. The default is m of the paper's 2-DOF
+    arm at its initial pose."""
 
     def __post_init__(self) -> None:
         positive("a1", self.a1)
@@ -91,19 +107,46 @@ class SlidingGains:
         positive("delta1", self.delta1)
         positive("delta2", self.delta2)
         positive("delta3", self.delta3)
+        non_negative("inertia_ref", self.inertia_ref)
+
+    def adaptive_constants(self, inertia: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """Gamma and delta1 per side, (2,) each, scaled to the arms' inertia (see inertia_ref).
+
+        ``inertia`` is the smallest eigenvalue of each arm's nominal M_o at its initial pose.
+        The scaling follows from the law's units: with M = m M_bar, w = M_o^-1 (s/k)/D scales
+        as 1/m, and the closed loop is unchanged if Gamma ~ m^2 and delta1 ~ 1/m^2 (W_hat and
+        the robust torque then scale as m, like every other torque of (16); psi_hat, Pi,
+        delta2 and delta3 are unchanged).
+        """
+        gamma = np.full(2, self.Gamma)
+        delta1 = np.full(2, self.delta1)
+        if self.inertia_ref > 0.0 and inertia is not None:
+            ratio = np.asarray(inertia, dtype=float) / self.inertia_ref
+            gamma = gamma * ratio * ratio
+            delta1 = delta1 / (ratio * ratio)
+        return gamma, delta1
 
 
 class AdaptiveNN:
-    """The RBF network state of both sides: W_hat (2, N, n) and psi_hat (2,)."""
+    """The RBF network state of both sides: W_hat (2, N, n) and psi_hat (2,).
 
-    def __init__(self, gains: SlidingGains, n: int) -> None:
-        self.g = gains
+    ``gamma`` and ``delta1`` are per side ((2,), from :meth:`SlidingGains.adaptive_constants`).
+    """
+
+    def __init__(self, gains: SlidingGains, n: int, inertia: np.ndarray | None = None) -> None:
         self.centres = rbf_centres(n, gains.neurons, gains.q_range, gains.dq_range, gains.ddq_range)
         spread = gains.width * np.abs(self.centres[-1])  # (3n,) widths b_j
         self.inv_two_b2 = 1.0 / (2.0 * spread * spread)
         self.W = np.zeros((2, gains.neurons, n))
         self.psi = np.zeros(2)
         self.phi = np.zeros((2, gains.neurons))
+        self.inertia = inertia
+        self.set_gains(gains)
+
+    def set_gains(self, gains: SlidingGains) -> None:
+        """New rates and constants (same network size); the learned state is kept."""
+        self.g = gains
+        self.gamma, self.delta1 = gains.adaptive_constants(self.inertia)
 
     def reset(self) -> None:
         self.W[:] = 0.0
@@ -115,15 +158,34 @@ class AdaptiveNN:
         self.phi = rbf_features(X, self.centres, self.inv_two_b2)
         return self.phi
 
-    def torque(self, phi: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """tau2 of (19): -W_hat^T phi - psi_hat / (2 delta1) w, (2, n)."""
-        return (
-            -np.einsum("sin,si->sn", self.W, phi) - (self.psi / (2.0 * self.g.delta1))[:, None] * w
-        )
+    def robust_coefficient(self) -> np.ndarray:
+        """psi_hat / (2 delta1) of (19), (2,)."""
+        return self.psi / (2.0 * self.delta1)
 
-    def adapt(self, phi: np.ndarray, w: np.ndarray, dt: float) -> None:
+    def torque(self, phi: np.ndarray, w: np.ndarray, coef: np.ndarray | None = None) -> np.ndarray:
+        """tau2 of (19): -W_hat^T phi - psi_hat / (2 delta1) w, (2, n).
+
+        ``coef`` replaces psi_hat / (2 delta1) (the safe law's capped value).
+        """
+        c = self.robust_coefficient() if coef is None else coef
+        return -np.einsum("sin,si->sn", self.W, phi) - c[:, None] * w
+
+    def adapt(
+        self, phi: np.ndarray, w: np.ndarray, dt: float, hold: np.ndarray | None = None
+    ) -> None:
+        """One step of (20). ``hold`` (2,): sides whose robust gain is capped; their psi_hat
+        may decrease but not grow (anti-windup: the cap would hide the growth, and psi_hat
+        decays only at the rate Pi delta3, hours at the defaults)."""
         g = self.g
-        adapt(self.W, self.psi, phi, w, dt, g.Gamma, g.Pi, g.delta1, g.delta2, g.delta3)
+        before = self.psi.copy() if hold is not None and hold.any() else None
+        adapt(
+            self.W, self.psi, phi, w, dt, self.gamma[:, None, None], g.Pi, self.delta1,
+            g.delta2, g.delta3,
+        )  # fmt: skip
+        if before is not None:
+            assert hold is not None
+            grew = hold & (self.psi > before)
+            self.psi[grew] = before[grew]
 
 
 def proposed_tau1_direction(
@@ -158,10 +220,19 @@ class ProposedController(Controller):
     Gains: ClassVar[type] = SlidingGains
     needs: ClassVar[frozenset[str]] = frozenset({"M", "h"})
     equation: ClassVar[str] = "(16)-(20)"
+    uses_barrier: ClassVar[bool] = True
 
-    def __init__(self, gains: SlidingGains, n: int, dt: float) -> None:
-        self.nn = AdaptiveNN(gains, n)
-        super().__init__(gains, n, dt)
+    def __init__(
+        self,
+        gains: SlidingGains,
+        n: int,
+        dt: float,
+        *,
+        safe: bool = False,
+        inertia: np.ndarray | None = None,
+    ) -> None:
+        self.nn = AdaptiveNN(gains, n, inertia)
+        super().__init__(gains, n, dt, safe=safe, inertia=inertia)
         self.last_s = np.zeros((2, n))
         self.last_D = np.ones(2)
 
@@ -169,23 +240,56 @@ class ProposedController(Controller):
         super().reset()
         self.nn.reset()
 
+    def set_gains(self, gains: SlidingGains) -> bool:
+        if gains.neurons != self.gains.neurons:
+            return False
+        self.gains = gains
+        self.nn.set_gains(gains)
+        return True
+
+    def surface(self, inp: ControlInput) -> tuple[np.ndarray, np.ndarray]:
+        """s of (12) and lambda'(xi), (2, n) each."""
+        g: SlidingGains = self.gains
+        s = inp.dxi + lam(inp.xi, g.a1, g.a2, g.g1, g.g2, g.mu)  # (12)
+        return s, dlam(inp.xi, g.a1, g.a2, g.g1, g.g2, g.mu)
+
+    def barrier_floor(self, inp: ControlInput) -> np.ndarray:
+        """The smallest D the sampled loop can integrate (16) at, per side (2,); see
+        :mod:`teleop_live.barrier`."""
+        s, dl = self.surface(inp)
+        return barrier_floor(inp.xi, inp.dxi, s, dl, self.gains.K1, self.dt)
+
     def torque(self, inp: ControlInput) -> np.ndarray:
         g: SlidingGains = self.gains
         assert inp.M is not None and inp.h is not None
         D = 1.0 - np.einsum("sj,sj->s", inp.xi, inp.xi)
-        low = D <= D_MIN
-        if low.any():
-            self.barrier_clamps += low
-            D = np.maximum(D, D_MIN)
-        s = inp.dxi + lam(inp.xi, g.a1, g.a2, g.g1, g.g2, g.mu)  # (12)
-        dl = dlam(inp.xi, g.a1, g.a2, g.g1, g.g2, g.mu)
+        s, dl = self.surface(inp)
+        coef = hold = None
+        if self.safe:
+            floor = barrier_floor(inp.xi, inp.dxi, s, dl, g.K1, self.dt)
+            low = D < floor
+            if low.any():
+                self.barrier_clamps += low
+                D = np.maximum(D, floor)
+            M_inv = np.linalg.inv(inp.M)
+            inv_m_max = np.sqrt(np.einsum("sij,sij->s", M_inv, M_inv))  # >= lambda_max(M_o^-1)
+            raw = self.nn.robust_coefficient()
+            used = velocity_gain(inp.xi, inp.dxi, s, dl, g.K1, D)
+            coef = robust_coefficient(raw, D, inp.k.min(axis=1), inv_m_max, self.dt, used)
+            hold = coef < raw
+            self.robust_capped += hold
+        else:
+            low = D <= D_MIN
+            if low.any():
+                self.barrier_clamps += low
+                D = np.maximum(D, D_MIN)
+        w = np.linalg.solve(inp.M, (s / inp.k)[..., None])[..., 0] / D[:, None]
         v = proposed_tau1_direction(
             s, inp.xi, inp.dxi, dl, D, inp.k, inp.dk, inp.ddk, inp.e, inp.de, g.K1, g.K2, g.rho
         )
-        w = np.linalg.solve(inp.M, (s / inp.k)[..., None])[..., 0] / D[:, None]
         phi = self.nn.features(inp)
-        tau = np.einsum("sij,sj->si", inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w)
-        self.nn.adapt(phi, w, self.dt)  # (20)
+        tau = np.einsum("sij,sj->si", inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w, coef)
+        self.nn.adapt(phi, w, self.dt, hold)  # (20)
         self.last_s, self.last_D = s, D
         return tau
 
