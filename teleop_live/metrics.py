@@ -8,7 +8,13 @@ Per side (m, s):
 - ``convergence_time``: the last time any e_j is outside (-k_a_inf, k_b_inf) (the final
   envelope), 0 if never; NaN-free: equals the run's end if the errors never settle;
 - ``rms_steady``: RMS of e over the last 20 % of the run;
-- ``peak_torque``: max |tau_j|; ``effort``: integral of ||tau||^2 dt.
+- ``peak_torque``: max |tau_j|; ``effort``: integral of ||tau||^2 dt;
+- ``recoveries`` / ``recovery_time``: recoveries started (rising edges of ``recm``/``recs``)
+  and the time spent with a re-seeded envelope in force, s.
+
+``xi`` and the envelope are those in force: with recovery on, a recovery re-seeds the
+envelope, so ``outside_samples`` counts what the law could not hold even then, and
+``recoveries`` counts the excursions from the configured envelope.
 """
 
 from __future__ import annotations
@@ -47,6 +53,9 @@ def side_metrics(
     idx = np.flatnonzero(unsettled)
     convergence = float(t[idx[-1]] + dt) if idx.size else 0.0
     tail = t >= t[0] + (1.0 - STEADY_FRACTION) * (t[-1] + dt - t[0])
+    rec = arrays.get(f"rec{s}")
+    flags = np.zeros(t.size, dtype=bool) if rec is None else np.asarray(rec) > 0.5
+    starts = int(np.count_nonzero(flags[1:] & ~flags[:-1]) + (flags[0] if flags.size else 0))
     return {
         "peak_xi": float(np.linalg.norm(xi, axis=1).max()) if t.size else 0.0,
         "outside_samples": int(outside.sum()),
@@ -55,6 +64,8 @@ def side_metrics(
         "rms_steady": float(np.sqrt(np.mean(e[tail] ** 2))) if tail.any() else 0.0,
         "peak_torque": float(np.abs(tau).max()) if t.size else 0.0,
         "effort": float(np.sum(tau * tau) * dt),
+        "recoveries": starts,
+        "recovery_time": float(flags.sum() * dt),
     }
 
 
@@ -79,6 +90,8 @@ def format_metrics(m: dict[str, Any]) -> str:
         ("steady-state RMS error (rad)", "rms_steady", "{:.5f}"),
         ("peak torque (N m)", "peak_torque", "{:.3f}"),
         ("control effort (N^2 m^2 s)", "effort", "{:.3f}"),
+        ("recoveries", "recoveries", "{:d}"),
+        ("time recovering (s)", "recovery_time", "{:.3f}"),
     ]
     lines = [f"{'':30s}{'master':>14s}{'slave':>14s}"]
     for label, key, fmt in rows:

@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 
 from teleop_live.errors import TeleopError
-from teleop_live.sim import RECORDED, sample_layout
+from teleop_live.sim import RECORDED, row_width, sample_layout
 
-SCALARS = ("t", "Tm", "Ts")
+SCALARS = ("t", "Tm", "Ts", "recm", "recs")
 
 
 class Recorder:
@@ -33,7 +33,7 @@ class Recorder:
         self.n = n
         self.meta = meta
         self.layout = sample_layout(n)
-        width = self.layout["qm_delayed"].stop
+        width = row_width(n)
         self.data = np.zeros((max(capacity, 16), width))
         self.count = 0
 

@@ -71,6 +71,8 @@ def simulate(
     finally:
         bar.close()
         rec.meta["barrier_clamps"] = sim.barrier_clamps.tolist()
+        rec.meta["robust_capped"] = sim.controller.robust_capped.tolist()
+        rec.meta["recoveries"] = sim.recoveries.tolist()
         rec.meta["completed_steps"] = sim.k
         ckpt.save()
     return sim, rec, error
@@ -84,6 +86,9 @@ def summary(sim: Simulation, rec: Recorder, error: str | None) -> dict[str, Any]
         "master": int(sim.barrier_clamps[0]),
         "slave": int(sim.barrier_clamps[1]),
     }
+    capped = sim.controller.robust_capped
+    metrics["robust_capped"] = {"master": int(capped[0]), "slave": int(capped[1])}
+    metrics["recovery"] = sim.recovery if sim.recovering_enabled else "none"
     metrics["error"] = error
     return metrics
 
@@ -119,8 +124,14 @@ def cmd_run(args: argparse.Namespace) -> int:
             f"{m['duration']:.3f} s simulated"
         )
         print(format_metrics(m))
-        bc = m["barrier_clamps"]
-        print(f"barrier crossings (D <= 0 clamped): master {bc['master']}, slave {bc['slave']}")
+        bc, rc = m["barrier_clamps"], m["robust_capped"]
+        if m["recovery"] == "none":
+            print(f"barrier crossings (D clamped): master {bc['master']}, slave {bc['slave']}")
+        else:
+            print(
+                f"recovery {m['recovery']}: steps below the barrier floor {bc['master']} / "
+                f"{bc['slave']}, robust gain capped {rc['master']} / {rc['slave']} (m / s)"
+            )
         if args.out:
             print(f"recording: {args.out}")
     if error:

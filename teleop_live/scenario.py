@@ -209,12 +209,26 @@ class ControllerSection:
     """proposed (16), nftsm (38), p_d (P+d) or pd_d (PD+d)."""
     torque_limit: float = 0.0
     """Saturate every joint torque at +-torque_limit, N m (0: no limit)."""
+    recovery: str = "reseed"
+    """What the barrier law does at its barrier: "reseed" (the discrete-time-safe form of
+    (16), and the envelope re-seeded from the error after an excursion, see
+    teleop_live/recovery.py) or "none" (the paper's (16) as written, for the reproduction)."""
+    recovery_margin: float = 0.5
+    """||xi|| a recovery re-seeds the envelope to, and must fall below on the configured
+    envelope to end, in (0, 1)."""
 
     def __post_init__(self) -> None:
         from teleop_live.controllers import resolve_name
+        from teleop_live.recovery import METHODS
 
         resolve_name(self.name)
         non_negative("torque_limit", self.torque_limit)
+        check(
+            self.recovery in METHODS,
+            "recovery",
+            f"must be one of {', '.join(METHODS)}, got '{self.recovery}'",
+        )
+        in_range("recovery_margin", self.recovery_margin, 0.0, 1.0, open_lo=True, open_hi=True)
 
 
 HUMAN_KINDS = ("none", "constant", "profile", "sine", "operator")

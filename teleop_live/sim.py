@@ -12,6 +12,11 @@ One :meth:`Simulation.step` at t_k = k dt:
 7. the sample is recorded, both arms' samples are pushed into the channel;
 8. semi-implicit (symplectic) Euler: q' += dt q'', then q += dt q'.
 
+With ``[controller] recovery = "reseed"`` and a barrier law, step 2 uses the envelope in
+force, which :mod:`teleop_live.recovery` re-seeds when a side reaches its barrier and hands
+back to the configured envelope once the error fits it again; the recording holds the
+envelope in force, so xi = e / k holds for every sample.
+
 Arrays carry a side axis first (0 master, 1 slave). A run is deterministic for a given
 scenario and seed. The loop never divides by D <= 0 (see the controllers), counts samples
 outside the envelope, and stops with :class:`SimulationDiverged` before a non-finite value
@@ -32,6 +37,7 @@ from teleop_live.controllers import REGISTRY, ControlInput, Controller, make_gai
 from teleop_live.envelope import exp_envelope, transformed_error
 from teleop_live.errors import ConfigError, TeleopError
 from teleop_live.plant import Disturbance, HumanForce, per_joint, wall_force
+from teleop_live.recovery import DELAY_WINDOW, cause, fits, reseed_bounds
 from teleop_live.robot import ModelPerturbation, RobotModel
 from teleop_live.scenario import Scenario
 
@@ -45,11 +51,13 @@ BLOCKS: tuple[tuple[str, ...], ...] = (
     ("kam", "kas"), ("kbm", "kbs"),
     ("xim", "xis"), ("taum", "taus"), ("fh", "fe"),
     ("qs_delayed", "qm_delayed"),
+    ("recm",), ("recs",),
 )  # fmt: skip
-#: The recording's arrays, in product.md's order.
+#: The recording's arrays, in product.md's order (recm, recs: 1 while a recovery is in force).
 RECORDED = (
     "t", "qm", "dqm", "ddqm", "qs", "dqs", "ddqs", "em", "es", "dem", "des",
     "kam", "kbm", "kas", "kbs", "xim", "xis", "taum", "taus", "fh", "fe", "Tm", "Ts",
+    "recm", "recs",
 )  # fmt: skip
 
 
@@ -63,6 +71,11 @@ def sample_layout(n: int) -> dict[str, slice]:
             layout[name] = slice(i, i + width)
             i += width
     return layout
+
+
+def row_width(n: int) -> int:
+    """Length of the flat sample row for an arm with n joints."""
+    return max(sl.stop for sl in sample_layout(n).values())
 
 
 class SimulationDiverged(TeleopError):
@@ -105,11 +118,19 @@ class Simulation:
         self._set_envelope_arrays()
         self.human = HumanForce(sc.human, n)
         self.disturbance = Disturbance(sc.plant, n, sc.sim.seed)
+        self.inertia = np.array(
+            [
+                np.linalg.eigvalsh(m.mass_matrix(q))[0]
+                for m, q in zip(self.nominal, self.q0, strict=True)
+            ]
+        )  # smallest eigenvalue of each arm's M_o at its initial pose (scales the NN constants)
         self.gains = {name: sc.gains_for(name) for name in REGISTRY}
+        self.recovery = sc.controller.recovery
+        self.recovery_margin = sc.controller.recovery_margin
         self.controller: Controller = self._make_controller(sc.controller.name)
         self.torque_limit = sc.controller.torque_limit
         self.layout = sample_layout(n)
-        self.row = np.zeros(self.layout["qm_delayed"].stop)
+        self.row = np.zeros(row_width(n))
         self.extra_fh = np.zeros(n)
         self.handle_target: np.ndarray | None = None
         self.handle_stiffness = 200.0
@@ -140,13 +161,19 @@ class Simulation:
                     rows[key].append(
                         per_joint(getattr(spec, key), n, f"envelope.{side}_{bound}.{key}")
                     )
-            for key in params:
-                params[key].append(rows[key])
+            for key, values in rows.items():
+                params[key].append(values)
         self.k0, self.k_inf, self.l = (np.asarray(params[key]) for key in ("k0", "k_inf", "l"))
 
     def _make_controller(self, name: str) -> Controller:
         key = resolve_name(name)
-        return REGISTRY[key](self.gains[key], self.n, self.dt)
+        safe = self.recovery != "none"
+        return REGISTRY[key](self.gains[key], self.n, self.dt, safe=safe, inertia=self.inertia)
+
+    @property
+    def recovering_enabled(self) -> bool:
+        """Whether the envelope recovery runs: a barrier law with recovery on."""
+        return self.recovery != "none" and self.controller.uses_barrier
 
     # --- state ----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -162,6 +189,21 @@ class Simulation:
         self.violation_samples = np.zeros(2, dtype=np.int64)
         self.in_violation = np.zeros(2, dtype=bool)
         self.row[:] = 0.0
+        self._reset_recovery()
+        self.recoveries = np.zeros(2, dtype=np.int64)
+        """Recoveries started so far, per side."""
+
+    def _reset_recovery(self) -> None:
+        """The configured envelope in force on both sides; no recovery running."""
+        self.k0_force = self.k0.copy()  # (2 bounds, 2 sides, n): the envelope in force
+        self.t0_force = np.full(self.k0.shape, self.env_t0)
+        self.recovering = np.zeros(2, dtype=bool)
+        """Whether a side's envelope is a re-seeded one (a recovery in force)."""
+        self.recovery_started: list[str | None] = [None, None]
+        """The cause of a recovery that started at the last step, per side (else None)."""
+        self._ages = np.full(2, np.nan)  # last delivered sample ages, per receiving side
+        self._age_jump_t = np.full(2, -np.inf)  # when the delivered delay last jumped
+        self._clipped: np.ndarray = np.zeros(2, dtype=bool)  # torque limit hit at the last step
 
     @property
     def t(self) -> float:
@@ -187,17 +229,10 @@ class Simulation:
         q_d, dq_d, ddq_d = other[:, :n], other[:, n : 2 * n], other[:, 2 * n :]
         e = q - q_d
         de = dq - dq_d
-        kk, dk, ddk = exp_envelope(t - self.env_t0, self.k0, self.k_inf, self.l)  # (8)
-        upper = e > 0.0  # p_j of (9)
-        k_act = np.where(upper, kk[1], kk[0])
-        dk_act = np.where(upper, dk[1], dk[0])
-        ddk_act = np.where(upper, ddk[1], ddk[0])
-        xi, dxi = transformed_error(e, de, k_act, dk_act)  # (10)-(11)
+        kk, dk, ddk = self._envelope_in_force(t)  # (8)
+        inp = self._control_input(t, e, de, q_d, dq_d, ddq_d, kk, dk, ddk)
         needs = self.controller.needs
         nom = self.nominal
-        inp = ControlInput(
-            t, q, dq, self.ddq_sent, q_d, dq_d, ddq_d, e, de, k_act, dk_act, ddk_act, xi, dxi
-        )
         if "M" in needs:
             inp.M = np.stack((nom[0].mass_matrix(q[0]), nom[1].mass_matrix(q[1])))
         if "h" in needs:
@@ -206,8 +241,16 @@ class Simulation:
             )
         if "G" in needs:
             inp.G = np.stack((nom[0].gravity(q[0]), nom[1].gravity(q[1])))
+        if self.recovering_enabled:
+            self._track_delivery(t, ages)
+            if self._recover(inp, t, e, kk):
+                kk, dk, ddk = self._envelope_in_force(t)
+                inp = self._control_input(t, e, de, q_d, dq_d, ddq_d, kk, dk, ddk, inp)
+        xi = inp.xi
         tau = self.controller.torque(inp)
         if self.torque_limit > 0.0:
+            clipped = np.abs(tau) > self.torque_limit
+            self._clipped = np.asarray(clipped.any(axis=1))
             tau = np.clip(tau, -self.torque_limit, self.torque_limit)
         F = np.empty((2, n))
         F[0] = self._human_force(t)
@@ -228,7 +271,8 @@ class Simulation:
         self.in_violation = outside
         np.concatenate(
             ((t,), ages, q.ravel(), dq.ravel(), ddq.ravel(), e.ravel(), de.ravel(),
-             kk[0].ravel(), kk[1].ravel(), xi.ravel(), tau.ravel(), F.ravel(), q_d.ravel()),
+             kk[0].ravel(), kk[1].ravel(), xi.ravel(), tau.ravel(), F.ravel(), q_d.ravel(),
+             self.recovering),
             out=self.row,
         )  # fmt: skip
         self.ddq_sent += self.accel_alpha * (ddq - self.ddq_sent)
@@ -238,6 +282,75 @@ class Simulation:
         self.q = q + dt * self.dq
         self.k = k + 1
         return self.row
+
+    def _envelope_in_force(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """k, k', k'' of (8) of the envelope in force, (2 bounds, 2 sides, n) each."""
+        if self.recovering.any():
+            return exp_envelope(t - self.t0_force, self.k0_force, self.k_inf, self.l)
+        return exp_envelope(t - self.env_t0, self.k0, self.k_inf, self.l)
+
+    def _control_input(
+        self,
+        t: float,
+        e: np.ndarray,
+        de: np.ndarray,
+        q_d: np.ndarray,
+        dq_d: np.ndarray,
+        ddq_d: np.ndarray,
+        kk: np.ndarray,
+        dk: np.ndarray,
+        ddk: np.ndarray,
+        previous: ControlInput | None = None,
+    ) -> ControlInput:
+        """The active bounds (9) and transformed errors (10)-(11) for the controller."""
+        upper = e > 0.0  # p_j of (9)
+        k_act = np.where(upper, kk[1], kk[0])
+        dk_act = np.where(upper, dk[1], dk[0])
+        ddk_act = np.where(upper, ddk[1], ddk[0])
+        xi, dxi = transformed_error(e, de, k_act, dk_act)  # (10)-(11)
+        inp = ControlInput(
+            t, self.q, self.dq, self.ddq_sent, q_d, dq_d, ddq_d, e, de, k_act, dk_act, ddk_act,
+            xi, dxi,
+        )  # fmt: skip
+        if previous is not None:
+            inp.M, inp.h, inp.G = previous.M, previous.h, previous.G
+        return inp
+
+    def _track_delivery(self, t: float, ages: np.ndarray) -> None:
+        """Notice jumps of the delivered delay (more than one step at once), per receiver."""
+        jumped = np.abs(ages - self._ages) > 1.5 * self.dt
+        self._age_jump_t[jumped] = t
+        self._ages = ages.copy()
+
+    def _recover(self, inp: ControlInput, t: float, e: np.ndarray, kk: np.ndarray) -> bool:
+        """Re-seed the envelope of a side at its barrier, hand it back once the error fits
+        the configured one (teleop_live/recovery.py). True if the envelope in force changed."""
+        margin = self.recovery_margin
+        D = 1.0 - np.einsum("sj,sj->s", inp.xi, inp.xi)
+        at_barrier = D <= self.controller.barrier_floor(inp)
+        self.recovery_started = [None, None]
+        changed = False
+        conf = None
+        for side in range(2):
+            if at_barrier[side]:
+                k_a, k_b = reseed_bounds(e[side], kk[0, side], kk[1, side], margin)  # (R1)
+                self.k0_force[0, side], self.k0_force[1, side] = k_a, k_b
+                self.t0_force[:, side] = t
+                if not self.recovering[side]:
+                    self.recovering[side] = True
+                    self.recoveries[side] += 1
+                    jumped = t - self._age_jump_t[side] <= DELAY_WINDOW
+                    self.recovery_started[side] = cause(bool(jumped), bool(self._clipped[side]))
+                changed = True
+            elif self.recovering[side]:
+                if conf is None:
+                    conf = np.asarray(exp_envelope(t - self.env_t0, self.k0, self.k_inf, self.l)[0])
+                if fits(e[side], conf[0, side], conf[1, side], margin):  # (R2)
+                    self.k0_force[:, side] = self.k0[:, side]
+                    self.t0_force[:, side] = self.env_t0
+                    self.recovering[side] = False
+                    changed = True
+        return changed
 
     def _human_force(self, t: float) -> np.ndarray:
         q, dq = self.q[0], self.dq[0]
@@ -302,22 +415,29 @@ class Simulation:
         if gains:
             self.gains[key] = make_gains(key, gains, self.gains[key])
         self.controller = self._make_controller(key)
+        self._reset_recovery()
+
+    def set_recovery(self, method: str, margin: float | None = None) -> None:
+        """Recovery "none" or "reseed" (and its margin); the law is rebuilt (fresh state)."""
+        from teleop_live.recovery import METHODS
+
+        if method not in METHODS:
+            raise ConfigError(f"recovery must be one of {', '.join(METHODS)}, got '{method}'")
+        if margin is not None and not 0.0 < margin < 1.0:
+            raise ConfigError(f"recovery_margin must be in (0, 1), got {margin}")
+        self.recovery = method
+        if margin is not None:
+            self.recovery_margin = float(margin)
+        self.controller = self._make_controller(self.controller.name)
+        self._reset_recovery()
 
     def set_gains(self, gains: dict[str, Any]) -> None:
         """Change the active controller's gains, keeping its adaptive state."""
         key = self.controller.name
         new = make_gains(key, gains, self.gains[key])
         self.gains[key] = new
-        if (
-            getattr(self.controller, "nn", None) is not None
-            and new.neurons != self.controller.gains.neurons
-        ):
+        if not self.controller.set_gains(new):
             self.controller = self._make_controller(key)
-        else:
-            self.controller.gains = new
-            nn = getattr(self.controller, "nn", None)
-            if nn is not None:
-                nn.g = new
 
     def set_envelope(self, **values: float) -> None:
         """New k0/k_inf/l for every bound; the envelope's clock restarts now."""
@@ -329,6 +449,7 @@ class Simulation:
         self.envelope = env
         self._set_envelope_arrays()
         self.env_t0 = self.t
+        self._reset_recovery()
 
     def set_torque_limit(self, value: float) -> None:
         self.torque_limit = float(value)
@@ -345,6 +466,9 @@ class Simulation:
         d["gains"] = {name: to_dict(g) for name, g in self.gains.items()}
         d["controller"]["name"] = self.controller.name
         d["controller"]["torque_limit"] = self.torque_limit
+        d["controller"]["recovery"] = self.recovery
+        d["controller"]["recovery_margin"] = self.recovery_margin
+        d["inertia"] = self.inertia.tolist()
         d["robot"]["urdf_master_path"] = str(sc.urdf_path("master"))
         d["robot"]["urdf_slave_path"] = str(sc.urdf_path("slave"))
         d["models"] = {

@@ -1,0 +1,65 @@
+"""Recovery of the constraint after an excursion: the envelope re-seeded from the error.
+
+Theorem 1 keeps every error inside its envelope only while the law has the authority the
+barrier assumes. A push beyond the torque limit, a delay that jumps, or a step that crosses
+the barrier in discrete time break that assumption, and from outside the envelope (16) has no
+meaning (D <= 0). The method here is the restart of prescribed-performance control: when a
+side's error reaches the barrier (D at or below the floor the sampled loop can integrate,
+:func:`teleop_live.barrier.barrier_floor`), its envelope is re-seeded so that the error sits
+at ||xi|| <= ``margin`` again:
+
+    k_j <- max(k_j(t), sqrt(n) |e_j| / margin)       for both bounds k_a, k_b of joint j   (R1)
+
+and from there decays as (8) does, k(t') = (k_j - k_inf) exp(-l (t' - t)) + k_inf, towards
+the same k_inf at the same rate l. Joints whose bound already holds the error keep their
+envelope exactly ((8) is memoryless). The law stays (16) throughout, now on a feasible
+constraint. The recovery ends once the error fits the configured envelope with the same
+margin, ||e / k_configured|| <= margin (R2); the configured envelope is then in force again.
+
+Why this method: it keeps the barrier law and its Lyapunov function (a restart is a new
+initial condition of Theorem 1, so the finite-time argument applies from there), the band
+in force is explicit at every sample (recordings hold it, so xi = e / k still holds), and it
+needs no second law. A hysteresis switch to (38) outside the envelope was the alternative:
+(38) acts on the raw error with gains chosen for xi, its network's input w = M_o^-1 s differs
+from (16)'s by the factor 1/(k D), so the learned weights do not carry over in either
+direction, and it gives no constraint at all while it is in charge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+METHODS = ("none", "reseed")
+"""``[controller] recovery``: none (the paper's law as written) or reseed (the safe law + (R1))."""
+
+CAUSES = ("delay_change", "saturation", "excursion")
+"""Why a recovery started: the delivered delay jumped in the last DELAY_WINDOW s, the torque
+limit clipped the side's torque at the previous step, or neither (a push, a disturbance)."""
+
+DELAY_WINDOW = 0.25
+"""A recovery that starts within this many seconds of a jump in the delivered delay is
+attributed to the delay change, s."""
+
+
+def reseed_bounds(
+    e: np.ndarray, k_a: np.ndarray, k_b: np.ndarray, margin: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(R1): the re-seeded bounds of one side, (n,) each, from its error and bounds now."""
+    need = np.sqrt(e.size) * np.abs(e) / margin
+    return np.maximum(k_a, need), np.maximum(k_b, need)
+
+
+def fits(e: np.ndarray, k_a: np.ndarray, k_b: np.ndarray, margin: float) -> bool:
+    """(R2): whether ||e / k|| <= margin with the active bound of (9) of one side."""
+    k = np.where(e > 0.0, k_b, k_a)
+    xi = e / k
+    return bool(np.dot(xi, xi) <= margin * margin)
+
+
+def cause(delay_jumped: bool, clipped: bool) -> str:
+    """The cause recorded for a recovery (see :data:`CAUSES`)."""
+    if delay_jumped:
+        return "delay_change"
+    if clipped:
+        return "saturation"
+    return "excursion"
