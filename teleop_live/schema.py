@@ -50,7 +50,10 @@ STATE_SCALARS = (
     "speed",  # commanded speed factor
 )  # fmt: skip
 
-EVENT_KINDS = ("error", "violation", "warning", "info")
+EVENT_KINDS = ("error", "violation", "recovery", "warning", "info")
+
+#: ``[controller] recovery`` methods (teleop_live/recovery.py METHODS, kept equal by a test).
+RECOVERY_METHODS = ("none", "reseed")
 
 
 def key(prefix: str, name: str) -> str:
@@ -84,7 +87,9 @@ COMMANDS: dict[str, str] = {
     "human_force": 'F_h from sliders: {"fh": [n floats, N m]} (added to the scenario force)',
     "handle": 'drag handle: {"active": bool, "target": [x, y, z] m, "stiffness": N/m (opt.)}',
     "delay": 'any of {"T_m", "T_s", "jitter_m", "jitter_s"} (s), {"loss_m", "loss_s"} in [0, 1)',
-    "controller": '{"name": str, "gains": {field: value} (optional)}',
+    "controller": (
+        '{"name": str, "gains": {field: value} (opt.), "recovery": "none"|"reseed" (opt.)}'
+    ),
     "gains": '{"gains": {field: value}} for the active controller',
     "envelope": 'any of {"k0", "k_inf", "l"} (all bounds, both sides)',
     "torque_limit": '{"value": N m, or 0 for none}',
@@ -190,11 +195,18 @@ def parse_command(payload: bytes | bytearray | memoryview | dict[str, Any], n: i
             if name in obj:
                 args[name] = _number(obj, name, 0.0, 0.99)
     elif kind == "controller":
-        _only(obj, {"name", "gains"}, kind)
+        _only(obj, {"name", "gains", "recovery"}, kind)
         if not isinstance(obj.get("name"), str):
             raise CommandError("controller needs name (a string)")
         args["name"] = obj["name"]
         args["gains"] = _gains(obj.get("gains", {}))
+        if "recovery" in obj:
+            if obj["recovery"] not in RECOVERY_METHODS:
+                raise CommandError(
+                    f"recovery must be one of {', '.join(RECOVERY_METHODS)}, "
+                    f"got {obj['recovery']!r}"
+                )
+            args["recovery"] = obj["recovery"]
     elif kind == "gains":
         _only(obj, {"gains"}, kind)
         if "gains" not in obj:

@@ -309,6 +309,8 @@ def test_server_config_is_validated():
 
 def test_leaving_the_envelope_is_a_rate_limited_violation_event(live):
     _, client = live
+    command(client, {"type": "controller", "name": "proposed", "recovery": "none"})
+    info(client, lambda i: i["recovery"]["method"] == "none")
     start = len(client.events)
     command(client, {"type": "envelope", "k0": 0.001, "k_inf": 0.001, "l": 0.0})
     ev = client.event(lambda e: e["kind"] == "violation", timeout=3.0, start=start)
@@ -317,3 +319,20 @@ def test_leaving_the_envelope_is_a_rate_limited_violation_event(live):
     time.sleep(1.5)
     violations = [e for e in client.events[start:] if e["kind"] == "violation"]
     assert len(violations) <= 2 * 3  # at most one a second per side
+
+
+def test_reaching_the_barrier_with_recovery_is_a_recovery_event(live):
+    """The sandbox recovers: a tight envelope re-seeds it (an event naming side and cause,
+    counted in state) instead of leaving it; the recovery ends and the count stays."""
+    _, client = live
+    first = client.state()
+    assert first["recoveries"] == {"m": 0, "s": 0}
+    assert first["recovering"] == {"m": False, "s": False}
+    start = len(client.events)
+    command(client, {"type": "envelope", "k0": 0.002, "k_inf": 0.002, "l": 0.0})
+    ev = client.event(lambda e: e["kind"] == "recovery", timeout=3.0, start=start)
+    assert ev["side"] in ("m", "s") and ev["cause"] in ("delay_change", "saturation", "excursion")
+    assert ev["count"] >= 1 and "envelope re-seeded" in ev["message"]
+    side = ev["side"]
+    state = client.state(lambda m: m["recoveries"][side] >= 1, 2.0)
+    assert state["violations"][side] == 0, "the envelope in force is never left"

@@ -42,7 +42,17 @@ class GainsPanel:
             self.dropdown = server.gui.add_dropdown(
                 "controller", names, initial_value=str(info.get("controller", names[0]))
             )
+            rec = info.get("recovery") or {}
+            methods = [str(m) for m in rec.get("methods") or ("none", "reseed")]
+            self.recovery = server.gui.add_dropdown(
+                "recovery",
+                methods,
+                initial_value=str(rec.get("method", methods[0])),
+                hint="at the barrier: reseed = discrete-time-safe (16) and the envelope "
+                "re-seeded after an excursion; none = (16) as the paper writes it",
+            )
         self.dropdown.on_update(self._on_controller)
+        self.recovery.on_update(self._on_controller)
         self._gains_folder: viser.GuiFolderHandle | None = None
         self.inputs: dict[str, list[viser.GuiNumberHandle]] = {}
         self._shape: tuple[str, tuple[tuple[str, int | None], ...]] | None = None
@@ -50,7 +60,13 @@ class GainsPanel:
 
     def _on_controller(self, _: Any) -> None:
         if not is_quiet():
-            self._send({"type": "controller", "name": self.dropdown.value})
+            self._send(
+                {
+                    "type": "controller",
+                    "name": self.dropdown.value,
+                    "recovery": self.recovery.value,
+                }
+            )
 
     @staticmethod
     def _fields(info: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -63,6 +79,9 @@ class GainsPanel:
             self.dropdown.options = controllers
         if info.get("controller") is not None:
             set_quietly(self.dropdown, str(info["controller"]))
+        rec = info.get("recovery") or {}
+        if rec.get("method") in self.recovery.options:
+            set_quietly(self.recovery, str(rec["method"]))
         fields = self._fields(info)
         shape = (
             str(info.get("controller")),

@@ -1,11 +1,12 @@
 """The status line (simulated time, real-time factor, lag, misses, violations, connection) and
-the two badges shown above it: connection and violations, coloured to be read at a glance."""
+the two badges shown above it: connection and constraint (violations, or a recovery in
+progress), coloured to be read at a glance."""
 
 from __future__ import annotations
 
 from typing import Any, Literal
 
-Color = Literal["green", "red"]
+Color = Literal["green", "red", "orange"]
 
 NOT_CONNECTED = "simulation stopped / not connected"
 WAITING = "waiting for the simulation"
@@ -20,9 +21,14 @@ def connection_badge(state: dict[str, Any] | None, connected: bool) -> tuple[str
 
 
 def violation_badge(state: dict[str, Any] | None) -> tuple[str, Color]:
-    """(label, colour) of the violations badge: red once any envelope was left."""
+    """(label, colour) of the constraint badge: orange while a side recovers (its envelope
+    re-seeded after an excursion), red once any envelope was left, green otherwise."""
     violations = (state or {}).get("violations") or {}
     vm, vs = int(violations.get("m", 0)), int(violations.get("s", 0))
+    recovering = (state or {}).get("recovering") or {}
+    sides = [name for key, name in (("m", "master"), ("s", "slave")) if recovering.get(key)]
+    if sides:
+        return f"recovering: {' and '.join(sides)} (band re-seeded)", "orange"
     if vm or vs:
         return f"VIOLATIONS: master {vm}, slave {vs}", "red"
     return "no violations", "green"
@@ -51,6 +57,12 @@ def format_status(
             f"slave {int(violations.get('s', 0))} · "
             f"deadline misses {state.get('deadline_misses', 0)}"
         )
+        recoveries = state.get("recoveries") or {}
+        if recoveries.get("m") or recoveries.get("s"):
+            lines.append(
+                f"recoveries: master {int(recoveries.get('m', 0))} · "
+                f"slave {int(recoveries.get('s', 0))}"
+            )
         lines.append(f"controller `{state.get('controller', '?')}`")
     if last_event is not None:
         lines.append(f"last {last_event.get('kind', 'event')}: {last_event.get('message', '')}")

@@ -290,6 +290,14 @@ class SimServer:
                 return i
             self.steps += 1
             self._sim_seconds += sim.dt
+            for side, why in enumerate(sim.recovery_started):
+                if why is not None:
+                    self.event(
+                        "recovery",
+                        f"{SIDE_NAMES[side]} error reached its barrier at t = "
+                        f"{sim.t - sim.dt:.3f} s ({why.replace('_', ' ')}); envelope re-seeded",
+                        side=SIDE_KEYS[side], cause=why, count=int(sim.recoveries[side]),
+                    )  # fmt: skip
             rising = sim.in_violation & ~self._prev_violation
             self._prev_violation = sim.in_violation.copy()
             for side in np.flatnonzero(rising):
@@ -345,6 +353,8 @@ class SimServer:
             sim.set_channel(**a)
             return True
         elif kind == "controller":
+            if "recovery" in a:
+                sim.recovery = a["recovery"]
             sim.set_controller(a["name"], a["gains"])
             return True
         elif kind == "gains":
