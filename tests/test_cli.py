@@ -24,6 +24,7 @@ PAPER = (ROOT / "web_config" / "scenarios" / "paper_sim.toml").read_text()
 def _cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "teleop_live", *args],
+        check=False,
         capture_output=True,
         text=True,
         timeout=timeout,
