@@ -44,21 +44,36 @@ off and viser always turns scaling off)
       through the chosen pixel (and a few pixels around it) is the wanted one, and the element
       at that pixel is the canvas.
     * Hovered, a part turns yellow (``#ffff40``): :func:`hover_color` reads it back, a
-      check of the projection that needs nothing from the server.
+      check of the projection that needs nothing from the server. drei clears a hover only on
+      a pointer move, so a gizmo that jumps back on release stays yellow until the pointer
+      moves.
+    * The gizmo's axes are the world's (the dashboard never rotates it). From the dashboard's
+      initial camera the zx slider (the planar arm's plane) and the three arrows are clear;
+      the xy and yz sliders are seen nearly edge-on or overlap an arrow, and
+      :func:`grab_point` refuses them.
+
+    These sizes are drei's source (``src/web/pivotControls``: ``AxisArrow``, ``PlaneSlider``);
+    viser 1.1.1 ships drei 10 inside a compressed bundle, so they are checked here by use: the
+    hover highlight appears where projected, and a slider drag commands the displacement
+    asked for to 1e-7 m.
 
 Typical use::
 
     cam = dash.server.initial_camera
     view = camera_view(page, wait_client(dash.server), position=cam.position, look_at=cam.look_at)
-    origin = dash.handle.gizmo.position          # world frame, m
+    origin = wait_gizmo_still(dash)              # world frame, m
     drag = drag_gizmo(page, view, origin, "zx", metres=(0.10, 0.0, 0.05), steps=10, hold_s=0.3)
     ...                                          # the button is still down: F_h is applied
     drag.release()                               # mouse up: F_h returns to zero
 
 The gizmo follows the end effector whenever it is not dragged, so ``origin`` must be read just
-before grabbing it and the arm should be still then (a moving arm moves the target under the
-pointer). The camera must not move during a drag (:func:`camera_view` waits for it to settle;
-nothing here orbits it).
+before grabbing it and the arm must be still then (a moving arm moves the target under the
+pointer): pause a live simulation, grab, resume (:func:`wait_gizmo_still`). The camera must
+not move during a drag (:func:`camera_view` waits for it to settle; nothing here orbits it).
+
+Timing: the browser sends drag updates at most every 50 ms and the dashboard at most
+``[handle] rate`` a second, holding back a faster one until its slot; a release drops a target
+still held back. Rest (``hold_s``) before releasing when the last target matters.
 """
 
 from __future__ import annotations
@@ -650,24 +665,31 @@ def drag_gizmo(
     return drag
 
 
-# --- a still fake simulation ----------------------------------------------------------------
+# --- the dashboard's side -------------------------------------------------------------------
 
 
-def still_fake_sim(session: Any, prefix: str, t: float = 0.0, rate: float = 60.0) -> Any:
-    """A :class:`test_dashboard_support.FakeSim` whose arms hold the pose of time ``t``
-    (the plain fake moves them), so the gizmo stays where it was projected."""
-    from test_dashboard_support import FakeSim, make_state
+def wait_gizmo_still(dashboard: Any, still_s: float = 0.3, timeout: float = 20.0) -> np.ndarray:
+    """The gizmo's world position (m) once it sits on the master's end effector and has not
+    moved for ``still_s``: read it right before :func:`drag_gizmo`.
 
-    from teleop_live import schema
-
-    class StillFakeSim(FakeSim):
-        def _run(self) -> None:
-            seq = 0
-            while not self._stop.wait(1.0 / self.rate):
-                if self._publishing.is_set():
-                    seq += 1
-                    msg = make_state(seq, t, self.violations)
-                    msg["t"] = seq / self.rate
-                    self._state_pub.put(schema.encode(msg))
-
-    return StillFakeSim(session, prefix, rate)
+    A live simulation keeps the arm moving (the gizmo follows it at the scene rate), so pause
+    it first (``{"type": "pause"}``), grab, then resume: while dragged the gizmo no longer
+    follows the arm, and the handle command is applied once the simulation runs again.
+    """
+    deadline = time.monotonic() + timeout
+    last: np.ndarray | None = None
+    since = time.monotonic()
+    while True:
+        handle, scene = dashboard.handle, dashboard.scene
+        if handle is not None and scene is not None:
+            now = np.array(handle.gizmo.position, dtype=float)
+            on_ee = np.allclose(now, scene.ee_world["master"], atol=1e-9)
+            if last is None or not on_ee or not np.allclose(now, last, atol=1e-9):
+                last, since = now, time.monotonic()
+            elif time.monotonic() - since >= still_s:
+                return now
+        if time.monotonic() > deadline:
+            raise AssertionError(
+                f"the gizmo did not come to rest on the end effector in {timeout} s"
+            )
+        time.sleep(0.02)
