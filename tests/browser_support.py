@@ -98,6 +98,9 @@ CHROMIUM_ARGS = [
     "--no-first-run",
 ]
 VIEWPORT = {"width": 1280, "height": 800}
+#: Timeout of each screenshot, ms. A software-rendering page on a loaded machine can stall for
+#: half a minute (seen here with the load at 7 per core); Playwright's default is 30 s.
+SCREENSHOT_TIMEOUT_MS = 90_000
 
 #: drei's colours: the x, y, z arrows (and the yz, zx, xy sliders), and any hovered part.
 AXIS_COLORS = {"x": (0xFF, 0x20, 0x60), "y": (0x20, 0xDF, 0x80), "z": (0x20, 0x80, 0xFF)}
@@ -126,8 +129,8 @@ def launch_chromium(playwright: Any) -> Any:
 def open_dashboard(browser: Any, url: str, viewport: dict[str, int] | None = None) -> Any:
     """A new page on the dashboard with the 3D canvas up and the software-WebGL toast closed."""
     page = browser.new_page(viewport=viewport or VIEWPORT)
-    page.goto(url)
-    page.wait_for_selector("canvas", timeout=20_000)
+    page.goto(url, timeout=60_000)
+    page.wait_for_selector("canvas", timeout=60_000)
     dismiss_toasts(page)
     return page
 
@@ -150,7 +153,7 @@ def dismiss_toasts(page: Any, timeout: float = 3.0) -> None:
 
 
 def wait_client(
-    server: viser.ViserServer, exclude: Sequence[int] = (), timeout: float = 10.0
+    server: viser.ViserServer, exclude: Sequence[int] = (), timeout: float = 30.0
 ) -> viser.ClientHandle:
     """The browser connected to ``server`` (not in ``exclude``) once it has reported a camera."""
     deadline = time.monotonic() + timeout
@@ -244,7 +247,7 @@ def camera_view(
     look_at: Sequence[float] | None = None,
     atol: float = 1e-4,
     settle_s: float = 0.3,
-    timeout: float = 20.0,
+    timeout: float = 60.0,
 ) -> CameraView:
     """The camera ``client`` reports, once it is at rest (and, if given, at ``position``
     looking at ``look_at``), with the canvas box read at the same time.
@@ -458,7 +461,7 @@ def pixel_color(page: Any, pixel: Sequence[float], radius: int = 1) -> tuple[int
 
     x, y = round(float(pixel[0])), round(float(pixel[1]))
     clip = {"x": x - radius, "y": y - radius, "width": 2 * radius + 1, "height": 2 * radius + 1}
-    png = page.screenshot(clip=clip)
+    png = page.screenshot(clip=clip, timeout=SCREENSHOT_TIMEOUT_MS)
     arr = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).reshape(-1, 3)
     med = np.median(arr, axis=0)
     return (int(med[0]), int(med[1]), int(med[2]))

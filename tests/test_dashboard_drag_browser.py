@@ -27,6 +27,7 @@ import zenoh
 from browser_support import (
     CHROMIUM,
     HOVERED_COLOR,
+    SCREENSHOT_TIMEOUT_MS,
     CameraView,
     GizmoDrag,
     camera_view,
@@ -148,7 +149,8 @@ def _closeup(page: Any, view: CameraView, world: np.ndarray, path: Path, half: i
     left, top, width, height = view.rect
     x0 = int(min(max(x - half, left), left + width - 2 * half))
     y0 = int(min(max(y - half, top), top + height - 2 * half))
-    page.screenshot(path=str(path), clip={"x": x0, "y": y0, "width": 2 * half, "height": 2 * half})
+    clip = {"x": x0, "y": y0, "width": 2 * half, "height": 2 * half}
+    page.screenshot(path=str(path), clip=clip, timeout=SCREENSHOT_TIMEOUT_MS)
     image = Image.open(path)
     image.resize((image.width * 3, image.height * 3), Image.Resampling.NEAREST).save(path)
 
@@ -189,7 +191,7 @@ def test_drag_plane_slider_moves_the_target_by_the_drag(rig: Rig, tmp_path: Path
         assert np.allclose(drag.offset, wanted, atol=1e-9)  # a slider drag is exact
         cmds = rig.wait_target(since, start_target + wanted, tol=1e-3)
         shot = tmp_path / "drag.png"
-        rig.page.screenshot(path=str(shot))
+        rig.page.screenshot(path=str(shot), timeout=SCREENSHOT_TIMEOUT_MS)
         shutil.copy(shot, HUMAN_SCREENSHOT)
         _closeup(rig.page, view, origin + 0.5 * wanted, HUMAN_CLOSEUP)
         # The camera stayed put: the projection used for the drag still holds.
@@ -251,7 +253,7 @@ def test_held_handle_applies_fh_and_release_removes_it(rig: Rig) -> None:
         fh = np.array(pulled["fh_cart"])
         assert fh @ wanted > 0.0 and abs(fh[1]) < 1e-9, fh
         rig.page.wait_for_timeout(300)  # the F_h arrow drawn
-        rig.page.screenshot(path=str(HUMAN_FH_SCREENSHOT))
+        rig.page.screenshot(path=str(HUMAN_FH_SCREENSHOT), timeout=SCREENSHOT_TIMEOUT_MS)
     rig.wait_handle(since, lambda c: not c["active"])
     # Released: F_h from the handle is zero again.
     rig.plain.state(
