@@ -5,13 +5,22 @@ receiver of direction d is handed the sample of step
 
     j_k = min(max(c_k, j_{k-1}), n_k)     (j_k = min(j_{k-1}, n_k) if the packet is lost)
 
-where n_k = floor((t_k - T(t_k)) / dt) is the sample the configured delay T(t_k) names, and
-c_k = floor((t_k - T(t_k) - J u_k) / dt) the one a jitter J u_k (u_k ~ U[0, 1)) lets through.
-So: with no jitter and no loss the delivered delay is the configured delay rounded up to a
-step (a zero delay still delivers the previous step: the loop is sampled); jitter only ever
-adds delay and never reorders; a lost packet holds the last sample; a delay change takes
-effect at once and delivers exactly what the new delay implies. Samples before t = 0 are
-the initial state at rest.
+where n_k = floor((t_k - T_k) / dt) is the sample the delay T_k names, and
+c_k = floor((t_k - T_k - J u_k) / dt) the one a jitter J u_k (u_k ~ U[0, 1)) lets through.
+
+T_k follows the configured delay T(t_k) (a constant, a sine, a random walk, or a live
+change) the way a playout buffer does, at a bounded rate r = ``max_delay_rate``:
+
+    T_k = T_{k-1} + clip(T(t_k) - T_{k-1}, -r dt, r dt)          (T_0 = T(0))
+
+so a longer delay plays the history slower (1 - r) and a shorter one faster (1 + r), and
+since r < 1 the delivered index never goes back. r = 0 means no slew: T_k = T(t_k), a change
+takes effect at once (the old behaviour, kept for experiments).
+
+So: with no jitter and no loss the delivered delay is T_k rounded up to a step (a zero delay
+still delivers the previous step: the loop is sampled); jitter only ever adds delay and never
+reorders; a lost packet holds the last sample. Samples before t = 0 are the initial state at
+rest.
 """
 
 from __future__ import annotations
@@ -117,6 +126,7 @@ class Channel:
         loss: tuple[float, float] = (0.0, 0.0),
         max_delay: float = 5.0,
         seed: int = 0,
+        max_rate: tuple[float, float] = (0.0, 0.0),
     ) -> None:
         self.n, self.dt = n, dt
         self.max_delay = max_delay
@@ -130,6 +140,8 @@ class Channel:
         self.delays = [Delay(delays[0], self._rng), Delay(delays[1], self._rng)]
         self.jitter = list(jitter)
         self.loss = list(loss)
+        self.max_rate = list(max_rate)
+        """Largest |dT/dt| of the delay each direction delivers (0: follow at once)."""
         self._last = [-1, -1]  # last delivered step index per direction
         self.reset()
 
@@ -139,9 +151,26 @@ class Channel:
             d.rng = self._rng
             d.reset()
         self._last = [-(10**9), -(10**9)]
+        self.slewed: list[float | None] = [None, None]
+        """T_k per direction: the delay being delivered, s (None before the first step)."""
+        self.target = [0.0, 0.0]
+        """T(t_k) per direction: the configured delay it slews towards, s."""
 
     def set_delay(self, direction: int, spec: DelaySpec) -> None:
+        """A new delay profile; the delivered delay slews to it from where it is."""
         self.delays[direction] = Delay(spec, self._rng)
+
+    def _slew(self, direction: int, T: float) -> float:
+        self.target[direction] = T
+        prev = self.slewed[direction]
+        rate = self.max_rate[direction]
+        if prev is None or rate <= 0.0:
+            self.slewed[direction] = T
+            return T
+        limit = rate * self.dt
+        T = prev + min(max(T - prev, -limit), limit)
+        self.slewed[direction] = T
+        return T
 
     def push(self, k: int, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> None:
         """Store step k's sample of both arms ((2, n) each)."""
@@ -167,7 +196,7 @@ class Channel:
         return out, ages
 
     def _index(self, direction: int, k: int, t: float) -> int:
-        T = min(max(self.delays[direction].at(t), 0.0), self.max_delay)
+        T = self._slew(direction, min(max(self.delays[direction].at(t), 0.0), self.max_delay))
         # The sample the configured delay names; a tolerance keeps exact multiples exact.
         nominal = min(k - 1, math.floor((t - T) / self.dt + 1e-9))
         nominal = max(nominal, k - self.capacity + 1)

@@ -131,6 +131,11 @@ class ChannelSection:
     """Probability that a slave-to-master sample is lost."""
     max_delay: float = 5.0
     """Longest delay the channel keeps history for, s."""
+    max_delay_rate: tuple[float, ...] = (0.2,)
+    """Largest rate at which the delivered delay follows a change, s/s, in [0, 0.99]: one
+    value for both directions or [T_m, T_s]. 0: a change takes effect at once. The default
+    is the largest rate at which the sandbox keeps its constraint under live changes
+    (README, "Choices and findings")."""
     accel_cutoff: float = 0.0
     """Cut-off of the first-order low-pass on the q'' each arm sends (and feeds its own NN),
     Hz; 0 (the default, as the paper writes it) sends the raw plant acceleration. A filter
@@ -143,6 +148,9 @@ class ChannelSection:
         in_range("loss_m", self.loss_m, 0.0, 1.0, open_hi=True)
         in_range("loss_s", self.loss_s, 0.0, 1.0, open_hi=True)
         in_range("max_delay", self.max_delay, 0.0, 60.0, open_lo=True)
+        check(len(self.max_delay_rate) in (1, 2), "max_delay_rate", "must have 1 or 2 values")
+        for v in self.max_delay_rate:
+            in_range("max_delay_rate", v, 0.0, 0.99)
         for name in ("T_m", "T_s"):
             spec: DelaySpec = getattr(self, name)
             jitter = self.jitter_m if name == "T_m" else self.jitter_s

@@ -111,6 +111,7 @@ class Simulation:
         self.channel = Channel(
             n, self.dt, self.q0, (ch.T_m, ch.T_s), (ch.jitter_m, ch.jitter_s),
             (ch.loss_m, ch.loss_s), ch.max_delay, sc.sim.seed,
+            tuple(per_joint(ch.max_delay_rate, 2, "channel.max_delay_rate")),
         )  # fmt: skip
         fc = ch.accel_cutoff
         self.accel_alpha = 1.0 if fc <= 0 else self.dt / (self.dt + 1.0 / (2.0 * np.pi * fc))
@@ -317,10 +318,11 @@ class Simulation:
         return inp
 
     def _track_delivery(self, t: float, ages: np.ndarray) -> None:
-        """Notice jumps of the delivered delay (more than one step at once), per receiver."""
-        jumped = np.abs(ages - self._ages) > 1.5 * self.dt
-        self._age_jump_t[jumped] = t
-        self._ages = ages.copy()
+        """Notice changes of the delivered delay (by more than two steps since the last one
+        noticed, at once or while slewing), per receiver."""
+        moved = ~(np.abs(ages - self._ages) <= 2.0 * self.dt)  # the first call (NaN) too
+        self._age_jump_t[moved & np.isfinite(self._ages)] = t
+        self._ages[moved] = ages[moved]
 
     def _recover(self, inp: ControlInput, t: float, e: np.ndarray, kk: np.ndarray) -> bool:
         """Re-seed the envelope of a side at its barrier, hand it back once the error fits
@@ -395,9 +397,15 @@ class Simulation:
             self.fh_cart = np.zeros(3)
 
     def set_channel(self, **values: float) -> None:
-        """Constant delays T_m/T_s, jitter_m/jitter_s, loss_m/loss_s (any subset)."""
+        """Constant delays T_m/T_s, jitter_m/jitter_s, loss_m/loss_s, max_delay_rate (both
+        directions; s/s in [0, 0.99]) (any subset). A new delay is reached at that rate."""
         ch = self.channel
         for key, value in values.items():
+            if key == "max_delay_rate":
+                if not 0.0 <= value <= 0.99:
+                    raise ConfigError(f"max_delay_rate must be in [0, 0.99] s/s, got {value}")
+                ch.max_rate = [float(value), float(value)]
+                continue
             if key in ("T_m", "T_s"):
                 if not 0.0 <= value <= ch.max_delay:
                     raise ConfigError(f"{key} must be in [0, {ch.max_delay}] s, got {value}")

@@ -113,5 +113,11 @@ def test_recording_error_is_rebuilt_from_own_history(tmp_path, T_s):
     qm_then = np.where((idx >= 0)[:, None], a["qm"][np.clip(idx, 0, None)], a["qm"][0])
     np.testing.assert_allclose(a["es"], a["qs"] - qm_then, atol=1e-12)
     if T_s.kind == "sine":
+        # The delivered delay is the configured one slewed at max_delay_rate, to one step.
         T_cfg = 0.3 + 0.1 * np.sin(2 * np.pi * 0.7 * t)
-        assert np.abs(a["Ts"] - T_cfg).max() <= dt + 1e-9
+        rate = meta["channel"]["max_delay_rate"][-1]
+        T_del = T_cfg.copy()
+        for k in range(1, t.size):
+            T_del[k] = T_del[k - 1] + np.clip(T_cfg[k] - T_del[k - 1], -rate * dt, rate * dt)
+        assert np.abs(a["Ts"] - T_del).max() <= dt + 1e-9
+        assert np.abs(a["Ts"] - T_cfg).max() > 10 * dt  # 0.44 s/s of sine: the slew shows
