@@ -175,3 +175,27 @@ def test_default_gains_on_other_arms_do_not_diverge(tmp_path: Path, label, mass,
     for side in ("m", "s"):
         assert np.isfinite(a[f"tau{side}"]).all()
         assert (np.abs(a[f"xi{side}"][-1]) < 1.0).all()
+
+
+@pytest.mark.parametrize("torque_limit", [30.0, 0.0])
+@pytest.mark.parametrize("K1", [10.0, 20.0, 50.0, 200.0])
+def test_paper_sim_over_K1_never_diverges_and_ends_inside(K1, torque_limit):
+    """paper_sim with recovery on, K1 from 10 to 200, with and without the torque limit (the
+    paper's law as written collapses or diverges at K1 <= 60)."""
+    from teleop_live.controllers import make_gains
+
+    sc = load_scenario("paper_sim")
+    gains = make_gains("proposed", {"K1": K1}, sc.gains_for("proposed"))
+    sc = dataclasses.replace(
+        sc,
+        gains={**sc.gains, "proposed": gains},
+        controller=dataclasses.replace(sc.controller, torque_limit=torque_limit, recovery="reseed"),
+    )
+    sim, rec, err = simulate(sc)
+    assert err is None
+    a = rec.arrays()
+    assert a["t"][-1] == pytest.approx(sc.sim.duration - sc.sim.dt)
+    for side in ("m", "s"):
+        assert (np.abs(a[f"xi{side}"]) < 1.0).all()
+        assert (np.abs(a[f"xi{side}"][-1]) < 1.0).all()
+        assert configured_xi(a, sc, side)[-1] < 1.0
