@@ -44,6 +44,7 @@ STATE_VECTORS = (
 STATE_SCALARS = (
     "t",  # simulated time, s
     "Tm", "Ts",  # delays in force (age of the delivered sample), s
+    "Tm_set", "Ts_set",  # the configured delays the delivered ones slew towards, s
     "xi_norm_m", "xi_norm_s",  # ||xi|| per side
     "rtf",  # real-time factor over the last second
     "lag",  # wall time minus simulated time (speed-corrected), s
@@ -86,7 +87,10 @@ class CommandError(ValueError):
 COMMANDS: dict[str, str] = {
     "human_force": 'F_h from sliders: {"fh": [n floats, N m]} (added to the scenario force)',
     "handle": 'drag handle: {"active": bool, "target": [x, y, z] m, "stiffness": N/m (opt.)}',
-    "delay": 'any of {"T_m", "T_s", "jitter_m", "jitter_s"} (s), {"loss_m", "loss_s"} in [0, 1)',
+    "delay": (
+        'any of {"T_m", "T_s", "jitter_m", "jitter_s"} (s), {"loss_m", "loss_s"} in [0, 1), '
+        '{"max_delay_rate"} in [0, 0.99] s/s'
+    ),
     "controller": (
         '{"name": str, "gains": {field: value} (opt.), "recovery": "none"|"reseed" (opt.)}'
     ),
@@ -184,14 +188,14 @@ def parse_command(payload: bytes | bytearray | memoryview | dict[str, Any], n: i
         if "stiffness" in obj:
             args["stiffness"] = _number(obj, "stiffness", 0.0, 1e4, lo_open=True)
     elif kind == "delay":
-        fields = {"T_m", "T_s", "jitter_m", "jitter_s", "loss_m", "loss_s"}
+        fields = {"T_m", "T_s", "jitter_m", "jitter_s", "loss_m", "loss_s", "max_delay_rate"}
         _only(obj, fields, kind)
         if not fields & set(obj):
             raise CommandError("delay needs at least one of " + ", ".join(sorted(fields)))
         for name in ("T_m", "T_s", "jitter_m", "jitter_s"):
             if name in obj:
                 args[name] = _number(obj, name, 0.0, MAX_DELAY)
-        for name in ("loss_m", "loss_s"):
+        for name in ("loss_m", "loss_s", "max_delay_rate"):
             if name in obj:
                 args[name] = _number(obj, name, 0.0, 0.99)
     elif kind == "controller":

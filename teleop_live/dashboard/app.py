@@ -241,6 +241,8 @@ class Dashboard:
                     self.plots.update(rows_history)
                     next_plot = now + 1.0 / cfg.plot_rate
                 if now >= next_status:
+                    if state is not None and self.panel is not None:
+                        self.panel.show_state(state)
                     text = format_status(state, connected, self.info is not None, event)
                     if text != last_status:
                         self.status.content = text

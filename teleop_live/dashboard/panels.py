@@ -26,6 +26,7 @@ DELAY_FIELDS = {
     "jitter_s": ("jitter_s (s)", JITTER_MAX),
     "loss_m": ("loss_m", 0.99),
     "loss_s": ("loss_s", 0.99),
+    "max_delay_rate": ("max delay rate (s/s)", 0.99),
 }
 #: envelope field -> (label, min, max), eq. (8)-(11) of the paper
 ENVELOPE_FIELDS = {
@@ -81,6 +82,7 @@ class ControlPanel:
                     )
                 )
                 self.delays[name] = slider
+            self.delivered = gui.add_markdown("delivered: -")
 
         with self._folder(gui, "Human force F_h", order + 2):
             names = list(info.get("joint_names") or [f"joint{j + 1}" for j in range(self.n)])
@@ -166,6 +168,21 @@ class ControlPanel:
             self.scenario.options = presets
         if info.get("scenario") in presets:
             set_quietly(self.scenario, info["scenario"])
+
+    def show_state(self, state: dict[str, Any]) -> None:
+        """The delays being delivered (they slew towards the sliders' settings)."""
+        parts = []
+        for key, name in (("Tm", "T_m"), ("Ts", "T_s")):
+            got, want = state.get(key), state.get(f"{key}_set")
+            if got is None:
+                continue
+            text = f"{name} {float(got):.3f} s"
+            if want is not None and abs(float(want) - float(got)) > 0.0015:
+                text += f" → {float(want):.3f} s"
+            parts.append(text)
+        content = "delivered: " + (" · ".join(parts) if parts else "-")
+        if self.delivered.content != content:
+            self.delivered.content = content
 
     def remove(self) -> None:
         """Remove every folder."""

@@ -95,6 +95,7 @@ def build_info(sim: Simulation, speed: float) -> dict[str, Any]:
             "jitter_s": float(ch.jitter[1]),
             "loss_m": float(ch.loss[0]),
             "loss_s": float(ch.loss[1]),
+            "max_delay_rate": float(max(ch.max_rate)),
         },
         "envelope": {
             "k0": float(sim.envelope.k0[0]),
@@ -153,6 +154,8 @@ def build_state(sim: Simulation, status: LoopStatus) -> dict[str, Any]:
         "t": float(s["t"][0]),
         "Tm": float(s["Tm"][0]),
         "Ts": float(s["Ts"][0]),
+        "Tm_set": float(sim.channel.target[0]),
+        "Ts_set": float(sim.channel.target[1]),
         "xi_norm_m": float(np.linalg.norm(s["xim"])),
         "xi_norm_s": float(np.linalg.norm(s["xis"])),
         "rtf": float(status.rtf),
