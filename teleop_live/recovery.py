@@ -13,8 +13,10 @@ at ||xi|| <= ``margin`` again:
 and from there decays as (8) does, k(t') = (k_j - k_inf) exp(-l (t' - t)) + k_inf, towards
 the same k_inf at the same rate l. Joints whose bound already holds the error keep their
 envelope exactly ((8) is memoryless). The law stays (16) throughout, now on a feasible
-constraint. The recovery ends once the error fits the configured envelope with the same
-margin, ||e / k_configured|| <= margin (R2); the configured envelope is then in force again.
+constraint. The recovery ends once the error fits the configured envelope again with room,
+||e / k_configured|| <= (1 + margin) / 2 (R2), 0.75 at the default margin: a band between the
+re-seed (at the barrier) and the hand-back, so the two do not chatter, and D >= 0.44 on the
+configured envelope when it is in force again.
 
 Why this method: it keeps the barrier law and its Lyapunov function (a restart is a new
 initial condition of Theorem 1, so the finite-time argument applies from there), the band
@@ -49,11 +51,17 @@ def reseed_bounds(
     return np.maximum(k_a, need), np.maximum(k_b, need)
 
 
+def hand_back(margin: float) -> float:
+    """The ||xi|| on the configured envelope below which a recovery ends, (1 + margin) / 2."""
+    return 0.5 * (1.0 + margin)
+
+
 def fits(e: np.ndarray, k_a: np.ndarray, k_b: np.ndarray, margin: float) -> bool:
-    """(R2): whether ||e / k|| <= margin with the active bound of (9) of one side."""
+    """(R2): whether ||e / k|| <= hand_back(margin) with the active bound of (9) of one side."""
     k = np.where(e > 0.0, k_b, k_a)
     xi = e / k
-    return bool(np.dot(xi, xi) <= margin * margin)
+    limit = hand_back(margin)
+    return bool(np.dot(xi, xi) <= limit * limit)
 
 
 def cause(delay_jumped: bool, clipped: bool) -> str:

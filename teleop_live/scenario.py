@@ -222,8 +222,8 @@ class ControllerSection:
     (16), and the envelope re-seeded from the error after an excursion, see
     teleop_live/recovery.py) or "none" (the paper's (16) as written, for the reproduction)."""
     recovery_margin: float = 0.5
-    """||xi|| a recovery re-seeds the envelope to, and must fall below on the configured
-    envelope to end, in (0, 1)."""
+    """||xi|| a recovery re-seeds the envelope to, in (0, 1); the recovery ends once ||xi||
+    on the configured envelope is below (1 + margin) / 2."""
 
     def __post_init__(self) -> None:
         from teleop_live.controllers import resolve_name

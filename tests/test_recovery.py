@@ -77,6 +77,9 @@ def test_reseed_puts_the_error_at_the_margin_and_keeps_other_joints():
     assert np.linalg.norm(xi) <= 0.5 + 1e-12
     assert fits(e, a, b, 0.5)
     assert not fits(e, k_a, k_b, 0.5)
+    # the hand-back is at ||xi|| = 0.75 for a margin of 0.5
+    assert fits(np.array([0.074, 0.0]), np.full(2, 0.1), np.full(2, 0.1), 0.5)
+    assert not fits(np.array([0.076, 0.0]), np.full(2, 0.1), np.full(2, 0.1), 0.5)
 
 
 def test_cause_order():
