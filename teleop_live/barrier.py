@@ -49,6 +49,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from teleop_live.numerics import rowdot
+
 C_VELOCITY = 0.5
 """Largest dt times the velocity gain of the barrier and reaching terms."""
 C_POSITION = 0.5
@@ -67,9 +69,9 @@ def barrier_floor(
     ``xi``, ``dxi``, ``s`` and ``dl`` = lambda'(xi) are (2, n). Above the returned value the
     sampled loop's gains satisfy a <= C_VELOCITY, b <= C_POSITION (module docstring).
     """
-    xx = np.einsum("sj,sj->s", xi, dxi)  # xi^T xi'
-    xs = np.einsum("sj,sj->s", xi, s)  # xi^T s
-    vs = np.abs(np.einsum("sj,sj->s", dxi, s))  # |xi'^T s|
+    xx = rowdot(xi, dxi)  # xi^T xi'
+    xs = rowdot(xi, s)  # xi^T s
+    vs = np.abs(rowdot(dxi, s))  # |xi'^T s|
     dl_max = dl.max(axis=1)
     # Velocity: dt (K1 + lambda'_max + B / D) <= C_VELOCITY.
     B = np.maximum(np.abs(xx), np.abs(xx + xs))
@@ -91,8 +93,8 @@ def velocity_gain(
 ) -> np.ndarray:
     """Upper bound of the velocity gain of (16) without the robust term, 1/s, (2,):
     K1 + lambda'_max + max(|xi^T xi'|, |xi^T xi' + xi^T s|) / D."""
-    xx = np.einsum("sj,sj->s", xi, dxi)
-    xs = np.einsum("sj,sj->s", xi, s)
+    xx = rowdot(xi, dxi)
+    xs = rowdot(xi, s)
     B = np.maximum(np.abs(xx), np.abs(xx + xs))
     return K1 + dl.max(axis=1) + B / D
 

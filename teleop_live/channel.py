@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from teleop_live.config import check, in_range, non_negative
+from teleop_live.state import BLOCK, Layout, RandomStream
 
 
 @dataclass(frozen=True)
@@ -79,33 +80,44 @@ class DelaySpec:
         return self.value
 
 
-class Delay:
-    """A running delay profile. ``at(t)`` must be called with non-decreasing t."""
+def delay_at(spec: DelaySpec, t: float, walk: np.ndarray, walk_t: np.ndarray, d: int,
+             normal) -> float:  # fmt: skip
+    """T(t) of ``spec`` for direction ``d``; a random walk advances ``walk[d]`` (in place)
+    from ``walk_t[d]`` to t with one draw of ``normal()``. Call with non-decreasing t."""
+    if spec.kind == "constant":
+        return spec.value
+    if spec.kind == "sine":
+        return spec.value + spec.amplitude * math.sin(2.0 * math.pi * spec.frequency * t)
+    step = t - walk_t[d]
+    if step > 0.0:
+        x = walk[d] + spec.step * math.sqrt(step) * normal()
+        # Reflect at the bounds: the walk stays in [lower, upper].
+        span = spec.upper - spec.lower
+        x = (x - spec.lower) % (2.0 * span)
+        walk[d] = spec.lower + (x if x <= span else 2.0 * span - x)
+        walk_t[d] = t
+    return float(walk[d])
 
-    def __init__(self, spec: DelaySpec, rng: np.random.Generator) -> None:
-        self.spec = spec
-        self.rng = rng
-        self.reset()
 
-    def reset(self) -> None:
-        self._walk = self.spec.value
-        self._t = 0.0
+#: The channel's state blocks: name -> shape, for n joints and a history of ``capacity``.
+def state_blocks(n: int, capacity: int) -> list[tuple[str, tuple[int, ...]]]:
+    return [
+        ("ring", (capacity, 2, 3 * n)),  # samples [q, q', q''] of both arms by step
+        ("slewed", (2,)),  # T_k per direction (NaN before the first step)
+        ("target", (2,)),  # T(t_k) per direction
+        ("walk", (2,)),  # random-walk value per direction
+        ("walk_t", (2,)),  # time of the walk's last step
+        ("rand_u", (BLOCK,)),  # RandomStream blocks: uniforms
+        ("rand_z", (BLOCK,)),  # and normals
+    ]
 
-    def at(self, t: float) -> float:
-        s = self.spec
-        if s.kind == "constant":
-            return s.value
-        if s.kind == "sine":
-            return s.value + s.amplitude * math.sin(2.0 * math.pi * s.frequency * t)
-        dt = t - self._t
-        if dt > 0.0:
-            self._walk += s.step * math.sqrt(dt) * float(self.rng.standard_normal())
-            # Reflect at the bounds: the walk stays in [lower, upper].
-            span = s.upper - s.lower
-            x = (self._walk - s.lower) % (2.0 * span)
-            self._walk = s.lower + (x if x <= span else 2.0 * span - x)
-            self._t = t
-        return self._walk
+
+INT_BLOCKS: list[tuple[str, tuple[int, ...]]] = [
+    ("last", (2,)),  # last delivered step index per direction
+    ("rand", (2,)),  # RandomStream indices
+]
+NEVER = -(10**9)
+"""``last`` before anything was delivered."""
 
 
 class Channel:
@@ -114,6 +126,9 @@ class Channel:
     Direction 0 carries the master to the slave (delay T_m), direction 1 the slave to the
     master (delay T_s). ``push`` stores step k's sample of both arms; ``deliver`` returns, for
     step k, the (q, q', q'') each side receives and the age of that sample.
+
+    The running state lives in ``floats`` and ``ints`` (views of the simulation's state
+    arrays, see :mod:`teleop_live.state`; a standalone channel allocates its own).
     """
 
     def __init__(
@@ -127,44 +142,54 @@ class Channel:
         max_delay: float = 5.0,
         seed: int = 0,
         max_rate: tuple[float, float] = (0.0, 0.0),
+        floats: dict[str, np.ndarray] | None = None,
+        ints: dict[str, np.ndarray] | None = None,
     ) -> None:
         self.n, self.dt = n, dt
         self.max_delay = max_delay
-        self.capacity = int(math.ceil(max_delay / dt)) + 4
-        self._rng = np.random.default_rng(seed)
-        self._seed = seed
+        self.capacity = capacity(max_delay, dt)
+        if floats is None or ints is None:
+            f, i = Layout(state_blocks(n, self.capacity)), Layout(INT_BLOCKS)
+            floats, ints = f.views(np.zeros(f.size)), i.views(np.zeros(i.size, np.int64))
+        self.ring = floats["ring"]
+        self.slewed = floats["slewed"]
+        """T_k per direction: the delay being delivered, s (NaN before the first step)."""
+        self.target = floats["target"]
+        """T(t_k) per direction: the configured delay it slews towards, s."""
+        self.walk, self.walk_t = floats["walk"], floats["walk_t"]
+        self.last = ints["last"]
+        self.stream = RandomStream(seed, floats["rand_u"], floats["rand_z"], ints["rand"])
         self.q0 = np.asarray(q0, dtype=float).reshape(2, n)  # (2, n) initial positions
-        self.ring = np.zeros((self.capacity, 2, 3 * n))  # samples of [q, q', q'']
         self.rest = np.zeros((2, 3 * n))
         self.rest[:, :n] = self.q0
-        self.delays = [Delay(delays[0], self._rng), Delay(delays[1], self._rng)]
+        self.specs = [delays[0], delays[1]]
+        """The delay profile of each direction (T_m, T_s)."""
         self.jitter = list(jitter)
         self.loss = list(loss)
         self.max_rate = list(max_rate)
         """Largest |dT/dt| of the delay each direction delivers (0: follow at once)."""
-        self._last = [-1, -1]  # last delivered step index per direction
         self.reset()
 
     def reset(self) -> None:
-        self._rng = np.random.default_rng(self._seed)
-        for d in self.delays:
-            d.rng = self._rng
-            d.reset()
-        self._last = [-(10**9), -(10**9)]
-        self.slewed: list[float | None] = [None, None]
-        """T_k per direction: the delay being delivered, s (None before the first step)."""
-        self.target = [0.0, 0.0]
-        """T(t_k) per direction: the configured delay it slews towards, s."""
+        self.stream.reset()
+        self.last[:] = NEVER
+        self.slewed[:] = np.nan
+        self.target[:] = 0.0
+        for d, spec in enumerate(self.specs):
+            self.walk[d] = spec.value
+            self.walk_t[d] = 0.0
 
-    def set_delay(self, direction: int, spec: DelaySpec) -> None:
-        """A new delay profile; the delivered delay slews to it from where it is."""
-        self.delays[direction] = Delay(spec, self._rng)
+    def set_delay(self, direction: int, spec: DelaySpec, t: float = 0.0) -> None:
+        """A new delay profile from time t; the delivered delay slews to it from where it is."""
+        self.specs[direction] = spec
+        self.walk[direction] = spec.value
+        self.walk_t[direction] = t
 
     def _slew(self, direction: int, T: float) -> float:
         self.target[direction] = T
-        prev = self.slewed[direction]
+        prev = float(self.slewed[direction])
         rate = self.max_rate[direction]
-        if prev is None or rate <= 0.0:
+        if math.isnan(prev) or rate <= 0.0:
             self.slewed[direction] = T
             return T
         limit = rate * self.dt
@@ -186,6 +211,7 @@ class Channel:
         Row 0 is what the master receives (the slave's sample, direction 1), row 1 what the
         slave receives (the master's sample, direction 0).
         """
+        self.stream.refill_if_low()
         out = np.empty((2, 3 * self.n))
         ages = np.empty(2)
         for direction, receiver in ((0, 1), (1, 0)):
@@ -196,19 +222,27 @@ class Channel:
         return out, ages
 
     def _index(self, direction: int, k: int, t: float) -> int:
-        T = self._slew(direction, min(max(self.delays[direction].at(t), 0.0), self.max_delay))
-        # The sample the configured delay names; a tolerance keeps exact multiples exact.
+        stream = self.stream
+        spec = self.specs[direction]
+        T_cfg = delay_at(spec, t, self.walk, self.walk_t, direction, stream.normal)
+        T = self._slew(direction, min(max(T_cfg, 0.0), self.max_delay))
+        # The sample the delay names; a tolerance keeps exact multiples exact.
         nominal = min(k - 1, math.floor((t - T) / self.dt + 1e-9))
         nominal = max(nominal, k - self.capacity + 1)
-        last = self._last[direction]
-        if self.loss[direction] > 0.0 and self._rng.random() < self.loss[direction]:
-            j = min(last, nominal) if last > -(10**9) else nominal
+        last = int(self.last[direction])
+        if self.loss[direction] > 0.0 and stream.uniform() < self.loss[direction]:
+            j = min(last, nominal) if last > NEVER else nominal
         else:
             cand = nominal
             if self.jitter[direction] > 0.0:
-                extra = self.jitter[direction] * self._rng.random()
+                extra = self.jitter[direction] * stream.uniform()
                 cand = min(nominal, math.floor((t - T - extra) / self.dt + 1e-9))
             j = min(max(cand, last), nominal)
         j = max(j, k - self.capacity + 1)
-        self._last[direction] = j
+        self.last[direction] = j
         return j
+
+
+def capacity(max_delay: float, dt: float) -> int:
+    """Steps of history a channel keeps for delays up to ``max_delay``."""
+    return int(math.ceil(max_delay / dt)) + 4

@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from teleop_live.numerics import exp, rowdot
+
 
 def exp_envelope(
     t: float | np.ndarray, k0: np.ndarray, k_inf: np.ndarray, l: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """k, k', k'' of (8) at time ``t`` (seconds, or an array); all broadcast elementwise."""
-    decay = (k0 - k_inf) * np.exp(-l * t)
+    decay: np.ndarray = (k0 - k_inf) * exp(-l * t)
     return decay + k_inf, -l * decay, l * l * decay
 
 
@@ -41,4 +43,4 @@ def transformed_error(
 
 def barrier_margin(xi: np.ndarray) -> np.ndarray:
     """D = 1 - xi^T xi over the last axis: the BLF keeps it in (0, 1]."""
-    return 1.0 - np.einsum("...j,...j->...", xi, xi)
+    return 1.0 - rowdot(xi, xi)

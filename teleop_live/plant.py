@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from teleop_live.numerics import interp, rowdot, sin, tanh
 from teleop_live.scenario import EnvironmentSection, HumanSection, PlantSection
 
 
@@ -44,8 +45,8 @@ class Disturbance:
             return np.zeros_like(dq)
         return (
             self.viscous * dq
-            + self.coulomb * np.tanh(dq / 0.01)
-            + self.amplitude * np.sin(self.omega * t + self.phase)
+            + self.coulomb * tanh(dq / 0.01)
+            + self.amplitude * sin(self.omega * t + self.phase)
         )
 
 
@@ -78,7 +79,7 @@ class HumanForce:
         if kind == "sine":
             return self.force * math.sin(2.0 * math.pi * self.spec.frequency * t)
         if kind == "profile":
-            return np.array([np.interp(t, self.times, self.forces[:, j]) for j in range(self.n)])
+            return np.array([interp(t, self.times, self.forces[:, j]) for j in range(self.n)])
         qd, dqd = self.reference(t)
         return self.spec.kp * (qd - q) + self.spec.kd * (dqd - dq)
 
@@ -87,8 +88,8 @@ def wall_force(env: EnvironmentSection, p: np.ndarray, v: np.ndarray) -> np.ndar
     """Cartesian force of the wall on the end effector at p with velocity v, (3,), N."""
     normal = np.asarray(env.normal, dtype=float)
     normal /= np.linalg.norm(normal)
-    depth = -float(np.dot(p - np.asarray(env.point), normal))
+    depth = -float(rowdot(p - np.asarray(env.point), normal))
     if depth <= 0.0:
         return np.zeros(3)
-    push = env.stiffness * depth - env.damping * float(np.dot(v, normal))
+    push = env.stiffness * depth - env.damping * float(rowdot(v, normal))
     return max(push, 0.0) * normal

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from teleop_live.numerics import exp, rowdot
+
 
 def rbf_centres(n: int, neurons: int, q_range: float, dq_range: float, ddq_range: float):
     """Centres (N, 3n): evenly spaced in [-1, 1] along each input, scaled per input group."""
@@ -25,7 +27,10 @@ def rbf_centres(n: int, neurons: int, q_range: float, dq_range: float, ddq_range
 def rbf_features(X: np.ndarray, centres: np.ndarray, inv_two_b2: np.ndarray) -> np.ndarray:
     """phi(X) of (4): X (..., 3n), centres (N, 3n), 1/(2 b^2) per input (3n,) -> (..., N)."""
     d = X[..., None, :] - centres
-    return np.exp(-np.einsum("...ij,...ij,j->...i", d, d, inv_two_b2))
+    acc = np.zeros(d.shape[:-1])
+    for j in range(d.shape[-1]):
+        acc = acc + d[..., j] * d[..., j] * inv_two_b2[j]
+    return exp(-acc)
 
 
 def adapt(
@@ -43,4 +48,4 @@ def adapt(
     """One explicit-Euler step of (20), in place. W (2, N, n), psi (2,), phi (2, N), w (2, n);
     gamma broadcasts against W (e.g. (2, 1, 1)), delta1 against psi."""
     W += dt * gamma * (phi[:, :, None] * w[:, None, :] - delta2 * W)
-    psi += dt * pi * (np.einsum("si,si->s", w, w) / (2.0 * delta1) - delta3 * psi)
+    psi += dt * pi * (rowdot(w, w) / (2.0 * delta1) - delta3 * psi)

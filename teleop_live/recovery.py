@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from teleop_live.numerics import rowdot
+
 METHODS = ("none", "reseed")
 """``[controller] recovery``: none (the paper's law as written) or reseed (the safe law + (R1))."""
 
@@ -61,7 +63,7 @@ def fits(e: np.ndarray, k_a: np.ndarray, k_b: np.ndarray, margin: float) -> bool
     k = np.where(e > 0.0, k_b, k_a)
     xi = e / k
     limit = hand_back(margin)
-    return bool(np.dot(xi, xi) <= limit * limit)
+    return bool(rowdot(xi, xi) <= limit * limit)
 
 
 def cause(delay_jumped: bool, clipped: bool) -> str:

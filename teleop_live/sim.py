@@ -21,61 +21,45 @@ Arrays carry a side axis first (0 master, 1 slave). A run is deterministic for a
 scenario and seed. The loop never divides by D <= 0 (see the controllers), counts samples
 outside the envelope, and stops with :class:`SimulationDiverged` before a non-finite value
 could be recorded.
+
+Two backends run the same loop on the same state (:mod:`teleop_live.state`): ``"numpy"``,
+the readable reference that calls the equations of :mod:`teleop_live.surface`,
+:mod:`teleop_live.envelope`, :mod:`teleop_live.controllers` etc. one by one, and
+``"compiled"`` (the default), where one numba kernel does steps 1-5 and 7-8 around the
+pinocchio calls (:mod:`teleop_live.kernel`). Tests hold the two equal.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from teleop_live import __version__
-from teleop_live.channel import Channel, DelaySpec
+from teleop_live.channel import Channel, DelaySpec, capacity
 from teleop_live.config import to_dict
 from teleop_live.controllers import REGISTRY, ControlInput, Controller, make_gains, resolve_name
 from teleop_live.envelope import exp_envelope, transformed_error
 from teleop_live.errors import ConfigError, TeleopError
+from teleop_live.kernel.layout import INT_BLOCKS, NN_MAX, float_blocks, offsets, pack
+from teleop_live.numerics import matvec, rowdot, tmatvec
 from teleop_live.plant import Disturbance, HumanForce, per_joint, wall_force
-from teleop_live.recovery import DELAY_WINDOW, cause, fits, reseed_bounds
+from teleop_live.recovery import CAUSES, DELAY_WINDOW, cause, fits, reseed_bounds
 from teleop_live.robot import ModelPerturbation, RobotModel
+from teleop_live.sample import BLOCKS, RECORDED, SIDES, row_width, sample_layout
+
+__all__ = [
+    "BACKENDS", "BLOCKS", "RECORDED", "SIDES", "Simulation", "SimulationDiverged",
+    "row_width", "sample_layout",
+]  # fmt: skip
 from teleop_live.scenario import Scenario
+from teleop_live.state import Layout
 
-SIDES = ("master", "slave")
-
-#: Blocks of the flat sample row: (master name, slave name) pairs of n values, or scalars.
-BLOCKS: tuple[tuple[str, ...], ...] = (
-    ("t",), ("Ts",), ("Tm",),
-    ("qm", "qs"), ("dqm", "dqs"), ("ddqm", "ddqs"),
-    ("em", "es"), ("dem", "des"),
-    ("kam", "kas"), ("kbm", "kbs"),
-    ("xim", "xis"), ("taum", "taus"), ("fh", "fe"),
-    ("qs_delayed", "qm_delayed"),
-    ("recm",), ("recs",),
-)  # fmt: skip
-#: The recording's arrays, in product.md's order (recm, recs: 1 while a recovery is in force).
-RECORDED = (
-    "t", "qm", "dqm", "ddqm", "qs", "dqs", "ddqs", "em", "es", "dem", "des",
-    "kam", "kbm", "kas", "kbs", "xim", "xis", "taum", "taus", "fh", "fe", "Tm", "Ts",
-    "recm", "recs",
-)  # fmt: skip
-
-
-def sample_layout(n: int) -> dict[str, slice]:
-    """Name -> slice of the flat sample row for an arm with n joints."""
-    layout: dict[str, slice] = {}
-    i = 0
-    for block in BLOCKS:
-        width = 1 if len(block) == 1 else n
-        for name in block:
-            layout[name] = slice(i, i + width)
-            i += width
-    return layout
-
-
-def row_width(n: int) -> int:
-    """Length of the flat sample row for an arm with n joints."""
-    return max(sl.stop for sl in sample_layout(n).values())
+BACKENDS = ("compiled", "numpy")
+DEFAULT_BACKEND = "compiled"
+"""The backend of a Simulation made without one."""
 
 
 class SimulationDiverged(TeleopError):
@@ -83,10 +67,18 @@ class SimulationDiverged(TeleopError):
 
 
 class Simulation:
-    """The delayed master-slave loop. Not thread safe: drive it from one thread."""
+    """The delayed master-slave loop. Not thread safe: drive it from one thread.
 
-    def __init__(self, scenario: Scenario) -> None:
+    ``backend`` is "compiled" (default) or "numpy" (the reference); both step the same
+    state arrays, so a run may even switch between them.
+    """
+
+    def __init__(self, scenario: Scenario, backend: str | None = None) -> None:
+        backend = DEFAULT_BACKEND if backend is None else backend
+        if backend not in BACKENDS:
+            raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}, got '{backend}'")
         self.scenario = scenario
+        self.backend = backend
         sc = scenario
         self.dt = sc.sim.dt
         urdfs = (sc.urdf_path("master"), sc.urdf_path("slave"))
@@ -108,35 +100,55 @@ class Simulation:
             [self._initial(sc.initial.dq_m, "dq_m"), self._initial(sc.initial.dq_s, "dq_s")]
         )
         ch = sc.channel
+        # The persistent state: views into F and I (teleop_live/state.py).
+        self._f_layout = Layout(float_blocks(n, capacity(ch.max_delay, self.dt)))
+        self._i_layout = Layout(INT_BLOCKS)
+        self.F = np.zeros(self._f_layout.size)
+        self.I = np.zeros(self._i_layout.size, dtype=np.int64)
+        self._f = f = self._f_layout.views(self.F)
+        self._i = i = self._i_layout.views(self.I)
         self.channel = Channel(
             n, self.dt, self.q0, (ch.T_m, ch.T_s), (ch.jitter_m, ch.jitter_s),
             (ch.loss_m, ch.loss_s), ch.max_delay, sc.sim.seed,
-            tuple(per_joint(ch.max_delay_rate, 2, "channel.max_delay_rate")),
+            tuple(per_joint(ch.max_delay_rate, 2, "channel.max_delay_rate")), f, i,
         )  # fmt: skip
         fc = ch.accel_cutoff
         self.accel_alpha = 1.0 if fc <= 0 else self.dt / (self.dt + 1.0 / (2.0 * np.pi * fc))
         self.envelope = sc.envelope
+        self.env_t0 = 0.0
         self._set_envelope_arrays()
         self.human = HumanForce(sc.human, n)
         self.disturbance = Disturbance(sc.plant, n, sc.sim.seed)
-        self.inertia = np.array(
-            [
-                np.linalg.eigvalsh(m.mass_matrix(q))[0]
-                for m, q in zip(self.nominal, self.q0, strict=True)
-            ]
-        )  # smallest eigenvalue of each arm's M_o at its initial pose (scales the NN constants)
+        # The smallest eigenvalue of each arm's M_o at its initial pose (scales NN constants).
+        pairs = zip(self.nominal, self.q0, strict=True)
+        self.inertia = np.array([np.linalg.eigvalsh(m.mass_matrix(q))[0] for m, q in pairs])
         self.gains = {name: sc.gains_for(name) for name in REGISTRY}
         self.recovery = sc.controller.recovery
         self.recovery_margin = sc.controller.recovery_margin
-        self.controller: Controller = self._make_controller(sc.controller.name)
         self.torque_limit = sc.controller.torque_limit
         self.layout = sample_layout(n)
-        self.row = np.zeros(row_width(n))
-        self.extra_fh = np.zeros(n)
-        self.handle_target: np.ndarray | None = None
-        self.handle_stiffness = 200.0
-        self.fh_cart = np.zeros(3)
-        self.fe_cart = np.zeros(3)
+        self.row = f["row"]
+        self.ddq, self.ddq_sent = f["ddq"], f["ddq_sent"]  # q'' and the q'' sent (low-passed)
+        self.extra_fh = f["extra_fh"]
+        self.handle_stiffness_box = f["handle_stiffness"]
+        self.handle_stiffness_box[0] = 200.0
+        self.fh_cart, self.fe_cart = f["fh_cart"], f["fe_cart"]
+        self.k0_force, self.t0_force = f["k0_force"], f["t0_force"]  # the envelope in force
+        self._ages, self._age_jump_t = f["ages"], f["age_jump_t"]
+        self.violation_samples = i["violation_samples"]
+        self.in_violation = i["in_violation"]
+        self.recoveries = i["recoveries"]
+        """Recoveries started so far, per side."""
+        self.recovering = i["recovering"]
+        """1 while a side's envelope is a re-seeded one (a recovery in force)."""
+        self._clipped = i["clipped"]  # torque limit hit at the last step, per side
+        self._started = i["started"]  # cause index of a recovery started at the last step
+        self._k = i["k"]
+        self._handle_active = i["handle_active"]
+        self._params: np.ndarray | None = None
+        self._offsets: np.ndarray | None = None
+        self._stepper: Callable[[], np.ndarray] = self._step_numpy
+        self.controller: Controller = self._make_controller(sc.controller.name)
         self.reset()
 
     # --- construction helpers -------------------------------------------------------------
@@ -165,11 +177,23 @@ class Simulation:
             for key, values in rows.items():
                 params[key].append(values)
         self.k0, self.k_inf, self.l = (np.asarray(params[key]) for key in ("k0", "k_inf", "l"))
+        self._changed()
 
     def _make_controller(self, name: str) -> Controller:
         key = resolve_name(name)
         safe = self.recovery != "none"
-        return REGISTRY[key](self.gains[key], self.n, self.dt, safe=safe, inertia=self.inertia)
+        gains = self.gains[key]
+        neurons = getattr(gains, "neurons", 0)
+        if neurons > NN_MAX:
+            raise ConfigError(f"gains.{key}.neurons must be <= {NN_MAX}, got {neurons}")
+        ctl = REGISTRY[key](gains, self.n, self.dt, safe=safe, inertia=self.inertia)
+        ctl.bind_state(self._f, self._i)
+        self._changed()
+        return ctl
+
+    def _changed(self) -> None:
+        """The configuration changed: the compiled step repacks it before the next step."""
+        self._params = None
 
     @property
     def recovering_enabled(self) -> bool:
@@ -177,34 +201,69 @@ class Simulation:
         return self.recovery != "none" and self.controller.uses_barrier
 
     # --- state ----------------------------------------------------------------------------
+    @property
+    def k(self) -> int:
+        """Index of the next step."""
+        return int(self._k[0])
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint positions of both arms, (2, n), rad (a view of the state)."""
+        return self._f["q"]
+
+    @q.setter
+    def q(self, value: np.ndarray) -> None:
+        self._f["q"][:] = value
+
+    @property
+    def dq(self) -> np.ndarray:
+        """Joint velocities, (2, n), rad/s."""
+        return self._f["dq"]
+
+    @dq.setter
+    def dq(self, value: np.ndarray) -> None:
+        self._f["dq"][:] = value
+
+    @property
+    def handle_target(self) -> np.ndarray | None:
+        """The drag handle's target (master base frame, m), or None when released."""
+        return self._f["handle_target"].copy() if self._handle_active[0] else None
+
+    @property
+    def handle_stiffness(self) -> float:
+        return float(self.handle_stiffness_box[0])
+
+    @property
+    def recovery_started(self) -> list[str | None]:
+        """The cause of a recovery that started at the last step, per side (else None)."""
+        return [CAUSES[c] if c >= 0 else None for c in self._started]
+
     def reset(self) -> None:
         """Back to t = 0: initial state, empty channel history, fresh adaptation."""
-        self.k = 0
-        self.q = self.q0.copy()
-        self.dq = self.dq0.copy()
-        self.ddq = np.zeros((2, self.n))
-        self.ddq_sent = np.zeros((2, self.n))  # low-passed q'' (channel and NN input)
+        self._k[0] = 0
+        self.q = self.q0
+        self.dq = self.dq0
+        self.ddq[:] = 0.0
+        self.ddq_sent[:] = 0.0
         self.env_t0 = 0.0
         self.controller.reset()
         self.channel.reset()
-        self.violation_samples = np.zeros(2, dtype=np.int64)
-        self.in_violation = np.zeros(2, dtype=bool)
+        self.violation_samples[:] = 0
+        self.in_violation[:] = 0
         self.row[:] = 0.0
+        self.recoveries[:] = 0
         self._reset_recovery()
-        self.recoveries = np.zeros(2, dtype=np.int64)
-        """Recoveries started so far, per side."""
 
     def _reset_recovery(self) -> None:
         """The configured envelope in force on both sides; no recovery running."""
-        self.k0_force = self.k0.copy()  # (2 bounds, 2 sides, n): the envelope in force
-        self.t0_force = np.full(self.k0.shape, self.env_t0)
-        self.recovering = np.zeros(2, dtype=bool)
-        """Whether a side's envelope is a re-seeded one (a recovery in force)."""
-        self.recovery_started: list[str | None] = [None, None]
-        """The cause of a recovery that started at the last step, per side (else None)."""
-        self._ages = np.full(2, np.nan)  # last delivered sample ages, per receiving side
-        self._age_jump_t = np.full(2, -np.inf)  # when the delivered delay last jumped
-        self._clipped: np.ndarray = np.zeros(2, dtype=bool)  # torque limit hit at the last step
+        self.k0_force[:] = self.k0
+        self.t0_force[:] = self.env_t0
+        self.recovering[:] = 0
+        self._started[:] = -1
+        self._ages[:] = np.nan  # last delivered sample ages, per receiving side
+        self._age_jump_t[:] = -np.inf  # when the delivered delay last moved
+        self._clipped[:] = 0
+        self._changed()
 
     @property
     def t(self) -> float:
@@ -213,7 +272,7 @@ class Simulation:
 
     @property
     def barrier_clamps(self) -> np.ndarray:
-        """Steps at which the controller clamped D = 1 - xi^T xi <= 0, per side."""
+        """Steps at which the law departed from its equation at the barrier, per side."""
         return self.controller.barrier_clamps
 
     def sample(self) -> dict[str, np.ndarray]:
@@ -223,6 +282,12 @@ class Simulation:
     # --- the loop -------------------------------------------------------------------------
     def step(self) -> np.ndarray:
         """Advance one step; returns the flat sample row of the step just taken."""
+        if self.backend == "compiled":
+            return self._step_compiled()
+        return self._step_numpy()
+
+    def _step_numpy(self) -> np.ndarray:
+        """The reference: each equation from its own module, in numpy."""
         n, dt, k = self.n, self.dt, self.k
         t = k * dt
         q, dq = self.q, self.dq
@@ -242,6 +307,7 @@ class Simulation:
             )
         if "G" in needs:
             inp.G = np.stack((nom[0].gravity(q[0]), nom[1].gravity(q[1])))
+        self._started[:] = -1
         if self.recovering_enabled:
             self._track_delivery(t, ages)
             if self._recover(inp, t, e, kk):
@@ -250,8 +316,7 @@ class Simulation:
         xi = inp.xi
         tau = self.controller.torque(inp)
         if self.torque_limit > 0.0:
-            clipped = np.abs(tau) > self.torque_limit
-            self._clipped = np.asarray(clipped.any(axis=1))
+            self._clipped[:] = (np.abs(tau) > self.torque_limit).any(axis=1)
             tau = np.clip(tau, -self.torque_limit, self.torque_limit)
         F = np.empty((2, n))
         F[0] = self._human_force(t)
@@ -263,13 +328,10 @@ class Simulation:
             act[1].forward_dynamics(q[1], dq[1], tau[1] - F[1] - B[1]),
         ))  # fmt: skip
         if not np.isfinite(ddq).all() or np.abs(ddq).max() > 1e8:
-            raise SimulationDiverged(
-                f"simulation diverged at t = {t:.3f} s (joint acceleration not finite or > 1e8 "
-                f"rad/s^2) under {self.controller.name}; lower the gains or set a torque limit"
-            )
+            raise self._diverged(t)
         outside = (np.abs(xi) >= 1.0).any(axis=1)
         self.violation_samples += outside
-        self.in_violation = outside
+        self.in_violation[:] = outside
         np.concatenate(
             ((t,), ages, q.ravel(), dq.ravel(), ddq.ravel(), e.ravel(), de.ravel(),
              kk[0].ravel(), kk[1].ravel(), xi.ravel(), tau.ravel(), F.ravel(), q_d.ravel(),
@@ -278,11 +340,86 @@ class Simulation:
         )  # fmt: skip
         self.ddq_sent += self.accel_alpha * (ddq - self.ddq_sent)
         self.channel.push(k, q, dq, self.ddq_sent)
-        self.ddq = ddq
-        self.dq = dq + dt * ddq  # semi-implicit Euler
-        self.q = q + dt * self.dq
-        self.k = k + 1
+        self.ddq[:] = ddq
+        dq += dt * ddq  # semi-implicit Euler (in place: q and dq are the state)
+        q += dt * dq
+        self._k[0] = k + 1
         return self.row
+
+    def _diverged(self, t: float) -> SimulationDiverged:
+        return SimulationDiverged(
+            f"simulation diverged at t = {t:.3f} s (joint acceleration not finite or > 1e8 "
+            f"rad/s^2) under {self.controller.name}; lower the gains or set a torque limit"
+        )
+
+    def prepare(self) -> None:
+        """Compile the kernel (or load it from numba's on-disk cache) and bind the compiled
+        step now, so a live loop's first steps never stall; the state is not touched."""
+        if self.backend != "compiled":
+            return
+        from teleop_live.kernel import step as kernel
+
+        self._stepper = self._make_stepper()
+        assert self._params is not None and self._offsets is not None
+        arm = self.nominal[0]
+        M = arm.mass_matrix(self.q0[0])  # the types pinocchio hands the step
+        h = arm.nonlinear_effects(self.q0[0], self.dq0[0])
+        F, I = self.F.copy(), self.I.copy()  # a scratch copy: the real state stays as it is
+        kernel.control_step(F, I, self._params, self._offsets, M, M, h, h)
+        kernel.finish_step(F, I, self._params, self._offsets, h * 0.0, h * 0.0)
+
+    def _step_compiled(self) -> np.ndarray:
+        """Steps 1-5 and 7-8 in the kernel, the dynamics in pinocchio between them."""
+        if self._params is None:
+            self._stepper = self._make_stepper()
+        return self._stepper()
+
+    def _make_stepper(self) -> Callable[[], np.ndarray]:
+        """Pack the configuration and bind everything one compiled step touches, so the
+        step itself is six pinocchio calls, two kernel calls and no lookups."""
+        import pinocchio as pin
+
+        from teleop_live.kernel import step as kernel
+
+        p_layout, self._params = pack(self)
+        self._offsets = offsets(self._f_layout, self._i_layout, p_layout)
+        F, I, P, O = self.F, self.I, self._params, self._offsets
+        q, dq, u, row = self._f["q"], self._f["dq"], self._f["u"], self.row
+        q0, q1, dq0, dq1, u0, u1 = q[0], q[1], dq[0], dq[1], u[0], u[1]
+        (m0, d0), (m1, d1) = ((m.model, m.data) for m in self.nominal)
+        (a0, e0), (a1, e1) = ((m.model, m.data) for m in self.actual)
+        crba, nle, aba = pin.crba, pin.nonLinearEffects, pin.aba
+        if not all(m._crba_full for m in self.nominal):  # old pinocchio: upper triangle only
+            crba = lambda m, d, q: self.nominal[0 if m is m0 else 1].mass_matrix(q)  # noqa: E731
+        grav = pin.computeGeneralizedGravity
+        control, finish = kernel.control_step, kernel.finish_step
+        uses_m = "M" in self.controller.needs
+        dummy = self._f["Minv"][0]
+        ee_p, ee_J = self._f["ee_p"], self._f["ee_J"]
+        handle, wall = self._handle_active, self.scenario.environment.wall
+        nom_m, act_s = self.nominal[0], self.actual[1]
+        stream = self.channel.stream
+
+        def step() -> np.ndarray:
+            if handle[0]:
+                ee_p[0], ee_J[0] = nom_m.ee_position(q0), nom_m.ee_jacobian(q0)
+            if wall:
+                ee_p[1], ee_J[1] = act_s.ee_position(q1), act_s.ee_jacobian(q1)
+            if uses_m:
+                control(
+                    F, I, P, O, crba(m0, d0, q0), crba(m1, d1, q1),
+                    nle(m0, d0, q0, dq0), nle(m1, d1, q1, dq1),
+                )  # fmt: skip
+            else:
+                control(F, I, P, O, dummy, dummy, grav(m0, d0, q0), grav(m1, d1, q1))
+            status = finish(F, I, P, O, aba(a0, e0, q0, dq0, u0), aba(a1, e1, q1, dq1, u1))
+            if status:
+                if status & 1:
+                    raise self._diverged(self.t)
+                stream.refill_if_low()  # the numpy path does it before its next step
+            return row
+
+        return step
 
     def _envelope_in_force(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """k, k', k'' of (8) of the envelope in force, (2 bounds, 2 sides, n) each."""
@@ -328,9 +465,8 @@ class Simulation:
         """Re-seed the envelope of a side at its barrier, hand it back once the error fits
         the configured one (teleop_live/recovery.py). True if the envelope in force changed."""
         margin = self.recovery_margin
-        D = 1.0 - np.einsum("sj,sj->s", inp.xi, inp.xi)
+        D = 1.0 - rowdot(inp.xi, inp.xi)
         at_barrier = D <= self.controller.barrier_floor(inp)
-        self.recovery_started = [None, None]
         changed = False
         conf = None
         for side in range(2):
@@ -339,10 +475,11 @@ class Simulation:
                 self.k0_force[0, side], self.k0_force[1, side] = k_a, k_b
                 self.t0_force[:, side] = t
                 if not self.recovering[side]:
-                    self.recovering[side] = True
+                    self.recovering[side] = 1
                     self.recoveries[side] += 1
                     jumped = t - self._age_jump_t[side] <= DELAY_WINDOW
-                    self.recovery_started[side] = cause(bool(jumped), bool(self._clipped[side]))
+                    why = cause(bool(jumped), bool(self._clipped[side]))
+                    self._started[side] = CAUSES.index(why)
                 changed = True
             elif self.recovering[side]:
                 if conf is None:
@@ -350,19 +487,19 @@ class Simulation:
                 if fits(e[side], conf[0, side], conf[1, side], margin):  # (R2)
                     self.k0_force[:, side] = self.k0[:, side]
                     self.t0_force[:, side] = self.env_t0
-                    self.recovering[side] = False
+                    self.recovering[side] = 0
                     changed = True
         return changed
 
     def _human_force(self, t: float) -> np.ndarray:
         q, dq = self.q[0], self.dq[0]
         fh = self.human(t, q, dq) + self.extra_fh
-        if self.handle_target is not None:
+        if self._handle_active[0]:
             arm = self.nominal[0]
             p = arm.ee_position(q)
             J = arm.ee_jacobian(q)
-            self.fh_cart = self.handle_stiffness * (self.handle_target - p)
-            fh = fh + J.T @ self.fh_cart
+            self.fh_cart[:] = self.handle_stiffness * (self._f["handle_target"] - p)
+            fh = fh + tmatvec(J, self.fh_cart)
         return fh
 
     def _environment_force(self) -> np.ndarray:
@@ -372,9 +509,9 @@ class Simulation:
         arm = self.actual[1]
         q, dq = self.q[1], self.dq[1]
         J = arm.ee_jacobian(q)
-        f = wall_force(env, arm.ee_position(q), J @ dq)
-        self.fe_cart = f
-        return -(J.T @ f)  # the slave's equation has -F_e; the wall pushes with +J^T f
+        f = wall_force(env, arm.ee_position(q), matvec(J, dq))
+        self.fe_cart[:] = f
+        return -tmatvec(J, f)  # the slave's equation has -F_e; the wall pushes with +J^T f
 
     def run(self, steps: int) -> None:
         for _ in range(steps):
@@ -386,15 +523,18 @@ class Simulation:
         fh = np.asarray(fh, dtype=float)
         if fh.shape != (self.n,):
             raise ConfigError(f"fh must have {self.n} values")
-        self.extra_fh = fh
+        self.extra_fh[:] = fh
 
     def set_handle(self, target: np.ndarray | None, stiffness: float | None = None) -> None:
         """Drag-handle spring to ``target`` (master base frame, m); None releases it."""
         if stiffness is not None:
-            self.handle_stiffness = float(stiffness)
-        self.handle_target = None if target is None else np.asarray(target, dtype=float)
+            self.handle_stiffness_box[0] = float(stiffness)
         if target is None:
-            self.fh_cart = np.zeros(3)
+            self._handle_active[0] = 0
+            self.fh_cart[:] = 0.0
+        else:
+            self._f["handle_target"][:] = np.asarray(target, dtype=float)
+            self._handle_active[0] = 1
 
     def set_channel(self, **values: float) -> None:
         """Constant delays T_m/T_s, jitter_m/jitter_s, loss_m/loss_s, max_delay_rate (both
@@ -405,17 +545,18 @@ class Simulation:
                 if not 0.0 <= value <= 0.99:
                     raise ConfigError(f"max_delay_rate must be in [0, 0.99] s/s, got {value}")
                 ch.max_rate = [float(value), float(value)]
-                continue
-            if key in ("T_m", "T_s"):
+            elif key in ("T_m", "T_s"):
                 if not 0.0 <= value <= ch.max_delay:
                     raise ConfigError(f"{key} must be in [0, {ch.max_delay}] s, got {value}")
-                ch.set_delay(0 if key == "T_m" else 1, DelaySpec("constant", float(value)))
+                spec = DelaySpec("constant", float(value))
+                ch.set_delay(0 if key == "T_m" else 1, spec, self.t)
             elif key in ("jitter_m", "jitter_s"):
                 ch.jitter[0 if key == "jitter_m" else 1] = float(value)
             elif key in ("loss_m", "loss_s"):
                 ch.loss[0 if key == "loss_m" else 1] = float(value)
             else:
                 raise ConfigError(f"unknown channel setting {key}")
+        self._changed()
 
     def set_controller(self, name: str, gains: dict[str, Any] | None = None) -> None:
         """Switch the law (its adaptive state starts fresh); optional gain changes."""
@@ -446,6 +587,7 @@ class Simulation:
         self.gains[key] = new
         if not self.controller.set_gains(new):
             self.controller = self._make_controller(key)
+        self._changed()
 
     def set_envelope(self, **values: float) -> None:
         """New k0/k_inf/l for every bound; the envelope's clock restarts now."""
@@ -461,6 +603,7 @@ class Simulation:
 
     def set_torque_limit(self, value: float) -> None:
         self.torque_limit = float(value)
+        self._changed()
 
     def ee_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """End-effector positions of master and slave (each in its own base frame)."""
@@ -487,6 +630,7 @@ class Simulation:
         d["joint_names"] = self.nominal[0].joint_names
         d["integrator"] = "semi-implicit Euler"
         d["package_version"] = __version__
+        d["backend"] = self.backend
         return d
 
 

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from teleop_live.numerics import power
+
 
 def sig(x: np.ndarray, a: float) -> np.ndarray:
     """sig(x)^a = |x|^a sign(x), elementwise (6)."""
-    return np.abs(x) ** a * np.sign(x)
+    return power(np.abs(x), a) * np.sign(x)
 
 
 def _switch_coefficients(g2: float, mu: float) -> tuple[float, float]:
@@ -31,7 +33,7 @@ def beta(x: np.ndarray, g2: float, mu: float) -> np.ndarray:
     ax = np.abs(x)
     outside = ax > mu
     # ax ** g2 is evaluated where it is not used too; max() keeps it finite at 0.
-    far = np.maximum(ax, mu) ** g2 * np.sign(x)
+    far = power(np.maximum(ax, mu), g2) * np.sign(x)
     near = k1 * x + k2 * np.sign(x) * x * x
     return np.where(outside, far, near)
 
@@ -40,7 +42,7 @@ def dbeta(x: np.ndarray, g2: float, mu: float) -> np.ndarray:
     """beta'(x): g2 |x|^(g2-1) outside [-mu, mu], k1 + 2 k2 |x| inside."""
     k1, k2 = _switch_coefficients(g2, mu)
     ax = np.abs(x)
-    far = g2 * np.maximum(ax, mu) ** (g2 - 1.0)
+    far = g2 * power(np.maximum(ax, mu), g2 - 1.0)
     return np.where(ax > mu, far, k1 + 2.0 * k2 * ax)
 
 
@@ -51,4 +53,4 @@ def lam(x: np.ndarray, a1: float, a2: float, g1: float, g2: float, mu: float) ->
 
 def dlam(x: np.ndarray, a1: float, a2: float, g1: float, g2: float, mu: float) -> np.ndarray:
     """lambda'(x) = a1 g1 |x|^(g1-1) + a2 beta'(x)."""
-    return a1 * g1 * np.abs(x) ** (g1 - 1.0) + a2 * dbeta(x, g2, mu)
+    return a1 * g1 * power(np.abs(x), g1 - 1.0) + a2 * dbeta(x, g2, mu)

@@ -124,6 +124,7 @@ def test_info_is_published_and_answers_queries(live):
         "jitter_s": 0.0,
         "loss_m": 0.0,
         "loss_s": 0.0,
+        "max_delay_rate": 0.2,
     }
     assert info["envelope"] == {"k0": 1.5, "k_inf": 0.1, "l": 1.0}
     assert info["torque_limit"] == 30.0 and info["speed"] == 1.0 and info["wall"] is None

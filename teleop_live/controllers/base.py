@@ -105,6 +105,13 @@ class Controller(ABC):
         self.barrier_clamps[:] = 0
         self.robust_capped[:] = 0
 
+    def bind_state(self, floats: dict[str, np.ndarray], ints: dict[str, np.ndarray]) -> None:
+        """Keep the law's state in the loop's state arrays (views, teleop_live/state.py), so
+        the compiled step and the numpy path share it; the state starts fresh."""
+        self.barrier_clamps = ints["barrier_clamps"]
+        self.robust_capped = ints["robust_capped"]
+        self.reset()
+
     def set_gains(self, gains: Any) -> bool:
         """Take new gains, keeping the adaptive state; False if the law must be rebuilt
         instead (e.g. the network changed size)."""

@@ -18,6 +18,7 @@ import numpy as np
 
 from teleop_live.controllers.base import ControlInput, Controller
 from teleop_live.controllers.proposed import AdaptiveNN, SlidingGains
+from teleop_live.numerics import matvec, solve_sides
 from teleop_live.surface import dlam, lam, sig
 
 
@@ -45,6 +46,10 @@ class NftsmController(Controller):
         super().reset()
         self.nn.reset()
 
+    def bind_state(self, floats: dict[str, np.ndarray], ints: dict[str, np.ndarray]) -> None:
+        self.nn.bind(floats["W_hat"], floats["psi"])
+        super().bind_state(floats, ints)
+
     def set_gains(self, gains: SlidingGains) -> bool:
         if gains.neurons != self.gains.neurons:
             return False
@@ -58,9 +63,9 @@ class NftsmController(Controller):
         e, de = inp.e, inp.de
         s = de + lam(e, g.a1, g.a2, g.g1, g.g2, g.mu)
         v = -dlam(e, g.a1, g.a2, g.g1, g.g2, g.mu) * de - g.K1 * s - g.K2 * sig(s, g.rho)
-        w = np.linalg.solve(inp.M, s[..., None])[..., 0]
+        w = solve_sides(inp.M, s)
         phi = self.nn.features(inp)
-        tau = np.einsum("sij,sj->si", inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w)
+        tau = matvec(inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w)
         self.nn.adapt(phi, w, self.dt)
         return tau
 

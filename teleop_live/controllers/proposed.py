@@ -34,6 +34,7 @@ import numpy as np
 from teleop_live.barrier import barrier_floor, robust_coefficient, velocity_gain
 from teleop_live.config import in_range, non_negative, positive
 from teleop_live.controllers.base import ControlInput, Controller
+from teleop_live.numerics import inverse_norm, matvec, power, rowdot, solve_sides
 from teleop_live.rbf import adapt, rbf_centres, rbf_features
 from teleop_live.surface import dlam, lam, sig
 
@@ -143,6 +144,13 @@ class AdaptiveNN:
         self.inertia = inertia
         self.set_gains(gains)
 
+    def bind(self, W_block: np.ndarray, psi: np.ndarray) -> None:
+        """Keep W_hat in the first 2 N n values of ``W_block`` and psi_hat in ``psi``."""
+        N, n = self.W.shape[1], self.W.shape[2]
+        self.W = W_block[: 2 * N * n].reshape(2, N, n)
+        self.psi = psi
+        self.reset()
+
     def set_gains(self, gains: SlidingGains) -> None:
         """New rates and constants (same network size); the learned state is kept."""
         self.g = gains
@@ -168,7 +176,10 @@ class AdaptiveNN:
         ``coef`` replaces psi_hat / (2 delta1) (the safe law's capped value).
         """
         c = self.robust_coefficient() if coef is None else coef
-        return -np.einsum("sin,si->sn", self.W, phi) - c[:, None] * w
+        nn = np.zeros(w.shape)
+        for i in range(phi.shape[1]):  # W_hat^T phi, neuron by neuron
+            nn = nn + self.W[:, i, :] * phi[:, i, None]
+        return -nn - c[:, None] * w
 
     def adapt(
         self, phi: np.ndarray, w: np.ndarray, dt: float, hold: np.ndarray | None = None
@@ -205,10 +216,10 @@ def proposed_tau1_direction(
 ) -> np.ndarray:
     """v of tau1 = M_o v (17)-(18): the commanded e'' correction, (2, n). D is (2,)."""
     Dc = D[:, None]
-    xi_dxi = np.einsum("sj,sj->s", xi, dxi)[:, None]
+    xi_dxi = rowdot(xi, dxi)[:, None]
     r = (-2.0 * dk * de - ddk * e) / k + 2.0 * dk * dk * e / (k * k)
     return (
-        -k * (s * xi_dxi / Dc + dl * dxi + K1 * s + K2 * sig(s, rho) / Dc ** ((rho - 1.0) / 2.0))
+        -k * (s * xi_dxi / Dc + dl * dxi + K1 * s + K2 * sig(s, rho) / power(Dc, (rho - 1.0) / 2.0))
         - r
     )
 
@@ -240,6 +251,10 @@ class ProposedController(Controller):
         super().reset()
         self.nn.reset()
 
+    def bind_state(self, floats: dict[str, np.ndarray], ints: dict[str, np.ndarray]) -> None:
+        self.nn.bind(floats["W_hat"], floats["psi"])
+        super().bind_state(floats, ints)
+
     def set_gains(self, gains: SlidingGains) -> bool:
         if gains.neurons != self.gains.neurons:
             return False
@@ -262,7 +277,7 @@ class ProposedController(Controller):
     def torque(self, inp: ControlInput) -> np.ndarray:
         g: SlidingGains = self.gains
         assert inp.M is not None and inp.h is not None
-        D = 1.0 - np.einsum("sj,sj->s", inp.xi, inp.xi)
+        D = 1.0 - rowdot(inp.xi, inp.xi)
         s, dl = self.surface(inp)
         coef = hold = None
         if self.safe:
@@ -271,8 +286,7 @@ class ProposedController(Controller):
             if low.any():
                 self.barrier_clamps += low
                 D = np.maximum(D, floor)
-            M_inv = np.linalg.inv(inp.M)
-            inv_m_max = np.sqrt(np.einsum("sij,sij->s", M_inv, M_inv))  # >= lambda_max(M_o^-1)
+            inv_m_max = np.array([inverse_norm(M) for M in inp.M])  # >= lambda_max(M_o^-1)
             raw = self.nn.robust_coefficient()
             used = velocity_gain(inp.xi, inp.dxi, s, dl, g.K1, D)
             coef = robust_coefficient(raw, D, inp.k.min(axis=1), inv_m_max, self.dt, used)
@@ -283,12 +297,12 @@ class ProposedController(Controller):
             if low.any():
                 self.barrier_clamps += low
                 D = np.maximum(D, D_MIN)
-        w = np.linalg.solve(inp.M, (s / inp.k)[..., None])[..., 0] / D[:, None]
+        w = solve_sides(inp.M, s / inp.k) / D[:, None]
         v = proposed_tau1_direction(
             s, inp.xi, inp.dxi, dl, D, inp.k, inp.dk, inp.ddk, inp.e, inp.de, g.K1, g.K2, g.rho
         )
         phi = self.nn.features(inp)
-        tau = np.einsum("sij,sj->si", inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w, coef)
+        tau = matvec(inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w, coef)
         self.nn.adapt(phi, w, self.dt, hold)  # (20)
         self.last_s, self.last_D = s, D
         return tau

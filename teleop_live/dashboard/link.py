@@ -39,16 +39,17 @@ class ZenohLink:
         self.prefix = prefix
         self._owns_session = owns_session
         self._handlers = {schema.STATE: on_state, schema.INFO: on_info, schema.EVENT: on_event}
-        self._publisher = session.declare_publisher(schema.key(prefix, schema.CMD))
-        self._subscribers = [
-            session.declare_subscriber(schema.key(prefix, name), self._make_callback(name))
-            for name in (schema.STATE, schema.INFO, schema.EVENT)
-        ]
         self.sent = 0
         """Commands published so far."""
         self.received = 0
         """Messages decoded so far."""
         self._closed = False
+        # Set up everything the callbacks touch first: they may run before this returns.
+        self._publisher = session.declare_publisher(schema.key(prefix, schema.CMD))
+        self._subscribers = [
+            session.declare_subscriber(schema.key(prefix, name), self._make_callback(name))
+            for name in (schema.STATE, schema.INFO, schema.EVENT)
+        ]
 
     def _make_callback(self, expected: str) -> Callable[[zenoh.Sample], None]:
         handler = self._handlers[expected]

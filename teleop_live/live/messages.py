@@ -89,8 +89,8 @@ def build_info(sim: Simulation, speed: float) -> dict[str, Any]:
         "controller": sim.controller.name,
         "controllers": controllers_info(sim.gains),
         "delays": {
-            "T_m": float(ch.delays[0].spec.value),
-            "T_s": float(ch.delays[1].spec.value),
+            "T_m": float(ch.specs[0].value),
+            "T_s": float(ch.specs[1].value),
             "jitter_m": float(ch.jitter[0]),
             "jitter_s": float(ch.jitter[1]),
             "loss_m": float(ch.loss[0]),

@@ -148,6 +148,7 @@ class SimServer:
             self.session.declare_subscriber(self.key(schema.CMD), self._on_command),
             self.session.declare_queryable(self.key(schema.INFO), self._on_query),
         ]
+        self.sim.prepare()  # compile (or load) the kernel before the clock starts
         self._started = time.monotonic()
         self._publish_info()
         gc.collect()
@@ -298,8 +299,9 @@ class SimServer:
                         f"{sim.t - sim.dt:.3f} s ({why.replace('_', ' ')}); envelope re-seeded",
                         side=SIDE_KEYS[side], cause=why, count=int(sim.recoveries[side]),
                     )  # fmt: skip
-            rising = sim.in_violation & ~self._prev_violation
-            self._prev_violation = sim.in_violation.copy()
+            now_out = sim.in_violation.astype(bool)
+            rising = now_out & ~self._prev_violation
+            self._prev_violation = now_out
             for side in np.flatnonzero(rising):
                 self._rate_limited(
                     f"violation_{side}", "violation",
@@ -385,7 +387,9 @@ class SimServer:
             return True
         elif kind == "scenario":
             sc = load_scenario(a.get("name") or a["path"])
-            self.sim = Simulation(sc)
+            sim = Simulation(sc)
+            sim.prepare()
+            self.sim = sim
             self._n = self.sim.n
             self.pacer.dt = self.sim.dt
             self._reset_loop()

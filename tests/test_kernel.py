@@ -1,0 +1,204 @@
+"""The compiled step against the numpy reference: per equation on random inputs (hypothesis,
+to 1e-12), per step from random states, and over whole runs (to 1e-9; they are in fact equal
+to the last bit, which the sliding-mode loop needs, see teleop_live/numerics.py)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from teleop_live import barrier, numerics, surface
+from teleop_live.channel import DelaySpec
+from teleop_live.kernel import step as kernel
+from teleop_live.kernel.layout import SCRATCH
+from teleop_live.metrics import run_metrics
+from teleop_live.runner import simulate
+from teleop_live.scenario import (
+    EnvironmentSection,
+    HumanSection,
+    Scenario,
+    load_scenario,
+)
+from teleop_live.sim import Simulation
+
+SEEDS = st.integers(0, 2**32 - 1)
+FAST = settings(max_examples=60, deadline=None)
+
+
+def close(a, b, tol=1e-12):
+    np.testing.assert_allclose(a, b, rtol=tol, atol=tol)
+
+
+@FAST
+@given(SEEDS)
+def test_surface_functions(seed):
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-3, 3, 16)
+    x[:4] = rng.uniform(-0.05, 0.05, 4)  # inside the switch of (13)
+    a1, a2, g1, g2, mu = rng.uniform(0.5, 3), rng.uniform(0.5, 3), 1.5, rng.uniform(0.3, 0.9), 0.05
+    rho = rng.uniform(0.2, 0.9)
+    for i, v in enumerate(x):
+        assert kernel.sig(v, rho) == pytest.approx(float(surface.sig(x, rho)[i]), abs=1e-12)
+        close(kernel.beta(v, g2, mu), surface.beta(x, g2, mu)[i])
+        close(kernel.dbeta(v, g2, mu), surface.dbeta(x, g2, mu)[i])
+        close(kernel.lam(v, a1, a2, g1, g2, mu), surface.lam(x, a1, a2, g1, g2, mu)[i])
+        close(kernel.dlam(v, a1, a2, g1, g2, mu), surface.dlam(x, a1, a2, g1, g2, mu)[i])
+
+
+@FAST
+@given(SEEDS, st.integers(1, 7))
+def test_barrier_functions(seed, n):
+    rng = np.random.default_rng(seed)
+    xi, dxi = rng.uniform(-1.2, 1.2, (2, n)), rng.uniform(-5, 5, (2, n))
+    s, dl = rng.uniform(-5, 5, (2, n)), rng.uniform(0.5, 12, (2, n))
+    K1, dt = rng.uniform(5, 300), 1e-3
+    floor = barrier.barrier_floor(xi, dxi, s, dl, K1, dt)
+    D = rng.uniform(0.01, 1.0, 2)
+    gain = barrier.velocity_gain(xi, dxi, s, dl, K1, D)
+    raw, k_min, inv_m = rng.uniform(0, 1e-2, 2), rng.uniform(0.01, 1, 2), rng.uniform(1, 1e3, 2)
+    coef = barrier.robust_coefficient(raw, D, k_min, inv_m, dt, gain)
+    C = (barrier.C_VELOCITY, barrier.C_POSITION, barrier.D_TINY)
+    for side in range(2):
+        args = (xi[side], dxi[side], s[side], dl[side], K1)
+        close(kernel.barrier_floor(*args, dt, *C), floor[side])
+        close(kernel.velocity_gain(*args, D[side]), gain[side])
+        got = kernel.robust_coefficient(
+            raw[side], D[side], k_min[side], inv_m[side], dt, gain[side], barrier.A_MAX
+        )
+        close(got, coef[side])
+
+
+@FAST
+@given(SEEDS, st.integers(1, 7))
+def test_linear_algebra(seed, n):
+    rng = np.random.default_rng(seed)
+    A = rng.uniform(-1, 1, (n, n))
+    M = A @ A.T + 0.1 * np.eye(n)  # SPD like an inertia matrix
+    b = rng.uniform(-1, 1, n)
+    out, work = np.zeros(n), np.zeros((n, n))
+    kernel.solve(M, b, out, work)
+    close(out, numerics.solve(M, b))
+    np.testing.assert_allclose(out, np.linalg.solve(M, b), rtol=1e-9, atol=1e-9)
+    got = kernel.inverse_norm(M, work, np.zeros(n), np.zeros(n))
+    close(got, numerics.inverse_norm(M))
+    assert got >= np.linalg.eigvalsh(np.linalg.inv(M)).max() * (1 - 1e-9)
+
+
+@FAST
+@given(SEEDS)
+def test_interpolation(seed):
+    rng = np.random.default_rng(seed)
+    times = np.cumsum(rng.uniform(0.1, 2.0, 6))
+    values = rng.uniform(-10, 10, 6)
+    for t in rng.uniform(times[0] - 1, times[-1] + 1, 20):
+        close(kernel.interp(t, times, values), numerics.interp(t, times, values))
+        close(numerics.interp(t, times, values), np.interp(t, times, values), 1e-9)
+
+
+# --- one step from random states ------------------------------------------------------------
+def _full_scenario(controller: str, recovery: str = "reseed") -> Scenario:
+    """Every feature on: jitter, loss, random-walk and sine delays with a slew, a wall, a
+    scripted force, the handle, friction and disturbance, the torque limit."""
+    sc = load_scenario("paper_sim").with_controller(controller)
+    return dataclasses.replace(
+        sc,
+        channel=dataclasses.replace(
+            sc.channel,
+            T_m=DelaySpec("random_walk", 0.3, step=0.4, lower=0.05, upper=0.8),
+            T_s=DelaySpec("sine", 0.3, 0.2, 0.9),
+            jitter_m=0.02, jitter_s=0.01, loss_m=0.1, loss_s=0.05, max_delay_rate=(0.3, 0.5),
+        ),
+        controller=dataclasses.replace(sc.controller, recovery=recovery),
+        environment=EnvironmentSection(wall=True, point=(0.55, 0.0, 0.0)),
+        human=HumanSection(kind="operator", offset=0.3, amplitude=0.4, omega=2.0, kp=8, kd=0.5),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("controller", ["proposed", "nftsm", "p_d", "pd_d"])
+@settings(max_examples=8, deadline=None)
+@given(seed=SEEDS)
+def test_one_step_from_a_random_state(controller, seed):
+    rng = np.random.default_rng(seed)
+    sc = _full_scenario(controller)
+    a, b = Simulation(sc, backend="numpy"), Simulation(sc, backend="compiled")
+    a.run(rng.integers(1, 300))  # some history, adaptation, maybe a recovery
+    a.q = a.q + rng.uniform(-0.5, 0.5, a.q.shape)
+    a.dq = a.dq + rng.uniform(-1, 1, a.dq.shape)
+    a.set_handle(rng.uniform(-0.5, 0.5, 3), float(rng.uniform(50, 400)))
+    nn = getattr(a.controller, "nn", None)
+    if nn is not None:
+        nn.W[:] = rng.uniform(-1, 1, nn.W.shape)
+        nn.psi[:] = rng.uniform(0, 5, 2)
+    # the same state in the compiled simulation: the state is two arrays (and the
+    # generator that refills the channel's random blocks)
+    b.F[:], b.I[:] = a.F, a.I
+    b.channel.stream.rng.bit_generator.state = a.channel.stream.rng.bit_generator.state
+    for _ in range(3):
+        ra, rb = a.step().copy(), b.step().copy()
+        close(ra, rb)
+    for name, view in a._f.items():  # the state blocks; scratch is the kernel's own
+        if name not in SCRATCH:
+            close(view, b._f[name])
+    assert np.array_equal(a.I, b.I)
+
+
+def test_backends_share_the_state():
+    """Half a run in each backend equals the whole run in one: nothing lives outside F, I."""
+    sc = _full_scenario("proposed").with_duration(1.0)
+    whole = Simulation(sc, backend="compiled")
+    whole.run(1000)
+    split = Simulation(sc, backend="numpy")
+    split.run(500)
+    split.backend = "compiled"
+    split.run(500)
+    assert np.array_equal(whole.I, split.I)
+    for name, view in whole._f.items():
+        if name not in SCRATCH:
+            assert np.array_equal(view, split._f[name]), name
+
+
+# --- whole runs -----------------------------------------------------------------------------
+def _run(sc: Scenario, backend: str):
+    import teleop_live.sim as sim_module
+
+    old = sim_module.DEFAULT_BACKEND
+    sim_module.DEFAULT_BACKEND = backend
+    try:
+        sim, rec, err = simulate(sc)
+    finally:
+        sim_module.DEFAULT_BACKEND = old
+    return rec.arrays(), rec.meta, err
+
+
+def _same_run(sc: Scenario) -> None:
+    a, meta_a, err_a = _run(sc, "numpy")
+    b, meta_b, err_b = _run(sc, "compiled")
+    assert err_a == err_b
+    for name in a:
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-9, err_msg=name)
+    ma, mb = run_metrics(a, meta_a), run_metrics(b, meta_b)
+    assert ma == mb
+    for key in ("barrier_clamps", "robust_capped", "recoveries"):
+        assert meta_a[key] == meta_b[key]
+
+
+def test_paper_sim_proposed_whole_run_equals_the_reference():
+    _same_run(load_scenario("paper_sim"))
+
+
+@pytest.mark.parametrize("controller", ["nftsm", "p_d", "pd_d"])
+def test_paper_sim_other_laws_equal_the_reference(controller):
+    _same_run(load_scenario("paper_sim").with_controller(controller).with_duration(6.0))
+
+
+@pytest.mark.parametrize("recovery", ["none", "reseed"])
+def test_every_feature_equals_the_reference(recovery):
+    _same_run(_full_scenario("proposed", recovery).with_duration(4.0))
+
+
+def test_three_dof_experiment_equals_the_reference():
+    _same_run(load_scenario("paper_exp_600ms").with_duration(4.0))
