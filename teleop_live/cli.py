@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "teleop_live.runner",
     "teleop_live.live.commands",
     "teleop_live.reproduce",
+    "teleop_live.sweep.command",
     "teleop_live.bench",
 )
 

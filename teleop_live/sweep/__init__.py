@@ -1,0 +1,32 @@
+"""Sweeps: grids of scenario keys, each point a normal run, on a process pool or Dask.
+
+- :mod:`.values`: ``--set KEY=VALUES`` parsing (lists, ranges, TOML values);
+- :mod:`.grid`: every point's scenario, from the parsed TOML, validated by the loader;
+- :mod:`.worker`: one run (what an executor executes);
+- :mod:`.executors`: this process, a spawned process pool, a Dask cluster;
+- :mod:`.results`: results.csv, row by row, read back to resume;
+- :mod:`.run`: the driver (resume, Ctrl-C, the measured speed-up);
+- :mod:`.figures`: one key against the metrics, or a heat map of two;
+- :mod:`.command`: ``teleop-live sweep``.
+"""
+
+from teleop_live.sweep.executors import DaskExecutor, InlineExecutor, PoolExecutor, make_executor
+from teleop_live.sweep.grid import Point, SweepPlan, plan_sweep
+from teleop_live.sweep.results import read_results
+from teleop_live.sweep.run import SweepOutcome, run_sweep
+from teleop_live.sweep.values import Axis, parse_set
+
+__all__ = [
+    "Axis",
+    "DaskExecutor",
+    "InlineExecutor",
+    "Point",
+    "PoolExecutor",
+    "SweepOutcome",
+    "SweepPlan",
+    "make_executor",
+    "parse_set",
+    "plan_sweep",
+    "read_results",
+    "run_sweep",
+]
