@@ -1,8 +1,10 @@
 """``teleop-live reproduce --quick``: files, numbers recomputable from the recordings, verdicts,
-determinism. Two quick runs (2 s each of 12 runs) keep the module well under a minute."""
+determinism, claim (b) judged from its K1 sweep's rows. Two quick runs (2 s each of 12 runs
+and of the 4 runs of the K1 sweep) keep the module around a minute."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -11,8 +13,11 @@ import pytest
 from teleop_live.cli import main
 from teleop_live.metrics import run_metrics
 from teleop_live.recording import read_recording
-from teleop_live.reproduce.report import COLUMNS, TABLE_HEAD
+from teleop_live.reproduce.claims import claim_b
+from teleop_live.reproduce.report import COLUMNS, TABLE_HEAD, window_section
 from teleop_live.reproduce.runs import CONTROLLERS, SCENARIOS, run_matrix
+from teleop_live.reproduce.window import CLAIM_B, judge_window
+from teleop_live.sweep import read_results
 
 FIGURES = (
     "fig02_human_force.png",
@@ -112,3 +117,110 @@ def test_two_runs_give_identical_metrics(out_dirs: tuple[Path, Path]) -> None:
 
 def test_bad_jobs_is_a_user_error(tmp_path: Path) -> None:
     assert main(["reproduce", "--quick", "--jobs", "0", "--out", str(tmp_path)]) == 2
+
+
+# --- claim (b) over its K1 window -----------------------------------------------------------
+
+
+def _sweep_rows(out: Path) -> list[dict[str, str]]:
+    return read_results(out / "sweep_claim_b" / "results.csv")
+
+
+def _outside(r: dict[str, str]) -> int:
+    return int(r["master.outside_samples"]) + int(r["slave.outside_samples"])
+
+
+def _expected(rows: list[dict[str, str]], values: tuple[float, ...]) -> dict[float, bool]:
+    """Claim (b) per K1, recomputed here from the rows alone."""
+
+    def row(k1: float, ctrl: str) -> dict[str, str]:
+        (r,) = [x for x in rows if float(x["gains.proposed.K1"]) == k1 and x["controller"] == ctrl]
+        return r
+
+    out = {}
+    for k1 in values:
+        p, n = row(k1, "proposed"), row(k1, "nftsm")
+        clamps = int(p["barrier_clamps.master"]) + int(p["barrier_clamps.slave"])
+        held = p["status"] == "ok" and _outside(p) == 0 and clamps == 0
+        out[k1] = held and _outside(n) > 0
+    return out
+
+
+def test_claim_b_verdict_is_computed_from_the_sweep_rows(out_dirs: tuple[Path, Path]) -> None:
+    out = out_dirs[0]
+    rows = _sweep_rows(out)
+    values = CLAIM_B.quick
+    assert len(rows) == 2 * len(values)
+    assert {r["status"] for r in rows} <= {"ok", "diverged"}
+    holds = _expected(rows, values)
+    window = [k for k in values if holds[k]]
+    verdict = "Reproduced" if window else "Not reproduced"
+    at_preset = "Reproduced" if holds[100.0] else "Not reproduced"
+    metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    b = metrics["claims"]["b"]
+    assert b["verdict"] == verdict and b["verdict_at_preset"] == at_preset
+    assert b["numbers"]["window"]["groups"][0]["window"] == window
+    report = (out / "report.md").read_text(encoding="utf-8")
+    assert f"Verdict (b): **{verdict}**" in report
+    assert f"Verdict (b) over the window: **{verdict}**." in report
+    assert f"Verdict (b) at the preset K1 = 100: **{at_preset}**." in report
+    assert "(figures/claim_b_window.png)" in report
+    assert (out / "figures" / "claim_b_window.png").stat().st_size > 10_000
+    # every table row shows the rows' numbers
+    for k1 in values:
+        (line,) = [ln for ln in report.splitlines() if ln.startswith(f"| {k1:g} ")]
+        for r in rows:
+            if float(r["gains.proposed.K1"]) == k1:
+                assert f"{float(r['master.peak_xi']):.3f} / {float(r['slave.peak_xi']):.3f}" in line
+
+
+def test_the_sweep_row_at_the_preset_is_the_matrix_run(out_dirs: tuple[Path, Path]) -> None:
+    out = out_dirs[0]
+    metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    for ctrl in ("proposed", "nftsm"):
+        (row,) = [
+            r
+            for r in _sweep_rows(out)
+            if float(r["gains.proposed.K1"]) == 100.0 and r["controller"] == ctrl
+        ]
+        run = metrics["runs"][f"paper_sim__{ctrl}"]["metrics"]
+        for side in ("master", "slave"):
+            for key, value in run[side].items():
+                assert row[f"{side}.{key}"] == (
+                    repr(value) if isinstance(value, float) else str(value)
+                )
+
+
+def test_the_verdict_follows_the_rows_and_variants_are_data(out_dirs: tuple[Path, Path]) -> None:
+    """Edit the real rows: the verdicts follow them. A second swept key (as
+    controller.recovery will be) is one more entry in `variants`, judged per value."""
+    rows = [dict(r) for r in _sweep_rows(out_dirs[0])]
+    for r in rows:  # (38) leaves the envelope at K1 = 80 only
+        nftsm = r["controller"] == "nftsm"
+        r["master.outside_samples"] = "7" if nftsm and float(r["gains.proposed.K1"]) == 80 else "0"
+        if not nftsm:
+            r["master.outside_samples"] = r["slave.outside_samples"] = "0"
+            r["barrier_clamps.master"] = r["barrier_clamps.slave"] = "0"
+            r["status"] = "ok"
+    w = judge_window(rows, CLAIM_B, quick=True, preset=100.0)
+    (g,) = w["groups"]
+    assert g["window"] == [80.0] and g["verdict"] == "Reproduced"
+    assert g["verdict_at_preset"] == "Not reproduced"
+    claim = claim_b({}, w)
+    assert claim["verdict"] == "Reproduced" and "K1 = 80" in claim["detail"]
+    assert "Verdict (b) at the preset K1 = 100: **Not reproduced**." in window_section(claim, None)
+
+    sweep = dataclasses.replace(CLAIM_B, variants={"controller.recovery": ("none", "reseed")})
+    two = []
+    for recovery in ("none", "reseed"):
+        for r in rows:
+            r2 = {**r, "controller.recovery": recovery}
+            if recovery == "reseed" and r2["controller"] == "nftsm":
+                r2["master.outside_samples"] = "3"  # now (38) leaves it everywhere
+            two.append(r2)
+    none, reseed = judge_window(two, sweep, quick=True, preset=100.0)["groups"]
+    assert none["variant"] == "controller.recovery = none" and none["window"] == [80.0]
+    assert reseed["window"] == [80.0, 100.0] and reseed["verdict_at_preset"] == "Reproduced"
+    missing = judge_window(rows[:1], CLAIM_B, quick=True, preset=100.0)["groups"][0]
+    assert missing["verdict"] == "Not reproduced"
+    assert all(pt["nftsm_violated"] is None for pt in missing["points"])

@@ -36,25 +36,60 @@ def reproduce(out: str | Path, quick: bool = False, jobs: int = 2) -> dict[str, 
     start = time.perf_counter()
     results = run_all(specs, out, jobs=jobs)
     sim_wall = time.perf_counter() - start
+    sweep_start = time.perf_counter()
+    window, window_runs = claim_b_window(out, quick, jobs)
+    sweep_wall = time.perf_counter() - sweep_start
     entries, recs, metas = {}, {}, {}
     for r in results:
         arrays, meta = read_recording(r.path)
         entries[r.spec.key] = run_entry(r.spec, arrays, meta, r.error)
         recs[r.spec.key] = (arrays, meta)
         metas[r.spec.key] = meta
-    metrics = build_metrics(entries, quick)
+    metrics = build_metrics(entries, quick, window)
     write_metrics(out / "metrics.json", metrics)
     fig_start = time.perf_counter()
     figures = make_figures(recs, out / "figures")
     fig_wall = time.perf_counter() - fig_start
     wall = (
-        f"{sim_wall + fig_wall:.1f} s ({sim_wall:.1f} s for {len(specs)} runs with "
-        f"{jobs} job(s), {fig_wall:.1f} s for {len(figures)} figures); varies per machine."
+        f"{sim_wall + sweep_wall + fig_wall:.1f} s ({sim_wall:.1f} s for {len(specs)} runs "
+        f"with {jobs} job(s), {sweep_wall:.1f} s for the {window_runs} runs of the K1 sweep "
+        f"and its figure, {fig_wall:.1f} s for {len(figures)} figures); varies per machine."
     )
-    write_report(out / "report.md", metrics, metas, figures, wall)
+    write_report(out / "report.md", metrics, metas, figures, wall, WINDOW_FIGURE)
     print(f"reproduce: {wall}", file=sys.stderr)
     print(f"report: {out / 'report.md'}", file=sys.stderr)
     return metrics
+
+
+WINDOW_FIGURE = "claim_b_window.png"
+"""The K1 sweep's figure, in <out>/figures/."""
+
+
+def claim_b_window(out: Path, quick: bool, jobs: int) -> tuple[dict[str, Any], int]:
+    """Run the claim (b) sweep into ``out/sweep_claim_b`` (replacing an earlier one), draw its
+    figure, and judge it from the rows read back from its results.csv."""
+    from teleop_live.reproduce.window import CLAIM_B, judge_window, preset_value  # noqa: PLC0415
+    from teleop_live.scenario import load_scenario  # noqa: PLC0415
+    from teleop_live.sweep import InlineExecutor, PoolExecutor, plan_sweep, run_sweep  # noqa: PLC0415
+    from teleop_live.sweep.figures import plot_sweep  # noqa: PLC0415
+    from teleop_live.sweep.results import RESULTS, read_results  # noqa: PLC0415
+
+    sweep = CLAIM_B
+    plan = plan_sweep(
+        sweep.scenario,
+        sweep.axes(quick),
+        controllers=["proposed", "nftsm"],
+        duration=sweep.run_duration(quick),
+    )
+    folder = out / "sweep_claim_b"
+    executor = PoolExecutor(jobs) if jobs > 1 else InlineExecutor()
+    with executor:
+        run_sweep(plan, folder, executor, overwrite=True, speedup_sample=0, progress=False,
+                  log=lambda s: print(s, file=sys.stderr, flush=True))  # fmt: skip
+    rows = read_results(folder / RESULTS)
+    plot_sweep(plan, rows, out / "figures" / WINDOW_FIGURE)
+    preset = preset_value(load_scenario(sweep.scenario), sweep.key)
+    return judge_window(rows, sweep, quick, preset), len(plan.points)
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:

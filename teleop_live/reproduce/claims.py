@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from teleop_live.reproduce.runs import EXP_200, EXP_600, LABELS, SCENARIOS, SIM
+from teleop_live.sweep.values import show
 
 REPRODUCED = "Reproduced"
 NOT_REPRODUCED = "Not reproduced"
@@ -76,33 +77,71 @@ def claim_a(runs: Runs) -> dict[str, Any]:
     }
 
 
-def claim_b(runs: Runs) -> dict[str, Any]:
-    """(b) With the same gains, (38) lets the errors leave the envelope (paper_sim, Figs 3-4)."""
-    r = _run(runs, SIM, "nftsm")
-    if r is None:
+def _listing(values: list[Any], pred: list[bool | None], short: str) -> str:
+    picked = [show(v) for v, ok in zip(values, pred, strict=True) if ok]
+    return f"{short} = {', '.join(picked)}" if picked else f"no swept {short}"
+
+
+def claim_b(runs: Runs, window: dict[str, Any] | None = None) -> dict[str, Any]:
+    """(b) With the same gains, (38) lets the errors leave the envelope while (16) does not
+    (paper_sim, Figs 3-4). Judged from the rows of the K1 sweep (:mod:`.window`): over the
+    window and at the preset; the matrix runs at the preset add context only."""
+    claim = "(b) (38) violates the constraints with equal gains while (16) does not (Figs 3-4)"
+    if not window or not window["groups"]:
         return {
-            "claim": "(b) (38) violates the constraints with equal gains",
+            "claim": claim,
             "verdict": NOT_REPRODUCED,
-            "detail": "the (38) run is missing.",
+            "detail": "the K1 sweep is missing.",
             "numbers": {},
         }
-    om, os_ = _outside(r)
-    m = r["metrics"]
-    ok = om + os_ > 0
+    key, values = window["key"], window["values"]
+    short = key.rsplit(".", 1)[-1]
+    parts = []
+    for g in window["groups"]:
+        pts = g["points"]
+        held = _listing(values, [pt["proposed_held"] for pt in pts], short)
+        viol = _listing(values, [pt["nftsm_violated"] for pt in pts], short)
+        missing = [show(pt["value"]) for pt in pts if pt["proposed_held"] is None]
+        missing += [show(pt["value"]) for pt in pts if pt["nftsm_violated"] is None]
+        at = g["at_preset"]
+        where = f" ({g['variant']})" if g["variant"] else ""
+        text = (
+            f"{where.strip()} (16) held (no sample outside, no barrier clamp, ran to the end) "
+            f"at {held}; (38) left the envelope at {viol}. "
+        ).lstrip()
+        if g["window"]:
+            text += (
+                f"So the claim holds for {short} = {g['window_text']}: **{g['verdict']}** "
+                "over the window"
+            )
+        else:
+            text += f"At no swept {short} do both hold: **{g['verdict']}** over the window"
+        if at is None:
+            text += f"; the preset {short} = {show(g['preset'])} was not swept."
+        else:
+            n = at["nftsm"] or {}
+            text += (
+                f"; at the preset {short} = {show(g['preset'])}: **{g['verdict_at_preset']}** "
+                f"((38) {n.get('outside_samples', ['?', '?'])[0]} / "
+                f"{n.get('outside_samples', ['?', '?'])[1]} samples outside)."
+            )
+        if missing:
+            text += f" No result (failed run) at {short} = {', '.join(sorted(set(missing)))}."
+        parts.append(text)
+    first = window["groups"][0]
     detail = (
-        f"{SIM} under (38) with the gains of (16): {om} master / {os_} slave samples outside "
-        f"({m['master']['outside_time']:.3f} / {m['slave']['outside_time']:.3f} s), max |xi_j| "
-        f"{max(r['max_abs_xi']['master']):.3f} / {max(r['max_abs_xi']['slave']):.3f}, "
-        f"{_status(r)}."
+        f"Swept on {window['scenario']}: {key} = {', '.join(show(v) for v in values)}, (16) and "
+        "(38) with equal gains (every row of sweep_claim_b/results.csv). " + " ".join(parts)
     )
-    if not ok:
+    if len(window["groups"]) > 1:
+        detail += f" The verdict above is the first variant's ({first['variant']})."
+    r = _run(runs, SIM, "nftsm")
+    if r is not None:
+        om, os_ = _outside(r)
         detail += (
-            " With our chosen plant, gains and F_h (Table I is lost) the unconstrained "
-            "(38) stays inside the envelope, though closer to it than (16) (max |xi_j| "
-            f"{max(r['max_abs_xi']['master'] + r['max_abs_xi']['slave']):.3f} against "
-            f"{_max_xi(runs, SIM, 'proposed'):.3f}), so the violation of Figs 3-4 is not "
-            "reproduced. Whether (38) violates depends on values only Table I had; we "
-            "did not retune anything to make it violate."
+            f" The matrix's (38) run at the preset: {om} / {os_} samples outside, max |xi_j| "
+            f"{max(r['max_abs_xi']['master']):.3f} / {max(r['max_abs_xi']['slave']):.3f}, "
+            f"{_status(r)}."
         )
     others = []
     for c in ("p_d", "pd_d"):
@@ -123,10 +162,11 @@ def claim_b(runs: Runs) -> dict[str, Any]:
             " (38) on the experiment presets (not a claim of the paper): " + "; ".join(extra) + "."
         )
     return {
-        "claim": "(b) (38) violates the constraints with equal gains (Figs 3-4)",
-        "verdict": _verdict(ok),
+        "claim": claim,
+        "verdict": first["verdict"],
+        "verdict_at_preset": first["verdict_at_preset"],
         "detail": detail,
-        "numbers": {"outside_samples": [om, os_], "max_abs_xi": r["max_abs_xi"]},
+        "numbers": {"window": window},
     }
 
 
@@ -243,6 +283,11 @@ def claim_d(runs: Runs) -> dict[str, Any]:
     }
 
 
-def judge_all(runs: Runs) -> dict[str, dict[str, Any]]:
-    """Every claim, keyed a-d."""
-    return {"a": claim_a(runs), "b": claim_b(runs), "c": claim_c(runs), "d": claim_d(runs)}
+def judge_all(runs: Runs, window: dict[str, Any] | None = None) -> dict[str, dict[str, Any]]:
+    """Every claim, keyed a-d; ``window`` is :func:`.window.judge_window` of the K1 sweep."""
+    return {
+        "a": claim_a(runs),
+        "b": claim_b(runs, window),
+        "c": claim_c(runs),
+        "d": claim_d(runs),
+    }

@@ -95,11 +95,14 @@ def _qmd_rms(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> list[float]
     return [float(v) for v in np.sqrt(np.mean((arrays["qm"] - qmd[:, None]) ** 2, axis=0))]
 
 
-def build_metrics(entries: dict[str, dict[str, Any]], quick: bool) -> dict[str, Any]:
+def build_metrics(
+    entries: dict[str, dict[str, Any]], quick: bool, window: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """metrics.json: the runs, and the claims judged from them and from the K1 sweep."""
     return {
         "mode": "quick" if quick else "full",
         "runs": entries,
-        "claims": judge_all(entries),
+        "claims": judge_all(entries, window),
     }
 
 
@@ -302,6 +305,86 @@ def parameters_section(metas: dict[str, dict[str, Any]]) -> list[str]:
     return lines
 
 
+# --- claim (b) over its window -----------------------------------------------------------
+
+
+def _pair(x: list[Any] | None, digits: int | None) -> str:
+    if x is None:
+        return "-"
+    return " / ".join(fmt_cell(v, digits) for v in x)
+
+
+def _side(n: dict[str, Any] | None) -> tuple[str, str, str]:
+    """(status, peak norm xi m / s, samples outside m / s) of one sweep row's numbers."""
+    if n is None:
+        return "missing", "-", "-"
+    if "peak_xi" not in n:
+        return n["status"], "-", "-"
+    return n["status"], _pair(n["peak_xi"], 3), _pair(n["outside_samples"], None)
+
+
+def window_section(claim: dict[str, Any], figure: str | None) -> list[str]:
+    """The K1 table of claim (b), its figure, and the verdicts over the window and at the
+    preset, every cell read from the sweep's rows (metrics.json claims.b.numbers.window)."""
+    window = claim.get("numbers", {}).get("window")
+    if not window:
+        return []
+    key = window["key"]
+    short = key.rsplit(".", 1)[-1]
+    lines = [
+        f"## Claim (b) over a window of {short}",
+        "",
+        f"A sweep of `{key}` on {window['scenario']} under (16) and (38) with equal gains "
+        f"(`teleop-live sweep {window['scenario']} --set {key}=...  --controllers "
+        "proposed,nftsm`; rows in `sweep_claim_b/results.csv`). (16) *holds* when it runs to "
+        "the end with no sample outside the envelope and no barrier clamp; (38) *violates* "
+        "when some sample leaves the envelope.",
+        "",
+    ]
+    for g in window["groups"]:
+        if g["variant"]:
+            lines += [f"### {g['variant']}", ""]
+        lines += [
+            f"| {short} | (16) status | (16) peak norm xi m / s | (16) samples outside m / s "
+            "| (38) status | (38) peak norm xi m / s | (38) samples outside m / s "
+            "| (16) holds | (38) violates | claim (b) |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        yes = {True: "yes", False: "no", None: "no result"}
+        for pt in g["points"]:
+            ps, pp, po = _side(pt["proposed"])
+            ns, np_, no = _side(pt["nftsm"])
+            mark = " (preset)" if pt == g["at_preset"] else ""
+            lines.append(
+                f"| {_num(pt['value'])}{mark} | {ps} | {pp} | {po} | {ns} | {np_} | {no} | "
+                f"{yes[pt['proposed_held']]} | {yes[pt['nftsm_violated']]} | "
+                f"{'holds' if pt['claim_holds'] else '-'} |"
+            )
+        where = f" ({g['variant']})" if g["variant"] else ""
+        inside = (
+            f"holds for {short} = {g['window_text']}"
+            if g["window"]
+            else f"holds at no swept {short}"
+        )
+        lines += [
+            "",
+            f"Claim (b){where} {inside}. Verdict (b) over the window{where}: **{g['verdict']}**.",
+            "",
+            f"Verdict (b) at the preset {short} = {_num(g['preset'])}{where}: "
+            + (f"**{g['verdict_at_preset']}**." if g["at_preset"] else "not swept."),
+            "",
+        ]
+    if figure:
+        lines += [
+            f"![claim (b) over {short}](figures/{figure})",
+            "",
+            "Top: peak ||xi|| (master solid, slave dashed) against "
+            f"{short}, with the envelope at ||xi|| = 1; bottom: samples outside the envelope.",
+            "",
+        ]
+    return lines
+
+
 # --- the report ------------------------------------------------------------------------
 
 
@@ -311,6 +394,7 @@ def write_report(
     metas: dict[str, dict[str, Any]],
     figures: list[tuple[str, str]],
     wall_line: str,
+    window_figure: str | None = None,
 ) -> None:
     runs, claims = metrics["runs"], metrics["claims"]
     quick = metrics["mode"] == "quick"
@@ -338,6 +422,7 @@ def write_report(
             f"  Verdict ({key}): **{c['verdict']}**. {c['detail']}",
             "",
         ]
+    lines += window_section(claims["b"], window_figure)
     lines += [
         "## Metrics",
         "",
