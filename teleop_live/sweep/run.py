@@ -280,6 +280,8 @@ def run_sweep(
 
 def summary_lines(o: SweepOutcome) -> list[str]:
     """The closing summary: runs per second and the speed-up, and how it was measured."""
+    if o.ran == 0 and not o.interrupted:
+        return [f"sweep: nothing to run ({o.kept} of {o.total} runs kept from an earlier session)"]
     lines = [
         f"sweep: {o.ran} runs in {o.wall_s:.1f} s on {o.executor}: {o.runs_per_s:.2f} runs/s"
         + (f" ({o.kept} kept from an earlier session)" if o.kept else "")
