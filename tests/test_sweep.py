@@ -301,7 +301,9 @@ def test_ctrl_c_keeps_finished_rows_and_resume_does_not_redo_them(tmp_path):
     assert p.returncode == 130, stderr
     assert time.monotonic() - t0 < 20  # the running runs are stopped, not waited for
     assert "interrupted" in stdout and "--resume" in stdout
-    assert workers and not any(w.is_running() and w.status() != "zombie" for w in workers)
+    # the workers (and multiprocessing's resource tracker, which follows its parent) are gone
+    _, alive = psutil.wait_procs(workers, timeout=10)
+    assert workers and not [w for w in alive if w.status() != psutil.STATUS_ZOMBIE]
     before = read_results(results)
     assert 2 <= len(before) < 8, "the sweep ended before the interrupt: make it longer"
     assert results.read_bytes().endswith(b"\n")

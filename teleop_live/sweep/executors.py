@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import signal
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from types import TracebackType
@@ -113,15 +114,16 @@ class PoolExecutor(_Closing):
         yield from _drain(self._futures)
 
     def abort(self) -> None:
-        for fut in self._futures:
-            fut.cancel()
         # ProcessPoolExecutor (before Python 3.14's terminate_workers) has no public way to
-        # stop a running task, and shutdown() would wait for it: end the processes.
-        processes = getattr(self._pool, "_processes", None) or {}
-        for proc in list(processes.values()):
+        # stop a running task, and shutdown() would wait for it: end the processes (taken
+        # before shutdown, which forgets them).
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        # The pool's own thread cancels what has not started (cancelling the futures here
+        # races with it: it may then set an exception on a cancelled future and print so).
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
             if proc.is_alive():
                 proc.terminate()
-        self._pool.shutdown(wait=False, cancel_futures=True)
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -141,18 +143,26 @@ class DaskExecutor(_Closing):
         try:
             if address == "local":
                 workers = jobs or os.cpu_count() or 1
-                self._cluster = LocalCluster(
-                    n_workers=workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
-                self._client = Client(self._cluster)
+                options: dict[str, Any] = {
+                    "n_workers": workers,
+                    "threads_per_worker": 1,  # one run per process, as the pool does
+                    "processes": True,
+                    "host": "127.0.0.1",  # loopback only
+                    "dashboard_address": None,  # no dashboard
+                    "silence_logs": logging.ERROR,
+                }
+                # Started with SIGINT ignored, which the worker processes inherit: a Ctrl-C
+                # at the terminal reaches the whole process group, and it is this process's
+                # to handle (it closes the cluster); otherwise each worker prints a traceback.
+                previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+                try:
+                    self._cluster = LocalCluster(**options)
+                finally:
+                    signal.signal(signal.SIGINT, previous)
+                self._client: Any = Client(self._cluster)
                 self.name = f"Dask LocalCluster, {workers} worker processes"
             else:
-                self._client = Client(address, timeout=10)
+                self._client: Any = Client(address, timeout=10)
         except OSError as exc:
             self._close_quietly()
             raise TeleopError(f"--dask {address}: cannot reach the scheduler ({exc})") from None

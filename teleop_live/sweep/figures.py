@@ -22,6 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import TwoSlopeNorm  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
 
 from teleop_live.sweep.grid import SweepPlan  # noqa: E402
 from teleop_live.sweep.values import Axis, cell, show  # noqa: E402
@@ -159,7 +160,7 @@ def plot_two_keys(plan: SweepPlan, rows: list[dict[str, str]], path: Path) -> Pa
                     continue
                 z[i, j] = math.log10(max(c.worst_peak, 1e-6))
                 if c.violates:
-                    box = plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="black", lw=2.5)
+                    box = Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="black", lw=2.5)
                     ax.add_patch(box)
                     ax.plot(j, i - 0.18, "x", color="black", markersize=9, mew=2)
                 if small:
