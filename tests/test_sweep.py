@@ -61,8 +61,8 @@ def _cli(*args: str, **kw) -> subprocess.Popen:
 
 
 def _numbers(rows: list[dict[str, str]]) -> list[dict[str, str]]:
-    """Rows without the wall time (the only column allowed to differ between executors)."""
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+    """Rows without the wall and CPU times (the only columns that may differ by executor)."""
+    return [{k: v for k, v in r.items() if k not in ("wall_s", "cpu_s")} for r in rows]
 
 
 def _free_port() -> int:
@@ -324,6 +324,11 @@ def test_ctrl_c_keeps_finished_rows_and_resume_does_not_redo_them(tmp_path):
     kept = {r["gains.proposed.K1"]: r for r in after}
     for r in before:  # the same rows, wall time included: not run again
         assert kept[r["gains.proposed.K1"]] == r
+    # a narrower grid on --resume runs nothing and loses no row
+    narrow = [*args[:3], "gains.proposed.K1=90,80", *args[4:], "--resume"]
+    assert main(narrow) == 0
+    assert [r["gains.proposed.K1"] for r in read_results(results)][:2] == ["90", "80"]
+    assert sorted(map(str, read_results(results))) == sorted(map(str, after))
 
 
 def test_existing_results_need_resume_and_resume_needs_the_same_sweep(tmp_path, capsys):

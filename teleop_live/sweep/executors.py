@@ -90,7 +90,8 @@ def _drain(futures: dict[Future, int]) -> Iterator[tuple[int, dict[str, Any]]]:
             try:
                 result = fut.result()
             except Exception as exc:  # noqa: BLE001 - a lost worker; the row says so
-                result = {"status": "failed", "wall_s": 0.0, "metrics": None, "error": repr(exc)}
+                result = {"status": "failed", "wall_s": 0.0, "cpu_s": 0.0, "metrics": None}
+                result["error"] = repr(exc)
             yield futures[fut], result
 
 

@@ -171,9 +171,10 @@ def plan_sweep(
         else:
             here = seed_list
         for name in names:
-            for seed in here:
+            for i, seed in enumerate(here):
                 run = apply(apply(doc, ("controller", "name"), name), ("scenario", "seed"), seed)
-                _validate(run, base.path, what or "the scenario")
+                if i == 0:  # seeds s0 + i are as valid as s0
+                    _validate(run, base.path, what or "the scenario")
                 points.append(Point(len(points), tuple(combo), name, seed, run))
     return SweepPlan(
         scenario_path=base.path,

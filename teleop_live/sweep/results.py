@@ -2,12 +2,12 @@
 
 Columns: the swept keys (one column each, named by the key), ``controller``, ``seed``, every
 metric of ``run --json`` flattened with dots (``master.peak_xi``, ``barrier_clamps.slave``,
-...; ``error`` is the divergence or failure message), ``status`` (ok / diverged / failed) and
-``wall_s`` (the run's wall time in its worker, s). Floats are written with ``repr``, so a
-number read back is bit for bit the number computed. While a sweep runs, rows are appended in
-the order runs finish, each line flushed to the OS; when it ends, the file is rewritten in
-grid order (a temporary file, then a rename), so the same sweep gives the same file whatever
-the executor, except ``wall_s``.
+...; ``error`` is the divergence or failure message), ``status`` (ok / diverged / failed),
+``wall_s`` and ``cpu_s`` (the run's wall and CPU time in its worker, s). Floats are written
+with ``repr``, so a number read back is bit for bit the number computed. While a sweep runs,
+rows are appended in the order runs finish, each line flushed to the OS; when it ends, the
+file is rewritten in grid order (a temporary file, then a rename), so the same sweep gives
+the same file whatever the executor, except ``wall_s`` and ``cpu_s``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from teleop_live.sweep.values import cell
 from teleop_live.sweep.worker import FAILED
 
 RESULTS = "results.csv"
-TAIL = ("status", "wall_s")
+TAIL = ("status", "wall_s", "cpu_s")
 
 
 def head_columns(plan: SweepPlan) -> list[str]:
@@ -44,6 +44,7 @@ def row_of(point: Point, plan: SweepPlan, result: dict[str, Any]) -> dict[str, A
     row["error"] = result.get("error") or ""
     row["status"] = result["status"]
     row["wall_s"] = result["wall_s"]
+    row["cpu_s"] = result.get("cpu_s")
     return row
 
 
@@ -139,17 +140,22 @@ def row_key(row: dict[str, str], plan: SweepPlan) -> tuple[str, ...]:
 
 
 def rewrite_in_order(path: Path, plan: SweepPlan, rows: Iterable[dict[str, str]]) -> None:
-    """Rewrite results.csv with one row per point, in grid order (atomically)."""
+    """Rewrite results.csv with one row per point, in grid order (atomically); a later row of
+    a point replaces an earlier one (a rerun failure); rows of points outside the grid (an
+    earlier session's wider grid) are kept, after the grid's."""
     header = header_of(path) if path.is_file() else None
     if header is None:
         return
     by_key = {row_key(r, plan): r for r in rows}
+    grid = [p.key for p in plan.points]
+    in_grid = set(grid)
+    rest = [k for k in by_key if k not in in_grid]
     tmp = path.with_suffix(".csv.tmp")
     with tmp.open("w", encoding="utf-8", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
-        for p in plan.points:
-            r = by_key.get(p.key)
+        for key in [*grid, *rest]:
+            r = by_key.get(key)
             if r is not None:
                 w.writerow([r.get(c, "") for c in header])
     os.replace(tmp, path)

@@ -93,6 +93,8 @@ class SweepOutcome:
     """This session's wall time from the first submission to the last result, s."""
     run_wall_s: float = 0.0
     """Sum of this session's runs' wall times in their workers, s."""
+    run_cpu_s: float = 0.0
+    """Sum of this session's runs' CPU times, s."""
     slots: int = 1
     """Runs at once (jobs, or the cluster's worker threads)."""
     executor: str = ""
@@ -100,7 +102,7 @@ class SweepOutcome:
     speedup: SpeedUp | None = None
     """The measured speed-up (None with one slot, after Ctrl-C, or with no sample)."""
     rows: list[dict[str, str]] = field(default_factory=list)
-    """results.csv as read back at the end (strings)."""
+    """The grid's rows of results.csv as read back at the end (strings), in grid order."""
 
     @property
     def runs_per_s(self) -> float:
@@ -161,8 +163,9 @@ def _prepare(plan: SweepPlan, out: Path, resume: bool, overwrite: bool) -> list[
                 )
     header = header_of(results)
     if header is not None and header[: len(head_columns(plan))] != head_columns(plan):
+        swept = header[: header.index("controller")] if "controller" in header else header
         raise ConfigError(
-            f"--resume: {results} sweeps {', '.join(header[: header.index('controller')])}, "
+            f"--resume: {results} sweeps {', '.join(swept) or 'nothing'}, "
             f"not {', '.join(plan.keys) or 'nothing'}; use another --out"
         )
     clean_tail(results)
@@ -237,6 +240,9 @@ def run_sweep(
     )
     if done:
         log(f"sweep: --resume keeps {len(done)} finished runs, {len(todo)} to run")
+    foreign = {row_key(r, plan) for r in kept_rows} - wanted
+    if foreign:
+        log(f"sweep: {len(foreign)} rows of {RESULTS} are not in this grid; kept at its end")
     results = out / RESULTS
     header = header_of(results) if results.is_file() else None
     writer = ResultsWriter(results, head_columns(plan), header)
@@ -266,6 +272,7 @@ def run_sweep(
     outcome.failed = sum(r["status"] == FAILED for _, r in session)
     outcome.diverged = sum(r["status"] not in (OK, FAILED) for _, r in session)
     outcome.run_wall_s = sum(r["wall_s"] for _, r in session)
+    outcome.run_cpu_s = sum(r.get("cpu_s", 0.0) for _, r in session)
     if not outcome.interrupted and executor.slots > 1 and session:
         try:
             outcome.speedup = _measure_speedup(
@@ -274,7 +281,7 @@ def run_sweep(
         except KeyboardInterrupt:
             outcome.interrupted = True
             executor.abort()
-    outcome.rows = read_results(results)
+    outcome.rows = [r for r in read_results(results) if row_key(r, plan) in wanted]
     return outcome
 
 
@@ -288,6 +295,12 @@ def summary_lines(o: SweepOutcome) -> list[str]:
         + (f"; {o.diverged} diverged" if o.diverged else "")
         + (f"; {o.failed} FAILED (rerun with --resume)" if o.failed else "")
     ]
+    if o.wall_s > 0:
+        lines.append(
+            f"cpu: the runs used {o.run_cpu_s:.1f} s of CPU in {o.wall_s:.1f} s, "
+            f"{o.run_cpu_s / o.wall_s:.2f} cores busy on average for {o.slots} job(s) "
+            "(fewer: the runs waited for a core, or for the workers to start)"
+        )
     s = o.speedup
     if o.interrupted:
         lines.append(

@@ -41,25 +41,24 @@ def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 def run_point(data: dict[str, Any], path: str) -> dict[str, Any]:
     """Run the scenario ``data`` (a TOML document; ``path`` its file, for relative URDFs).
 
-    Returns ``{"status", "wall_s", "metrics"}`` with ``metrics`` the flattened
-    ``run --json`` summary (None if the run failed, with ``"error"`` saying why).
+    Returns ``{"status", "wall_s", "cpu_s", "metrics", "error"}``: ``metrics`` is the
+    flattened ``run --json`` summary (None if the run failed, ``error`` saying why); ``cpu_s``
+    is the CPU time of the thread that ran it, so ``cpu_s / wall_s`` below 1 shows the run
+    waited for a core (a shared or oversubscribed machine).
     """
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.thread_time()
     try:
         scenario = scenario_from_dict(data, path)
         sim, rec, error = simulate(scenario)
-        metrics = flatten(summary(sim, rec, error))
+        metrics: dict[str, Any] | None = flatten(summary(sim, rec, error))
+        status = DIVERGED if error else OK
     except Exception as exc:  # noqa: BLE001 - reported in the row; the sweep goes on
-        last = traceback.format_exception_only(exc)[-1].strip()
-        return {
-            "status": FAILED,
-            "wall_s": time.perf_counter() - start,
-            "metrics": None,
-            "error": last,
-        }
+        metrics, status = None, FAILED
+        error = traceback.format_exception_only(exc)[-1].strip()
     return {
-        "status": DIVERGED if error else OK,
+        "status": status,
         "wall_s": time.perf_counter() - start,
+        "cpu_s": time.thread_time() - cpu,
         "metrics": metrics,
         "error": error,
     }
