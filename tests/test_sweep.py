@@ -34,6 +34,7 @@ from teleop_live.sweep import (
     plan_sweep,
     read_results,
     run_sweep,
+    worker,
 )
 from teleop_live.sweep.figures import plot_sweep
 from teleop_live.sweep.results import clean_tail
@@ -397,3 +398,31 @@ def test_figures_for_one_and_two_keys(tmp_path):
     assert path2 is not None and path2.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     three = plan_sweep("paper_sim", [*GRID, Axis("controller.torque_limit", (30.0,))])
     assert plot_sweep(three, [], tmp_path / "three.png") is None
+
+
+def test_a_failed_run_is_a_row_and_resume_runs_it_again(tmp_path, monkeypatch, capsys):
+    """A run that raises is a `failed` row (the sweep goes on, exit 1); --resume reruns it
+    and only it. The first run failing, before any metric column is known, is covered."""
+    real = worker.simulate
+
+    def flaky(scenario, *a, **kw):
+        if scenario.gains_for("proposed").K1 == 60.0:
+            raise RuntimeError("worker lost its disk")
+        return real(scenario, *a, **kw)
+
+    monkeypatch.setattr(worker, "simulate", flaky)
+    args = ["sweep", "paper_sim", "--set", "gains.proposed.K1=60,80", "--duration", "0.05"]
+    args += ["--jobs", "1", "--out", str(tmp_path)]
+    assert main(args) == 1
+    captured = capsys.readouterr()
+    assert "1 FAILED (rerun with --resume)" in captured.out
+    assert "RuntimeError: worker lost its disk" in captured.err
+    rows = read_results(tmp_path / "results.csv")
+    assert [(r["gains.proposed.K1"], r["status"]) for r in rows] == [("60", "failed"), ("80", "ok")]
+    assert rows[0]["master.peak_xi"] == "" and rows[0]["error"].startswith("RuntimeError")
+    monkeypatch.setattr(worker, "simulate", real)
+    assert main([*args, "--resume"]) == 0
+    assert "--resume keeps 1 finished runs, 1 to run" in capsys.readouterr().err
+    again = read_results(tmp_path / "results.csv")
+    assert [(r["gains.proposed.K1"], r["status"]) for r in again] == [("60", "ok"), ("80", "ok")]
+    assert again[1] == rows[1]

@@ -375,13 +375,14 @@ def window_section(claim: dict[str, Any], figure: str | None) -> list[str]:
             "",
         ]
     if figure:
-        lines += [
-            f"![claim (b) over {short}](figures/{figure})",
-            "",
-            "Top: peak ||xi|| (master solid, slave dashed) against "
-            f"{short}, with the envelope at ||xi|| = 1; bottom: samples outside the envelope.",
-            "",
-        ]
+        caption = (
+            f"Top: peak ||xi|| (master solid, slave dashed) against {short}, with the envelope "
+            "at ||xi|| = 1; bottom: samples outside the envelope."
+            if not window["variants"]
+            else f"One heat map per controller of log10 peak ||xi|| over {short} and "
+            f"{', '.join(window['variants'])}; boxed cells left the envelope."
+        )
+        lines += [f"![claim (b) over {short}](figures/{figure})", "", caption, ""]
     return lines
 
 

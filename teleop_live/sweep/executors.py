@@ -143,7 +143,7 @@ class DaskExecutor(_Closing):
         self._cluster: Any = None
         try:
             if address == "local":
-                workers = jobs or os.cpu_count() or 1
+                workers = jobs or cores()
                 options: dict[str, Any] = {
                     "n_workers": workers,
                     "threads_per_worker": 1,  # one run per process, as the pool does
@@ -206,13 +206,21 @@ class DaskExecutor(_Closing):
         self._close_quietly()
 
 
+def cores() -> int:
+    """The cores this process may run on (an affinity mask or a container may give fewer)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 def make_executor(jobs: int | None, dask: str | None) -> Any:
     """The executor the CLI options ask for (``jobs`` None: the number of cores)."""
     if dask is not None:
         if dask != "local" and jobs is not None:
             raise ConfigError("--jobs is for the local pool or --dask local; a cluster has its own")
         return DaskExecutor(dask, jobs)
-    n = jobs if jobs is not None else (os.cpu_count() or 1)
+    n = jobs if jobs is not None else cores()
     if n < 1:
         raise ConfigError(f"--jobs must be >= 1, got {n}")
     return InlineExecutor() if n == 1 else PoolExecutor(n)
