@@ -87,9 +87,17 @@ def claim_b_window(out: Path, quick: bool, jobs: int) -> tuple[dict[str, Any], i
         run_sweep(plan, folder, executor, overwrite=True, speedup_sample=0, progress=False,
                   log=lambda s: print(s, file=sys.stderr, flush=True))  # fmt: skip
     rows = read_results(folder / RESULTS)
-    plot_sweep(plan, rows, out / "figures" / WINDOW_FIGURE)
     preset = preset_value(load_scenario(sweep.scenario), sweep.key)
-    return judge_window(rows, sweep, quick, preset), len(plan.points)
+    window = judge_window(rows, sweep, quick, preset)
+    first = window["groups"][0]
+    plot_sweep(
+        plan,
+        rows,
+        out / "figures" / WINDOW_FIGURE,
+        highlight=first["window"],
+        highlight_label="claim (b) holds",
+    )
+    return window, len(plan.points)
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -97,7 +105,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
     metrics = reproduce(args.out, quick=args.quick, jobs=args.jobs)
     for c in metrics["claims"].values():
-        print(f"{c['verdict']}: {c['claim']}")
+        if "verdict_at_preset" in c:  # claim (b): over its window, and at the preset
+            where = f" for {c['window_text']}" if c["window_text"] else " over the window"
+            print(
+                f"{c['verdict']}{where}, {c['verdict_at_preset']} at the preset "
+                f"{c['preset_text']}: {c['claim']}"
+            )
+        else:
+            print(f"{c['verdict']}: {c['claim']}")
     return 0
 
 

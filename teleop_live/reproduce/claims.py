@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from teleop_live.reproduce.runs import EXP_200, EXP_600, LABELS, SCENARIOS, SIM
+from teleop_live.reproduce.window import spans
 from teleop_live.sweep.values import show
 
 REPRODUCED = "Reproduced"
@@ -78,15 +79,18 @@ def claim_a(runs: Runs) -> dict[str, Any]:
 
 
 def _listing(values: list[Any], pred: list[bool | None], short: str) -> str:
-    picked = [show(v) for v, ok in zip(values, pred, strict=True) if ok]
-    return f"{short} = {', '.join(picked)}" if picked else f"no swept {short}"
+    picked = [v for v, ok in zip(values, pred, strict=True) if ok]
+    return f"{short} = {spans(values, picked)}" if picked else f"no swept {short}"
 
 
 def claim_b(runs: Runs, window: dict[str, Any] | None = None) -> dict[str, Any]:
     """(b) With the same gains, (38) lets the errors leave the envelope while (16) does not
     (paper_sim, Figs 3-4). Judged from the rows of the K1 sweep (:mod:`.window`): over the
     window and at the preset; the matrix runs at the preset add context only."""
-    claim = "(b) (38) violates the constraints with equal gains while (16) does not (Figs 3-4)"
+    claim = (
+        "(b) (38) violates the constraints with equal gains while (16) does not (Figs 3-4), "
+        "over a window of K1 and at the preset"
+    )
     if not window or not window["groups"]:
         return {
             "claim": claim,
@@ -165,6 +169,8 @@ def claim_b(runs: Runs, window: dict[str, Any] | None = None) -> dict[str, Any]:
         "claim": claim,
         "verdict": first["verdict"],
         "verdict_at_preset": first["verdict_at_preset"],
+        "window_text": f"{short} = {first['window_text']}" if first["window"] else "",
+        "preset_text": f"{short} = {show(first['preset'])}",
         "detail": detail,
         "numbers": {"window": window},
     }

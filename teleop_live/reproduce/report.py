@@ -377,7 +377,8 @@ def window_section(claim: dict[str, Any], figure: str | None) -> list[str]:
     if figure:
         caption = (
             f"Top: peak ||xi|| (master solid, slave dashed) against {short}, with the envelope "
-            "at ||xi|| = 1; bottom: samples outside the envelope."
+            "at ||xi|| = 1; bottom: samples outside the envelope; shaded green: where claim "
+            "(b) holds."
             if not window["variants"]
             else f"One heat map per controller of log10 peak ||xi|| over {short} and "
             f"{', '.join(window['variants'])}; boxed cells left the envelope."

@@ -106,7 +106,7 @@ def violated(r: dict[str, str] | None) -> bool | None:
     return _outside(r) > 0
 
 
-def _spans(values: list[Any], chosen: list[Any]) -> str:
+def spans(values: list[Any], chosen: list[Any]) -> str:
     """'70-80, 110' : runs of consecutive swept values among ``chosen``."""
     idx = [values.index(v) for v in chosen]
     parts, start = [], None
@@ -156,7 +156,7 @@ def judge_window(
                 "variant": label,
                 "points": points,
                 "window": window,
-                "window_text": _spans(values, window) if window else "",
+                "window_text": spans(values, window) if window else "",
                 "verdict": REPRODUCED if window else NOT_REPRODUCED,
                 "preset": preset,
                 "preset_swept": at is not None,

@@ -95,11 +95,38 @@ def _title(plan: SweepPlan, extra: str = "") -> str:
     return f"{name}{dur}{seeds}{extra}"
 
 
-def plot_one_key(plan: SweepPlan, rows: list[dict[str, str]], path: Path) -> Path:
+def _shade(axes: list[Any], x: np.ndarray, picked: list[bool], label: str) -> None:
+    """Shade each run of picked positions, half-way to the neighbours (e.g. a claim's window)."""
+    if not any(picked):
+        return
+    order = np.argsort(x)
+    xs, sel = x[order], [picked[i] for i in order]
+    gaps = np.diff(xs) if xs.size > 1 else np.array([1.0])
+    lo = [xs[i] - (gaps[i - 1] if i > 0 else gaps[0]) / 2 for i in range(xs.size)]
+    hi = [xs[i] + (gaps[i] if i < gaps.size else gaps[-1]) / 2 for i in range(xs.size)]
+    first = True
+    for i, on in enumerate(sel):
+        if on:
+            for ax in axes:
+                ax.axvspan(lo[i], hi[i], color="tab:green", alpha=0.12, lw=0,
+                           label=label if first and ax is axes[0] else None)  # fmt: skip
+            first = False
+
+
+def plot_one_key(
+    plan: SweepPlan,
+    rows: list[dict[str, str]],
+    path: Path,
+    highlight: list[Any] | None = None,
+    highlight_label: str = "",
+) -> Path:
     (axis,) = plan.axes
     grid = cells(plan, rows)
     x = np.array(_positions(axis))
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.4), sharex=True)
+    if highlight:
+        chosen = {cell(v) for v in highlight}
+        _shade([ax1, ax2], x, [cell(v) in chosen for v in axis.values], highlight_label)
     peaks: list[float] = []
     for ci, ctrl in enumerate(plan.controllers):
         color = COLORS[ci % len(COLORS)]
@@ -183,10 +210,17 @@ def plot_two_keys(plan: SweepPlan, rows: list[dict[str, str]], path: Path) -> Pa
     return path
 
 
-def plot_sweep(plan: SweepPlan, rows: list[dict[str, str]], out: Path) -> Path | None:
-    """The sweep's figure in ``out`` (sweep.png); None with more than two swept keys."""
+def plot_sweep(
+    plan: SweepPlan,
+    rows: list[dict[str, str]],
+    out: Path,
+    highlight: list[Any] | None = None,
+    highlight_label: str = "",
+) -> Path | None:
+    """The sweep's figure at ``out``; None with more than two swept keys. With one key,
+    ``highlight`` values are shaded (``highlight_label`` in the legend)."""
     if len(plan.axes) == 1:
-        return plot_one_key(plan, rows, out)
+        return plot_one_key(plan, rows, out, highlight, highlight_label)
     if len(plan.axes) == 2:
         return plot_two_keys(plan, rows, out)
     return None
