@@ -263,12 +263,13 @@ def test_real_dask_scheduler_and_workers_on_loopback(pool_run, tmp_path):
                 time.sleep(0.5)
         out = tmp_path / "out"
         cmd = ["sweep", "paper_sim", *GRID_ARGS, "--duration", str(DURATION)]
-        p = _cli(*cmd, "--dask", address, "--speedup-sample", "0", "--out", str(out))
-        stdout, stderr = p.communicate(timeout=300)
-        assert p.returncode == 0, stderr
+        sweep = _cli(*cmd, "--dask", address, "--speedup-sample", "0", "--out", str(out))
+        procs.append(sweep)
+        stdout, stderr = sweep.communicate(timeout=300)
+        assert sweep.returncode == 0, stderr
         assert f"Dask scheduler {address}, 2 workers, 2 threads" in stdout
     finally:
-        for proc in reversed(procs):
+        for proc in reversed(procs):  # the sweep (if still there), the workers, the scheduler
             proc.send_signal(signal.SIGINT)
         for proc in reversed(procs):
             try:
@@ -291,14 +292,19 @@ def test_ctrl_c_keeps_finished_rows_and_resume_does_not_redo_them(tmp_path):
     results = out / "results.csv"
     deadline = time.monotonic() + 180
     workers: list[psutil.Process] = []
-    while len(read_results(results)) < 2:
-        assert p.poll() is None, p.communicate()
-        assert time.monotonic() < deadline, "no rows in time"
-        workers = psutil.Process(p.pid).children(recursive=True) or workers
-        time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
-    t0 = time.monotonic()
-    stdout, stderr = p.communicate(timeout=60)
+    try:
+        while len(read_results(results)) < 2:
+            assert p.poll() is None, p.communicate()
+            assert time.monotonic() < deadline, "no rows in time"
+            workers = psutil.Process(p.pid).children(recursive=True) or workers
+            time.sleep(0.05)
+        p.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        stdout, stderr = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
     assert p.returncode == 130, stderr
     assert time.monotonic() - t0 < 20  # the running runs are stopped, not waited for
     assert "interrupted" in stdout and "--resume" in stdout
