@@ -18,9 +18,12 @@ from typing import Any
 from teleop_live.channel import DelaySpec
 from teleop_live.config import build, check, finite, in_range, non_negative, positive
 from teleop_live.errors import ConfigError
+from teleop_live.resources import presets_dir, urdf_dir
 
-PRESETS_DIR = Path(__file__).resolve().parent.parent / "web_config" / "scenarios"
-URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
+PRESETS_DIR = presets_dir()
+"""The shipped presets (web_config/scenarios/, inside the installed package)."""
+URDF_DIR = urdf_dir()
+"""The shipped URDFs (urdf/, inside the installed package)."""
 
 
 @dataclass(frozen=True)

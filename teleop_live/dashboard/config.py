@@ -13,8 +13,10 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-#: The file shipped with the repository.
-DEFAULT_CONFIG_PATH = Path(__file__).resolve().parents[2] / "web_config" / "dashboard.toml"
+from teleop_live.resources import dashboard_config_path
+
+#: The file shipped with the package (web_config/dashboard.toml).
+DEFAULT_CONFIG_PATH = dashboard_config_path()
 
 
 class DashboardConfigError(ValueError):

@@ -16,8 +16,9 @@ from pathlib import Path
 import zenoh
 
 from teleop_live.errors import TeleopError
+from teleop_live.resources import zenoh_dir
 
-ZENOH_DIR = Path(__file__).resolve().parent.parent.parent / "web_config" / "zenoh"
+ZENOH_DIR = zenoh_dir()
 EMBEDDED = ZENOH_DIR / "embedded.json5"
 ROUTER = ZENOH_DIR / "router.json5"
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"

@@ -1,0 +1,6 @@
+"""Scenario presets, Zenoh configurations and the dashboard's settings, installed as
+``teleop_live.web_config``.
+
+Only data lives here; this file lets every kind of install (wheel or editable) map the folder
+into the package, where :mod:`teleop_live.resources` reads it through importlib.resources.
+"""
