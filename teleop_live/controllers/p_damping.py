@@ -13,22 +13,21 @@ from typing import ClassVar
 
 import numpy as np
 
-from teleop_live.config import positive
 from teleop_live.controllers.base import ControlInput, Controller
+from teleop_live.params import check_params, param
 
 
 @dataclass(frozen=True)
 class PDampingGains:
     """P+d gains (CHOSEN)."""
 
-    Kp: float = 10.0
+    Kp: float = param(10.0, gt=0.0, unit="N m/rad")
     """Proportional coupling Kp, N m/rad."""
-    B: float = 8.0
+    B: float = param(8.0, gt=0.0, unit="N m s/rad")
     """Damping injection B, N m s/rad."""
 
     def __post_init__(self) -> None:
-        positive("Kp", self.Kp)
-        positive("B", self.B)
+        check_params(self)  # the bounds declared above
 
 
 class PDampingController(Controller):

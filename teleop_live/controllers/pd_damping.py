@@ -14,28 +14,25 @@ from typing import ClassVar
 
 import numpy as np
 
-from teleop_live.config import non_negative, positive
 from teleop_live.controllers.base import ControlInput, Controller
+from teleop_live.params import check_params, param
 
 
 @dataclass(frozen=True)
 class PDDampingGains:
     """PD+d gains (CHOSEN)."""
 
-    Kp: float = 10.0
+    Kp: float = param(10.0, gt=0.0, unit="N m/rad")
     """Proportional coupling Kp, N m/rad."""
-    Kd: float = 1.0
+    Kd: float = param(1.0, ge=0.0, unit="N m s/rad")
     """Velocity coupling Kd, N m s/rad."""
-    Kdis: float = 4.0
+    Kdis: float = param(4.0, ge=0.0, unit="N m s/rad")
     """Dissipation Kdis, N m s/rad."""
-    Peps: float = 3.0
+    Peps: float = param(3.0, ge=0.0, unit="N m s/rad")
     """Extra damping P_epsilon that keeps the delayed loop passive, N m s/rad."""
 
     def __post_init__(self) -> None:
-        positive("Kp", self.Kp)
-        non_negative("Kd", self.Kd)
-        non_negative("Kdis", self.Kdis)
-        non_negative("Peps", self.Peps)
+        check_params(self)  # the bounds declared above
 
 
 class PDDampingController(Controller):

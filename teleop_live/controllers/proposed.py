@@ -22,8 +22,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from teleop_live.config import in_range, positive
 from teleop_live.controllers.base import ControlInput, Controller
+from teleop_live.params import check_params, param
 from teleop_live.rbf import adapt, rbf_centres, rbf_features
 from teleop_live.surface import dlam, lam, sig
 
@@ -35,62 +35,45 @@ D_MIN = 1e-3
 class SlidingGains:
     """Gains of the NFTSM laws (16) and (38). Defaults are CHOSEN (the paper's Table I is lost)."""
 
-    a1: float = 2.0
+    a1: float = param(2.0, gt=0.0, unit="1/s")
     """alpha_1 of the surface (12), 1/s."""
-    a2: float = 2.0
+    a2: float = param(2.0, gt=0.0, unit="1/s")
     """alpha_2 of the surface (12), 1/s."""
-    g1: float = 1.5
+    g1: float = param(1.5, gt=1.0, le=10.0)
     """gamma_1 of (12), > 1."""
-    g2: float = 0.6
+    g2: float = param(0.6, gt=0.0, lt=1.0)
     """gamma_2 of (12), in (0, 1)."""
-    mu: float = 0.05
+    mu: float = param(0.05, gt=0.0, lt=1.0)
     """Switching threshold of beta (13), > 0 (dimensionless: xi units)."""
-    K1: float = 100.0
+    K1: float = param(100.0, gt=0.0, unit="1/s")
     """Linear reaching gain K1 (diagonal K1 I), 1/s."""
-    K2: float = 2.0
+    K2: float = param(2.0, gt=0.0, unit="1/s^(2-rho)")
     """Terminal reaching gain K2 (diagonal K2 I), 1/s^(2-rho)."""
-    rho: float = 0.6
+    rho: float = param(0.6, gt=0.0, lt=1.0)
     """Terminal reaching exponent, in (0, 1)."""
-    neurons: int = 7
+    neurons: int = param(7, ge=1, le=1000)
     """Number N of RBF neurons per side."""
-    q_range: float = 1.5
+    q_range: float = param(1.5, gt=0.0, unit="rad")
     """RBF centres span +-q_range on each joint position, rad."""
-    dq_range: float = 2.0
+    dq_range: float = param(2.0, gt=0.0, unit="rad/s")
     """RBF centres span +-dq_range on each joint velocity, rad/s."""
-    ddq_range: float = 5.0
+    ddq_range: float = param(5.0, gt=0.0, unit="rad/s^2")
     """RBF centres span +-ddq_range on each joint acceleration, rad/s^2."""
-    width: float = 1.0
+    width: float = param(1.0, gt=0.0)
     """RBF width b as a fraction of each input's range (b_j = width * range_j)."""
-    Gamma: float = 0.001
+    Gamma: float = param(0.001, gt=0.0)
     """NN learning rate Gamma of (20)."""
-    Pi: float = 0.001
+    Pi: float = param(0.001, gt=0.0)
     """Adaptation rate Pi of psi_hat in (20)."""
-    delta1: float = 5000.0
+    delta1: float = param(5000.0, gt=0.0)
     """delta_1 of (19)-(20): larger keeps the robust gain psi_hat/(2 delta1) in range at 1 kHz."""
-    delta2: float = 0.1
+    delta2: float = param(0.1, gt=0.0, unit="1/s")
     """sigma-modification delta_2 of the NN weights (20), 1/s."""
-    delta3: float = 0.1
+    delta3: float = param(0.1, gt=0.0, unit="1/s")
     """sigma-modification delta_3 of psi_hat (20), 1/s."""
 
     def __post_init__(self) -> None:
-        positive("a1", self.a1)
-        positive("a2", self.a2)
-        in_range("g1", self.g1, 1.0, 10.0, open_lo=True)
-        in_range("g2", self.g2, 0.0, 1.0, open_lo=True, open_hi=True)
-        in_range("mu", self.mu, 0.0, 1.0, open_lo=True, open_hi=True)
-        positive("K1", self.K1)
-        positive("K2", self.K2)
-        in_range("rho", self.rho, 0.0, 1.0, open_lo=True, open_hi=True)
-        in_range("neurons", self.neurons, 1, 1000)
-        positive("q_range", self.q_range)
-        positive("dq_range", self.dq_range)
-        positive("ddq_range", self.ddq_range)
-        positive("width", self.width)
-        positive("Gamma", self.Gamma)
-        positive("Pi", self.Pi)
-        positive("delta1", self.delta1)
-        positive("delta2", self.delta2)
-        positive("delta3", self.delta3)
+        check_params(self)  # the bounds declared above
 
 
 class AdaptiveNN:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import re
+import functools
 from typing import Any
 
 import numpy as np
@@ -11,32 +11,15 @@ import numpy as np
 from teleop_live import schema
 from teleop_live.config import field_docs
 from teleop_live.controllers import REGISTRY
+from teleop_live.params import params
 from teleop_live.scenario import list_presets
 from teleop_live.sim import Simulation
 
-_UNIT = re.compile(r",\s*([^,]+?)\.?\s*$")
-_NOT_UNIT = {"in", "and", "or", "the", "per", "of", "to", "one", "all", "else", "if"}
 
-
-def unit_from_doc(doc: str) -> str:
-    """The unit in a docstring's trailing ``', unit.'`` (e.g. ``'gain, N m/rad.'``), else ''."""
-    m = _UNIT.search(doc)
-    if not m:
-        return ""
-    unit = m.group(1).strip()
-    words = unit.split()
-    ok = (
-        len(unit) <= 20
-        and any(c.isalpha() for c in unit)
-        and all(len(w) <= 8 and w.lower() not in _NOT_UNIT for w in words)
-        and re.fullmatch(r"[A-Za-z0-9/^()*\-. ]+", unit) is not None
-        and unit[0] not in "(-"
-    )
-    return unit if ok else ""
-
-
+@functools.cache
 def _docs(cls: type) -> dict[str, str]:
-    """Field docstrings of ``cls`` and its dataclass bases (a subclass's win)."""
+    """Field docstrings of ``cls`` and its dataclass bases (a subclass's win). Cached: reading
+    them parses the module's source, some 30 ms that would stall the loop at every info."""
     docs: dict[str, str] = {}
     for base in reversed(cls.__mro__):
         if dataclasses.is_dataclass(base):
@@ -53,22 +36,26 @@ def _jsonable(value: Any) -> Any:
 
 
 def controllers_info(gains: dict[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
-    """For each controller: field -> {value, default, doc, unit, min, max}."""
+    """For each controller: field -> {value, default, doc, unit, min, max}.
+
+    ``unit``, ``min`` and ``max`` are the ones declared in the gains dataclass's field metadata
+    (:func:`teleop_live.params.param`; null if unbounded); ``doc`` is the field's docstring.
+    """
     out: dict[str, dict[str, dict[str, Any]]] = {}
     for name, cls in REGISTRY.items():
         defaults = cls.Gains()
         current = gains.get(name, defaults)
         docs = _docs(cls.Gains)
         out[name] = {
-            f.name: {
-                "value": _jsonable(getattr(current, f.name)),
-                "default": _jsonable(getattr(defaults, f.name)),
-                "doc": docs.get(f.name, ""),
-                "unit": unit_from_doc(docs.get(f.name, "")),
-                "min": None,
-                "max": None,
+            field: {
+                "value": _jsonable(getattr(current, field)),
+                "default": _jsonable(getattr(defaults, field)),
+                "doc": docs.get(field, ""),
+                "unit": spec.unit,
+                "min": spec.min,
+                "max": spec.max,
             }
-            for f in dataclasses.fields(cls.Gains)
+            for field, spec in params(cls.Gains).items()
         }
     return out
 
