@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from teleop_live.errors import TeleopError
-from teleop_live.sim import RECORDED, sample_layout
+from teleop_live.samples import RECORDED, sample_layout
 
 SCALARS = ("t", "Tm", "Ts")
 

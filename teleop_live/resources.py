@@ -5,6 +5,9 @@ package as ``teleop_live.urdf`` and ``teleop_live.web_config`` (pyproject.toml m
 the same :func:`importlib.resources.files` lookup finds them in a wheel, an editable install
 or a Docker image, whatever the working directory. An installed package is a folder on disk
 (pip never installs a wheel zipped), so these are plain paths that pinocchio and Zenoh can open.
+The installed layout mirrors the repository's (``teleop_live/web_config/scenarios/`` and
+``teleop_live/urdf/`` are as far apart as ``web_config/scenarios/`` and ``urdf/``), so a preset's
+``urdf = "../../urdf/..."`` resolves the same in both.
 """
 
 from __future__ import annotations

@@ -33,36 +33,10 @@ from teleop_live.envelope import exp_envelope, transformed_error
 from teleop_live.errors import ConfigError, TeleopError
 from teleop_live.plant import Disturbance, HumanForce, per_joint, wall_force
 from teleop_live.robot import ModelPerturbation, RobotModel
+from teleop_live.samples import BLOCKS, RECORDED, sample_layout  # noqa: F401 (re-exported)
 from teleop_live.scenario import Scenario
 
 SIDES = ("master", "slave")
-
-#: Blocks of the flat sample row: (master name, slave name) pairs of n values, or scalars.
-BLOCKS: tuple[tuple[str, ...], ...] = (
-    ("t",), ("Ts",), ("Tm",),
-    ("qm", "qs"), ("dqm", "dqs"), ("ddqm", "ddqs"),
-    ("em", "es"), ("dem", "des"),
-    ("kam", "kas"), ("kbm", "kbs"),
-    ("xim", "xis"), ("taum", "taus"), ("fh", "fe"),
-    ("qs_delayed", "qm_delayed"),
-)  # fmt: skip
-#: The recording's arrays, in product.md's order.
-RECORDED = (
-    "t", "qm", "dqm", "ddqm", "qs", "dqs", "ddqs", "em", "es", "dem", "des",
-    "kam", "kbm", "kas", "kbs", "xim", "xis", "taum", "taus", "fh", "fe", "Tm", "Ts",
-)  # fmt: skip
-
-
-def sample_layout(n: int) -> dict[str, slice]:
-    """Name -> slice of the flat sample row for an arm with n joints."""
-    layout: dict[str, slice] = {}
-    i = 0
-    for block in BLOCKS:
-        width = 1 if len(block) == 1 else n
-        for name in block:
-            layout[name] = slice(i, i + width)
-            i += width
-    return layout
 
 
 class SimulationDiverged(TeleopError):
@@ -140,8 +114,8 @@ class Simulation:
                     rows[key].append(
                         per_joint(getattr(spec, key), n, f"envelope.{side}_{bound}.{key}")
                     )
-            for key in params:
-                params[key].append(rows[key])
+            for key, column in params.items():
+                column.append(rows[key])
         self.k0, self.k_inf, self.l = (np.asarray(params[key]) for key in ("k0", "k_inf", "l"))
 
     def _make_controller(self, name: str) -> Controller:
@@ -284,10 +258,13 @@ class Simulation:
     def set_channel(self, **values: float) -> None:
         """Constant delays T_m/T_s, jitter_m/jitter_s, loss_m/loss_s (any subset)."""
         ch = self.channel
+        for key, value in values.items():  # check them all first: a refused change changes nothing
+            if key in ("T_m", "T_s") and not 0.0 <= value <= ch.max_delay:
+                raise ConfigError(f"{key} must be in [0, {ch.max_delay}] s, got {value}")
+            if key not in ("T_m", "T_s", "jitter_m", "jitter_s", "loss_m", "loss_s"):
+                raise ConfigError(f"unknown channel setting {key}")
         for key, value in values.items():
             if key in ("T_m", "T_s"):
-                if not 0.0 <= value <= ch.max_delay:
-                    raise ConfigError(f"{key} must be in [0, {ch.max_delay}] s, got {value}")
                 ch.set_delay(0 if key == "T_m" else 1, DelaySpec("constant", float(value)))
             elif key in ("jitter_m", "jitter_s"):
                 ch.jitter[0 if key == "jitter_m" else 1] = float(value)

@@ -15,10 +15,10 @@ import pytest
 import zenoh
 from test_live_support import PlainClient, plain_peer
 
+from teleop_live import resources
 from teleop_live.errors import ConfigError
-from teleop_live.live import bus
+from teleop_live.live import access, bus
 from teleop_live.live.config import ServerConfig
-from teleop_live.live.messages import unit_from_doc
 from teleop_live.live.server import SimServer
 
 N = 2  # the sandbox's planar arm
@@ -130,13 +130,6 @@ def test_info_is_published_and_answers_queries(live):
     assert "sandbox" in info["presets"] and "paper_sim" in info["presets"]
     half = server.sim.scenario.robot.spacing / 2
     assert info["base_offset"] == {"master": [0.0, -half, 0.0], "slave": [0.0, half, 0.0]}
-
-
-def test_unit_from_doc():
-    assert unit_from_doc("Proportional coupling Kp, N m/rad.") == "N m/rad"
-    assert unit_from_doc("alpha_1 of the surface (12), 1/s.") == "1/s"
-    assert unit_from_doc("gamma_2 of (12), in (0, 1).") == ""
-    assert unit_from_doc("Number N of RBF neurons per side.") == ""
 
 
 # --- every command over Zenoh -----------------------------------------------------------------
@@ -273,7 +266,8 @@ BAD = [
     ({"type": "delay", "T_m": -0.1}, "T_m must be in [0.0, 5.0], got -0.1"),
     ({"type": "gains", "gains": {"nope": 1.0}}, "gains not applied"),
     ({"type": "controller", "name": "lqr"}, "unknown controller 'lqr'"),
-    ({"type": "scenario", "name": "no_such_preset"}, "scenario file not found"),
+    ({"type": "scenario", "name": "no_such_preset"}, "unknown scenario preset 'no_such_preset'"),
+    ({"type": "scenario", "path": "/etc/hostname"}, "scenario path refused"),
     ({"type": "step", "n": 3}, "step needs a paused simulation"),
     ({"type": "delay", "T_m": 0.1, "extra": 1}, "unknown field(s) extra"),
 ]
@@ -317,3 +311,45 @@ def test_leaving_the_envelope_is_a_rate_limited_violation_event(live):
     time.sleep(1.5)
     violations = [e for e in client.events[start:] if e["kind"] == "violation"]
     assert len(violations) <= 2 * 3  # at most one a second per side
+
+
+# --- scenario loading over Zenoh: presets by name, paths only inside --scenario-dir ------------
+def test_a_path_outside_the_scenario_dirs_is_refused_alike_whether_or_not_it_exists(tmp_path):
+    allowed = tmp_path / "scenarios"
+    allowed.mkdir()
+    text = (resources.presets_dir() / "sandbox.toml").read_text(encoding="utf-8")
+    text = text.replace("../../urdf/planar_2dof.urdf", "planar_2dof.urdf")  # a shipped name
+    (allowed / "mine.toml").write_text(text.replace('name = "sandbox"', 'name = "mine"'))
+    outside = tmp_path / "outside.toml"
+    outside.write_text(text)  # a perfectly good scenario, but not inside the allowed dir
+    (allowed / "escape.toml").symlink_to(outside)
+    endpoint = bus.free_endpoint()
+    config = ServerConfig(publish_hz=RATE, scenario_dirs=(str(allowed),))
+    with SimServer.open(plain_peer(listen=endpoint), "sandbox", config) as server:
+        with zenoh.open(plain_peer(connect=endpoint)) as session:
+            client = PlainClient(session)
+            client.state(timeout=10.0)
+            answers = {}
+            for path in (
+                str(outside),  # exists, valid TOML
+                str(tmp_path / "missing.toml"),  # does not exist
+                "/etc/hostname",  # exists, not TOML
+                "../outside.toml",  # climbs out of the dir
+                "escape.toml",  # a symlink inside that points outside
+                str(allowed),  # the dir itself
+            ):
+                start = len(client.events)
+                client.send({"type": "scenario", "path": path, "id": path})
+                err = client.event(
+                    lambda e, p=path: e["kind"] == "error" and e["id"] == p, start=start
+                )
+                answers[path] = err["message"]
+            assert set(answers.values()) == {f"scenario not applied: {access.PATH_REFUSED}"}
+            assert client.query_info()["scenario"] == "sandbox"
+            command(client, {"type": "scenario", "path": "mine.toml"})
+            info(client, lambda i: i["scenario"] == "mine")
+            command(client, {"type": "scenario", "path": str(allowed / "mine.toml")})
+            command(client, {"type": "scenario", "name": "sandbox"})
+            info(client, lambda i: i["scenario"] == "sandbox")
+            client.close()
+        assert server.running

@@ -17,6 +17,7 @@ import viser
 import zenoh
 
 from teleop_live import schema
+from teleop_live.commands import Command
 from teleop_live.dashboard.config import DashboardConfig, load_config
 from teleop_live.dashboard.gains import GainsPanel
 from teleop_live.dashboard.handle import DragHandle
@@ -118,8 +119,8 @@ class Dashboard:
         if msg.get("kind") in ("error", "violation"):
             log.warning("simulation %s: %s", msg.get("kind"), msg.get("message"))
 
-    def send(self, command: dict[str, Any]) -> None:
-        """Send one command to the simulation."""
+    def send(self, command: Command | dict[str, Any]) -> None:
+        """Send one command to the simulation (a command instance, or its JSON dict)."""
         self.link.send(command)
 
     # --- the Python face of the drag handle (same path as the GUI gizmo) ----------------

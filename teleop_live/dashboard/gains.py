@@ -11,9 +11,10 @@ from typing import Any
 
 import viser
 
+from teleop_live import commands
 from teleop_live.dashboard.sync import is_quiet, set_quietly
 
-Send = Callable[[dict[str, Any]], None]
+Send = Callable[[commands.Command], None]
 
 
 def _label(field: str, spec: dict[str, Any], index: int | None = None) -> str:
@@ -50,7 +51,7 @@ class GainsPanel:
 
     def _on_controller(self, _: Any) -> None:
         if not is_quiet():
-            self._send({"type": "controller", "name": self.dropdown.value})
+            self._send(commands.Controller(name=str(self.dropdown.value)))
 
     @staticmethod
     def _fields(info: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -121,7 +122,7 @@ class GainsPanel:
 
     def _on_gain(self, name: str) -> None:
         if not is_quiet():
-            self._send({"type": "gains", "gains": {name: self._gain_value(name)}})
+            self._send(commands.Gains(gains={name: self._gain_value(name)}))
 
     def _reset_all(self, fields: dict[str, dict[str, Any]]) -> None:
         gains: dict[str, Any] = {}
@@ -131,7 +132,7 @@ class GainsPanel:
             for handle, value in zip(self.inputs.get(name, []), values, strict=False):
                 set_quietly(handle, value)
             gains[name] = default
-        self._send({"type": "gains", "gains": gains})
+        self._send(commands.Gains(gains=gains))
 
     def remove(self) -> None:
         """Remove the folder."""

@@ -1,10 +1,10 @@
 """The drag handle at the master's end effector: a gizmo whose pose becomes handle commands.
 
-While dragged, the gizmo's world position minus the master's base offset is sent as
-``{"type": "handle", "active": true, "target": [x, y, z]}`` (master base frame) at most
-``rate`` times a second; on release ``{"active": false}`` is sent and the gizmo snaps back to
-the end effector. The GUI callback and the Python methods :meth:`drag` / :meth:`release` go
-through the same :meth:`_on_phase`.
+While dragged, the gizmo's world position minus the master's base offset is sent as a
+:class:`~teleop_live.commands.Handle` command (``active``, ``target`` [x, y, z] in the master
+base frame) at most ``rate`` times a second; on release ``active=False`` is sent and the gizmo
+snaps back to the end effector. The GUI callback and the Python methods :meth:`drag` /
+:meth:`release` go through the same :meth:`_on_phase`.
 """
 
 from __future__ import annotations
@@ -12,10 +12,11 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import viser
+
+from teleop_live import commands
 
 
 class DragHandle:
@@ -24,7 +25,7 @@ class DragHandle:
     def __init__(
         self,
         server: viser.ViserServer,
-        send: Callable[[dict[str, Any]], None],
+        send: Callable[[commands.Command], None],
         base_master: np.ndarray,
         rate: float,
         stiffness: Callable[[], float],
@@ -73,7 +74,7 @@ class DragHandle:
                 self._dragging = False
                 self._pending = None
                 if was_dragging:
-                    self._send({"type": "handle", "active": False})
+                    self._send(commands.Handle(active=False))
                 return
             self._dragging = True
             target = position_world - self._base  # master base frame, (3,)
@@ -87,12 +88,11 @@ class DragHandle:
         self._pending = None
         self._last_sent = now
         self._send(
-            {
-                "type": "handle",
-                "active": True,
-                "target": [float(x) for x in target],
-                "stiffness": float(self._stiffness()),
-            }
+            commands.Handle(
+                active=True,
+                target=tuple(float(x) for x in target),
+                stiffness=float(self._stiffness()),
+            )
         )
 
     def flush(self) -> None:

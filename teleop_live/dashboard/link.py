@@ -13,6 +13,7 @@ from typing import Any
 import zenoh
 
 from teleop_live import schema
+from teleop_live.commands import Command
 
 log = logging.getLogger(__name__)
 
@@ -75,13 +76,15 @@ class ZenohLink:
         except Exception:  # a bad message must not kill Zenoh's callback thread
             log.exception("dashboard failed to handle a %s message", expected)
 
-    def send(self, command: dict[str, Any]) -> None:
-        """Publish one command (a dict with ``"type"`` from :data:`schema.COMMANDS`)."""
-        if command.get("type") not in schema.COMMANDS:
-            raise ValueError(f"unknown command type {command.get('type')!r}")
+    def send(self, command: Command | dict[str, Any]) -> None:
+        """Publish one command: a :class:`~teleop_live.commands.Command`, or a dict with a
+        ``"type"`` from :data:`schema.COMMAND_TYPES`."""
+        msg = command.to_json() if isinstance(command, Command) else command
+        if msg.get("type") not in schema.COMMAND_TYPES:
+            raise ValueError(f"unknown command type {msg.get('type')!r}")
         if self._closed:
             return
-        self._publisher.put(schema.encode(command))
+        self._publisher.put(schema.encode(msg))
         self.sent += 1
 
     def query_info(self, timeout: float = 1.0) -> dict[str, Any] | None:

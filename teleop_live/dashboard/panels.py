@@ -11,28 +11,26 @@ from typing import Any
 
 import viser
 
+from teleop_live import commands
+from teleop_live.commands import command_params
 from teleop_live.dashboard.sync import is_quiet, set_quietly
+from teleop_live.params import Param
 
-Send = Callable[[dict[str, Any]], None]
+Send = Callable[[commands.Command], None]
 
-FH_RANGE = 20.0  # N m, slider range of F_h per joint
-DELAY_MAX = 2.0  # s, slider range of T_m, T_s
-JITTER_MAX = 0.5  # s
-#: delay field -> (label, max)
-DELAY_FIELDS = {
-    "T_m": ("T_m (s)", DELAY_MAX),
-    "T_s": ("T_s (s)", DELAY_MAX),
-    "jitter_m": ("jitter_m (s)", JITTER_MAX),
-    "jitter_s": ("jitter_s (s)", JITTER_MAX),
-    "loss_m": ("loss_m", 0.99),
-    "loss_s": ("loss_s", 0.99),
-}
-#: envelope field -> (label, min, max), eq. (8)-(11) of the paper
-ENVELOPE_FIELDS = {
-    "k0": ("k0", 0.01, 100.0),
-    "k_inf": ("k_inf", 0.01, 100.0),
-    "l": ("l (1/s)", 0.0, 100.0),
-}
+#: Each input's range, unit and step come from the command field it sets (one definition).
+DELAY = command_params(commands.Delay)
+ENVELOPE = command_params(commands.Envelope)
+FH = command_params(commands.HumanForce)["fh"]
+STEPS = command_params(commands.Step)["n"]
+SPEED = command_params(commands.Speed)["factor"]
+STIFFNESS = command_params(commands.Handle)["stiffness"]
+TORQUE_LIMIT = command_params(commands.TorqueLimit)["value"]
+
+
+def label(name: str, spec: Param) -> str:
+    """``name (unit)``, or the name alone for a dimensionless field."""
+    return f"{name} ({spec.unit})" if spec.unit else name
 
 
 class ControlPanel:
@@ -56,63 +54,75 @@ class ControlPanel:
         with self._folder(gui, "Simulation", order):
             row = [gui.add_button(label) for label in ("pause", "resume", "reset")]
             for button, kind in zip(row, ("pause", "resume", "reset"), strict=True):
-                button.on_click(lambda _, kind=kind: self._send({"type": kind}))
-            self.steps = gui.add_number("steps", 1, min=1, max=100_000, step=1)
+                button.on_click(lambda _, kind=kind: self._send(commands.COMMAND_TYPES[kind]()))
+            low, high, _ = STEPS.gui_range()
+            self.steps = gui.add_number("steps", 1, min=low, max=high, step=1)
             step = gui.add_button("single step")
-            step.on_click(lambda _: self._send({"type": "step", "n": int(self.steps.value)}))
-            self.speed = gui.add_slider("speed", 0.1, 10.0, 0.1, float(info.get("speed", 1.0)))
+            step.on_click(lambda _: self._send(commands.Step(n=int(self.steps.value))))
+            low, high, inc = SPEED.gui_range()
+            assert low is not None and high is not None
+            self.speed = gui.add_slider("speed", low, high, inc, float(info.get("speed", 1.0)))
             self.speed.on_update(
-                self._quiet_guard(lambda: {"type": "speed", "factor": self.speed.value})
+                self._quiet_guard(lambda: commands.Speed(factor=float(self.speed.value)))
             )
             self.every_sample = gui.add_checkbox("publish every sample", False)
             self.every_sample.on_update(
                 self._quiet_guard(
-                    lambda: {"type": "publish", "every_sample": self.every_sample.value}
+                    lambda: commands.Publish(every_sample=bool(self.every_sample.value))
                 )
             )
 
         with self._folder(gui, "Delays", order + 1):
             self.delays: dict[str, viser.GuiSliderHandle] = {}
-            for name, (label, high) in DELAY_FIELDS.items():
-                slider = gui.add_slider(label, 0.0, high, 0.01, 0.0)
+            for name, spec in DELAY.items():
+                low, high, inc = spec.gui_range()
+                assert low is not None and high is not None
+                slider = gui.add_slider(label(name, spec), low, high, inc, low)
                 slider.on_update(
                     self._quiet_guard(
-                        lambda name=name: {"type": "delay", name: self.delays[name].value}
+                        lambda name=name: commands.Delay(**{name: float(self.delays[name].value)})
                     )
                 )
                 self.delays[name] = slider
 
         with self._folder(gui, "Human force F_h", order + 2):
             names = list(info.get("joint_names") or [f"joint{j + 1}" for j in range(self.n)])
+            low, high, inc = FH.gui_range()
+            assert low is not None and high is not None
             self.fh = [
-                gui.add_slider(f"F_h {name} (N m)", -FH_RANGE, FH_RANGE, 0.1, 0.0) for name in names
+                gui.add_slider(label(f"F_h {name}", FH), low, high, inc, 0.0) for name in names
             ]
             for slider in self.fh:
                 slider.on_update(self._quiet_guard(self._fh_command))
             zero = gui.add_button("zero F_h")
             zero.on_click(lambda _: self._zero_fh())
+            low, high, _ = STIFFNESS.gui_range()
             self.stiffness = gui.add_number(
-                "handle stiffness (N/m)", float(handle_stiffness), min=0.1, max=1e4
+                label("handle stiffness", STIFFNESS), float(handle_stiffness), min=low, max=high
             )
             self.ghosts = gui.add_checkbox("show delayed ghosts", False)
             self.ghosts.on_update(lambda _: on_ghosts(self.ghosts.value))
 
         with self._folder(gui, "Envelope", order + 4):
             self.envelope: dict[str, viser.GuiNumberHandle] = {}
-            for name, (label, low, high) in ENVELOPE_FIELDS.items():
-                number = gui.add_number(label, 1.0, min=low, max=high, step=0.01)
+            for name, spec in ENVELOPE.items():
+                low, high, inc = spec.gui_range()
+                number = gui.add_number(label(name, spec), 1.0, min=low, max=high, step=inc)
                 number.on_update(
                     self._quiet_guard(
-                        lambda name=name: {"type": "envelope", name: self.envelope[name].value}
+                        lambda name=name: commands.Envelope(
+                            **{name: float(self.envelope[name].value)}
+                        )
                     )
                 )
                 self.envelope[name] = number
+            low, high, _ = TORQUE_LIMIT.gui_range()
             self.torque_limit = gui.add_number(
-                "torque limit (N m, 0 = none)", 0.0, min=0.0, max=1e4
+                "torque limit (N m, 0 = none)", 0.0, min=low, max=high
             )
             self.torque_limit.on_update(
                 self._quiet_guard(
-                    lambda: {"type": "torque_limit", "value": self.torque_limit.value}
+                    lambda: commands.TorqueLimit(value=float(self.torque_limit.value))
                 )
             )
 
@@ -128,15 +138,15 @@ class ControlPanel:
         self._folders.append(folder)
         return folder
 
-    def _quiet_guard(self, make: Callable[[], dict[str, Any]]) -> Callable[[Any], None]:
+    def _quiet_guard(self, make: Callable[[], commands.Command]) -> Callable[[Any], None]:
         def callback(_: Any) -> None:
             if not is_quiet():
                 self._send(make())
 
         return callback
 
-    def _fh_command(self) -> dict[str, Any]:
-        return {"type": "human_force", "fh": [float(s.value) for s in self.fh]}
+    def _fh_command(self) -> commands.HumanForce:
+        return commands.HumanForce(fh=tuple(float(s.value) for s in self.fh))
 
     def _zero_fh(self) -> None:
         for slider in self.fh:
@@ -145,7 +155,7 @@ class ControlPanel:
 
     def _load_scenario(self) -> None:
         if self.scenario.value != "(none)":
-            self._send({"type": "scenario", "name": self.scenario.value})
+            self._send(commands.LoadScenario(name=str(self.scenario.value)))
 
     def sync(self, info: dict[str, Any]) -> None:
         """Show the values of a new info message (sends nothing)."""

@@ -60,6 +60,28 @@ def _zenoh_args(p: argparse.ArgumentParser, *, listen: bool) -> None:
     p.add_argument("--prefix", default=schema.DEFAULT_PREFIX, help="key-expression prefix")
 
 
+def _scenario_dir_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--scenario-dir",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a directory whose .toml files a Zenoh 'scenario' command may load by path "
+        "(repeatable; default none: only presets load, by name)",
+    )
+
+
+def scenario_dirs(args: argparse.Namespace) -> tuple[str, ...]:
+    """The ``--scenario-dir`` directories, absolute; TeleopError if one is not a directory."""
+    dirs = []
+    for d in args.scenario_dir:
+        p = Path(d).expanduser()
+        if not p.is_dir():
+            raise TeleopError(f"--scenario-dir {d} is not a directory")
+        dirs.append(str(p.resolve()))
+    return tuple(dirs)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``serve``, ``sim``, ``dashboard`` and ``listen``."""
     p = sub.add_parser(
@@ -79,6 +101,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
+    _scenario_dir_arg(p)
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("sim", help="run only the live simulation server (Zenoh)")
@@ -86,6 +109,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _zenoh_args(p, listen=True)
     p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
     p.add_argument("--speed", type=float, default=1.0, help="initial speed factor")
+    _scenario_dir_arg(p)
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p.add_argument("--summary-file", help=argparse.SUPPRESS)
     p.add_argument("--ready-file", help=argparse.SUPPRESS)
@@ -115,7 +139,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if args.zenoh_config is None:
         bus.ensure_free(bus.embedded_endpoint(args.zenoh_listen))
     conf = bus.sim_config(args.zenoh_config, args.zenoh_listen)
-    config = ServerConfig(prefix=args.prefix, publish_hz=args.rate_hz, speed=args.speed)
+    config = ServerConfig(
+        prefix=args.prefix,
+        publish_hz=args.rate_hz,
+        speed=args.speed,
+        scenario_dirs=scenario_dirs(args),
+    )
     summary = run_sim(
         conf, args.scenario or default_scenario(), config, duration=args.duration,
         ready_file=args.ready_file, summary_file=args.summary_file, quiet=args.quiet,
@@ -228,6 +257,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         zconf = ["--zenoh-listen", endpoint]
         client = ["--zenoh-connect", endpoint]
     scenario = args.scenario or default_scenario()
+    dirs = [arg for d in scenario_dirs(args) for arg in ("--scenario-dir", d)]
     with tempfile.TemporaryDirectory(prefix="teleop-serve-") as tmp:
         ready, sim_sum, sub_sum = Path(tmp, "ready"), Path(tmp, "sim.json"), Path(tmp, "sub.json")
         sim_argv = [
@@ -242,6 +272,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             str(ready),
             "--summary-file",
             str(sim_sum),
+            *dirs,
         ]
         children: list[Child] = []
         stopping = {"flag": False}

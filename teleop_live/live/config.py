@@ -36,6 +36,9 @@ class ServerConfig:
     """Busy-wait this long before each deadline instead of sleeping, s (0: sleep only)."""
     latency_window: int = 10_000
     """Command receipt-to-applied latencies kept for the bench."""
+    scenario_dirs: tuple[str, ...] = ()
+    """Directories a ``scenario`` command may load a TOML path from (``--scenario-dir``);
+    none by default: only presets load by name."""
 
     def __post_init__(self) -> None:
         _check(bool(self.prefix) and "*" not in self.prefix, "prefix", "must be a plain key")

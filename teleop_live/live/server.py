@@ -19,6 +19,7 @@ import queue
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,8 +27,9 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from teleop_live import schema
+from teleop_live import commands, schema
 from teleop_live.errors import TeleopError
+from teleop_live.live.access import allowed_path, preset_path
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.messages import LoopStatus, build_info, build_state
 from teleop_live.live.pacer import Pacer
@@ -106,6 +108,10 @@ class SimServer:
         self._started = 0.0
         self._pubs: dict[str, Any] = {}
         self._decls: list[Any] = []
+        self.scenario_dirs = tuple(Path(d) for d in self.config.scenario_dirs)
+        """The only directories a ``scenario`` command may load a path from."""
+        self.handlers = self._handlers()
+        """Command class -> handler; every class in :data:`schema.COMMAND_TYPES` has one."""
 
     # --- life cycle -----------------------------------------------------------------------
     @classmethod
@@ -329,59 +335,97 @@ class SimServer:
             self.event("info", f"applied {cmd.type}", cmd.id, command=cmd.type)
 
     def _apply(self, cmd: schema.Command) -> bool:
-        """Apply one validated command; True if the info message changed."""
-        sim, a = self.sim, cmd.args
-        kind = cmd.type
-        if kind == "human_force":
-            sim.set_human_force(np.asarray(a["fh"]))
-        elif kind == "handle":
-            target = np.asarray(a["target"]) if a["active"] else None
-            sim.set_handle(target, a.get("stiffness"))
-        elif kind == "delay":
-            limit = sim.channel.max_delay
-            for name in ("T_m", "T_s"):
-                if name in a and a[name] > limit:
-                    raise TeleopError(f"{name} must be in [0, {limit}] s, got {a[name]}")
-            sim.set_channel(**a)
-            return True
-        elif kind == "controller":
-            sim.set_controller(a["name"], a["gains"])
-            return True
-        elif kind == "gains":
-            sim.set_gains(a["gains"])
-            return True
-        elif kind == "envelope":
-            sim.set_envelope(**a)
-            return True
-        elif kind == "torque_limit":
-            sim.set_torque_limit(a["value"])
-            return True
-        elif kind == "pause":
-            self.paused = True
-        elif kind == "resume":
-            if self.paused:
-                self.paused = False
-                self.pacer.rebase()
-        elif kind == "reset":
-            sim.reset()
-            self._reset_loop()
-            return True
-        elif kind == "step":
-            if not self.paused:
-                raise TeleopError("step needs a paused simulation (send pause first)")
-            self._pending_steps += a["n"]
-        elif kind == "speed":
-            self.pacer.set_speed(a["factor"])
-            return True
-        elif kind == "scenario":
-            sc = load_scenario(a.get("name") or a["path"])
-            self.sim = Simulation(sc)
-            self._n = self.sim.n
-            self.pacer.dt = self.sim.dt
-            self._reset_loop()
-            return True
-        elif kind == "publish":
-            self.every_sample = a["every_sample"]
+        """Apply one validated command through the handler registered for its class; True if
+        the info message changed."""
+        return self.handlers[type(cmd)](cmd)
+
+    def _handlers(self) -> dict[type[schema.Command], Callable[[Any], bool]]:
+        """Command class -> handler (as viser registers a handler per message class)."""
+        return {
+            commands.HumanForce: self._on_human_force,
+            commands.Handle: self._on_handle,
+            commands.Delay: self._on_delay,
+            commands.Controller: self._on_controller,
+            commands.Gains: self._on_gains,
+            commands.Envelope: self._on_envelope,
+            commands.TorqueLimit: self._on_torque_limit,
+            commands.Pause: self._on_pause,
+            commands.Resume: self._on_resume,
+            commands.Reset: self._on_reset,
+            commands.Step: self._on_step,
+            commands.Speed: self._on_speed,
+            commands.LoadScenario: self._on_scenario,
+            commands.Publish: self._on_publish,
+        }
+
+    def _on_human_force(self, cmd: commands.HumanForce) -> bool:
+        self.sim.set_human_force(np.asarray(cmd.fh))
+        return False
+
+    def _on_handle(self, cmd: commands.Handle) -> bool:
+        target = np.asarray(cmd.target) if cmd.active and cmd.target is not None else None
+        self.sim.set_handle(target, cmd.stiffness)
+        return False
+
+    def _on_delay(self, cmd: commands.Delay) -> bool:
+        self.sim.set_channel(**cmd.changes())  # refuses a delay beyond the scenario's max_delay
+        return True
+
+    def _on_controller(self, cmd: commands.Controller) -> bool:
+        self.sim.set_controller(cmd.name, dict(cmd.gains))
+        return True
+
+    def _on_gains(self, cmd: commands.Gains) -> bool:
+        self.sim.set_gains(dict(cmd.gains))
+        return True
+
+    def _on_envelope(self, cmd: commands.Envelope) -> bool:
+        self.sim.set_envelope(**cmd.changes())
+        return True
+
+    def _on_torque_limit(self, cmd: commands.TorqueLimit) -> bool:
+        self.sim.set_torque_limit(cmd.value)
+        return True
+
+    def _on_pause(self, cmd: commands.Pause) -> bool:
+        self.paused = True
+        return False
+
+    def _on_resume(self, cmd: commands.Resume) -> bool:
+        if self.paused:
+            self.paused = False
+            self.pacer.rebase()
+        return False
+
+    def _on_reset(self, cmd: commands.Reset) -> bool:
+        self.sim.reset()
+        self._reset_loop()
+        return True
+
+    def _on_step(self, cmd: commands.Step) -> bool:
+        if not self.paused:
+            raise TeleopError("step needs a paused simulation (send pause first)")
+        self._pending_steps += cmd.n
+        return False
+
+    def _on_speed(self, cmd: commands.Speed) -> bool:
+        self.pacer.set_speed(cmd.factor)
+        return True
+
+    def _on_scenario(self, cmd: commands.LoadScenario) -> bool:
+        if cmd.name is not None:
+            source = preset_path(cmd.name)
+        else:
+            assert cmd.path is not None  # the command's own check: exactly one of the two
+            source = allowed_path(cmd.path, self.scenario_dirs)
+        self.sim = Simulation(load_scenario(source))
+        self._n = self.sim.n
+        self.pacer.dt = self.sim.dt
+        self._reset_loop()
+        return True
+
+    def _on_publish(self, cmd: commands.Publish) -> bool:
+        self.every_sample = cmd.every_sample
         return False
 
     def _reset_loop(self) -> None:
