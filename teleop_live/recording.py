@@ -1,4 +1,4 @@
-"""Recordings: the arrays of product.md by name, in ``.npz`` or ``.csv``.
+"""Recordings: the arrays of product.md by name, in ``.npz`` or ``.csv`` (or ``.mcap``).
 
 ``t`` (N,); ``qm dqm ddqm qs dqs ddqs em es dem des kam kbm kas kbs xim xis taum taus fh fe``
 (N, n); ``Tm Ts`` (N,) (the age of the sample each side was using); ``meta`` a JSON string
@@ -21,9 +21,12 @@ from typing import Any
 import numpy as np
 
 from teleop_live.errors import TeleopError
+from teleop_live.mcap_recording import read_mcap, write_mcap
 from teleop_live.samples import RECORDED, sample_layout
 
 SCALARS = ("t", "Tm", "Ts")
+SUFFIXES = (".npz", ".csv", ".mcap")
+"""The recording formats, by file suffix (``.mcap``: :mod:`teleop_live.mcap_recording`)."""
 
 
 class Recorder:
@@ -57,14 +60,16 @@ class Recorder:
 
 
 def write_recording(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> Path:
-    """Write arrays + meta to ``.npz`` or ``.csv`` (atomically)."""
+    """Write arrays + meta to ``.npz`` or ``.csv`` (atomically), or ``.mcap``."""
     path = Path(path)
     suffix = path.suffix.lower()
-    if suffix not in (".npz", ".csv"):
-        raise TeleopError(f"recording must end in .npz or .csv, got '{path.name}'")
+    if suffix not in SUFFIXES:
+        raise TeleopError(f"recording must end in .npz, .csv or .mcap, got '{path.name}'")
     for name, arr in arrays.items():
         if not np.isfinite(arr).all():
             raise TeleopError(f"refusing to record non-finite values in {name}")
+    if suffix == ".mcap":
+        return write_mcap(path, arrays, meta)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     meta_json = json.dumps(meta, allow_nan=False)
@@ -95,6 +100,8 @@ def read_recording(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, A
     path = Path(path)
     if not path.is_file():
         raise TeleopError(f"recording not found: {path}")
+    if path.suffix.lower() == ".mcap":
+        return read_mcap(path)
     if path.suffix.lower() == ".npz":
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files if k != "meta"}

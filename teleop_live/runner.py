@@ -12,10 +12,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from teleop_live.mcap_recording import McapRecorder
 from teleop_live.metrics import format_metrics, run_metrics
-from teleop_live.recording import Checkpointer, Recorder
+from teleop_live.recording import SUFFIXES, Checkpointer, Recorder
 from teleop_live.scenario import Scenario, load_scenario
-from teleop_live.sim import Simulation, SimulationDiverged
+from teleop_live.sim import SIDES, Simulation, SimulationDiverged
 
 
 class Progress:
@@ -49,12 +50,18 @@ def simulate(
 
     If ``out`` is given the recording is checkpointed every 2 s of wall time and written at
     the end, also when the run is interrupted (KeyboardInterrupt is re-raised after saving).
+    An ``.mcap`` is streamed instead (:class:`~teleop_live.mcap_recording.McapRecorder`): a
+    chunk a second, closed with its index at the end.
     """
     sim = Simulation(scenario)
     steps = int(math.floor(scenario.sim.duration / scenario.sim.dt + 1e-9))
     every = scenario.sim.record_every
     rec = Recorder(sim.n, sim.meta(), capacity=steps // every + 1)
-    ckpt = Checkpointer(rec, out)
+    stream: McapRecorder | None = None
+    if out is not None and Path(out).suffix.lower() == ".mcap":
+        urdfs = {side: sim.scenario.urdf_path(side).read_text(encoding="utf-8") for side in SIDES}
+        stream = McapRecorder(out, sim.n, rec.meta, urdfs=urdfs)
+    ckpt = Checkpointer(rec, None if stream is not None else out)
     bar = Progress(steps, label or scenario.sim.name, progress)
     error = None
     try:
@@ -62,6 +69,8 @@ def simulate(
             row = sim.step()
             if k % every == 0:
                 rec.append(row)
+                if stream is not None:
+                    stream.append(row)
             if k % 1000 == 0:
                 bar.update(k)
                 ckpt.maybe_save()
@@ -73,6 +82,8 @@ def simulate(
         rec.meta["barrier_clamps"] = sim.barrier_clamps.tolist()
         rec.meta["completed_steps"] = sim.k
         ckpt.save()
+        if stream is not None:
+            stream.close(rec.meta)
     return sim, rec, error
 
 
@@ -98,10 +109,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
             raise ConfigError(f"--duration must be > 0 s, got {args.duration}")
         scenario = scenario.with_duration(args.duration)
-    if args.out is not None and Path(args.out).suffix.lower() not in (".npz", ".csv"):
+    if args.out is not None and Path(args.out).suffix.lower() not in SUFFIXES:
         from teleop_live.errors import ConfigError
 
-        raise ConfigError(f"--out must end in .npz or .csv, got '{args.out}'")
+        raise ConfigError(f"--out must end in .npz, .csv or .mcap, got '{args.out}'")
     try:
         sim, rec, error = simulate(
             scenario, args.out, progress=sys.stderr.isatty() and not args.json
@@ -134,6 +145,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", help="scenario TOML file, or a preset name (paper_sim, ...)")
     p.add_argument("--controller", help="override the scenario's controller")
     p.add_argument("--duration", type=float, help="override the duration, s")
-    p.add_argument("--out", help="write the recording here (.npz or .csv)")
+    p.add_argument("--out", help="write the recording here (.npz, .csv or .mcap)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.set_defaults(func=cmd_run)
