@@ -181,6 +181,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from teleop_live.live.benchlive import main as live_main
 
         return live_main(args)
+    if args.what == "encode":
+        from teleop_live.live.benchencode import main as encode_main
+
+        return encode_main(args)
     results = run_core(args.steps, args.repeats, not args.json)
     if args.json:
         print(json.dumps(results, indent=2, default=str))
@@ -191,7 +195,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="performance figures (core step cost, or the live server)")
-    p.add_argument("what", nargs="?", choices=("core", "live"), default="core")
+    p.add_argument("what", nargs="?", choices=("core", "live", "encode"), default="core")
     p.add_argument("--steps", type=int, default=2000, help="steps per measurement (core)")
     p.add_argument("--repeats", type=int, default=3, help="repeats, best kept (core)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds of live run (live)")

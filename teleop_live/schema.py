@@ -22,6 +22,8 @@ from __future__ import annotations
 import json
 from typing import Any
 
+import msgspec
+
 from teleop_live.commands import (
     COMMAND_TYPES,
     COMMANDS,
@@ -72,9 +74,38 @@ def key(prefix: str, name: str) -> str:
     return f"{prefix.rstrip('/')}/{name}"
 
 
+def _enc_hook(obj: Any) -> Any:
+    """What msgspec cannot encode itself but json could: numpy scalars (np.float64 is a float
+    subclass), other float and int subclasses."""
+    if isinstance(obj, float):
+        return float(obj)
+    if isinstance(obj, int):
+        return int(obj)
+    item = getattr(obj, "item", None)  # a numpy scalar
+    if callable(item) and getattr(obj, "shape", None) == ():
+        return item()
+    raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+
+
+_ENCODER = msgspec.json.Encoder(enc_hook=_enc_hook)
+
+
 def encode(msg: dict[str, Any]) -> bytes:
-    """JSON-encode a message, adding the schema version. NaN is not valid JSON: refused."""
-    return json.dumps({"v": SCHEMA_VERSION, **msg}, allow_nan=False, separators=(",", ":")).encode()
+    """JSON-encode a message, adding the schema version. NaN is not valid JSON: refused
+    (ValueError).
+
+    msgspec writes the same JSON as ``json.dumps(..., separators=(",", ":"))``, some ten
+    times faster (``teleop-live bench encode``): the same keys in the same order, the same
+    types, and every float parses back to the same double; only the spelling of some floats
+    differs (``0.0000648`` for ``6.48e-05``) and non-ASCII text is UTF-8, not ``\\u`` escapes.
+    msgspec writes NaN and infinities as ``null``, so a message that has a ``null`` is
+    checked with ``json`` (the state message has none: the check costs nothing there).
+    """
+    body = {"v": SCHEMA_VERSION, **msg}
+    out = _ENCODER.encode(body)
+    if b"null" in out:
+        json.dumps(body, allow_nan=False, default=_enc_hook)  # ValueError on NaN or infinity
+    return out
 
 
 def decode(payload: bytes | bytearray | memoryview) -> dict[str, Any]:

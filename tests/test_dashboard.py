@@ -15,6 +15,7 @@ import viser
 import zenoh
 from test_dashboard_support import BASE, FakeSim, free_port, make_state, peer_config
 
+from teleop_live import schema
 from teleop_live.dashboard import (
     Dashboard,
     DashboardConfig,
@@ -63,6 +64,9 @@ def test_builds_scene_and_panels_from_info(rig: tuple[Dashboard, FakeSim]) -> No
     assert dash.scene.wall is not None
     assert [s.label for s in dash.panel.fh] == ["F_h joint1 (N m)", "F_h joint2 (N m)"]
     assert dash.panel.delays["T_s"].value == pytest.approx(0.3)  # synced from info
+    # ranges from the command definitions: the delay slider reaches what the command allows
+    assert (dash.panel.delays["T_s"].min, dash.panel.delays["T_s"].max) == (0.0, schema.MAX_DELAY)
+    assert (dash.panel.speed.min, dash.panel.speed.max) == (0.1, 10.0)
     assert dash.gains.dropdown.value == "nftsm"
     assert set(dash.gains.inputs) == {"lambda1", "k1"} and len(dash.gains.inputs["k1"]) == 2
     assert dash.plots is not None and "||xi|| (must stay below 1)" in dash.plots.titles
