@@ -245,8 +245,7 @@ class McapRecorder:
             self._writer.add_attachment(now, 0, f"{side}.urdf", "application/xml", text.encode())
         meta_json = json.dumps(meta, allow_nan=False)
         self._writer.add_attachment(now, 0, "scenario.json", "application/json", meta_json.encode())
-        sim = meta.get("sim") if isinstance(meta.get("sim"), Mapping) else {}
-        controller = meta.get("controller") if isinstance(meta.get("controller"), Mapping) else {}
+        sim, controller = _section(meta, "sim"), _section(meta, "controller")
         self._writer.add_metadata(
             "teleop_live",
             {
@@ -324,6 +323,11 @@ class McapRecorder:
         self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def _section(meta: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    value = meta.get(key)
+    return value if isinstance(value, Mapping) else {}
 
 
 def _dump(schema: dict[str, Any]) -> bytes:
@@ -425,8 +429,8 @@ def read_mcap(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
             columns[f"{prefix}{s}"] = [[j[field] for j in m["joints"]] for m in states]
         pick = 0 if s == "m" else 1
         for name, (_, fields) in CHANNELS.items():
-            for field, arrays in fields.items():
-                columns[arrays[pick]] = [m[field] for m in msgs[f"/{side}/{name}"][:count]]
+            for field, pair in fields.items():
+                columns[pair[pick]] = [m[field] for m in msgs[f"/{side}/{name}"][:count]]
     delays = msgs["/delays"][:count]
     columns["t"] = [m["t"] for m in delays]
     columns["Tm"] = [m["T_m"] for m in delays]
