@@ -6,10 +6,12 @@ doc once (:func:`~teleop_live.params.param`). From these definitions derive:
 - the parser, :func:`parse_command` (JSON object -> command instance, or :class:`CommandError`);
 - the server's dispatch: a handler registered per command class
   (:class:`~teleop_live.live.server.SimServer`);
-- the dashboard's input ranges (``param_of(Delay, "T_s").gui_range()``);
+- the dashboard's input ranges (``command_params(Delay)["T_s"].gui_range()``);
 - the README's command table, :func:`command_table` (a test keeps the README equal to it).
 
-Adding a field is one line here plus its handling in the server (or the simulation). Like
+Adding a field is one line here plus its handling in the server (or the simulation), e.g.
+``recovery: str | None = param(None, choices=("none", "reseed"), doc="...")``. A field's doc is
+its ``doc=`` (what the README table and the GUI show), not a docstring repeating it. Like
 :mod:`teleop_live.schema`, this module imports neither the simulation nor the dashboard.
 """
 
