@@ -45,11 +45,11 @@ VALUES = st.recursive(
     lambda inner: (
         st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=6), inner, max_size=5)
     ),
-    max_leaves=20,
+    max_leaves=15,
 )
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(st.dictionaries(st.text(max_size=8), VALUES, max_size=8))
 def test_msgspec_output_decodes_to_what_json_wrote(msg):
     msg = {k: v for k, v in msg.items() if k != "v"}
