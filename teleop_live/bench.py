@@ -158,14 +158,14 @@ def report(results: dict[str, Any]) -> str:
     lines.append("growth, serial chains of n revolute joints (proposed controller):")
     lines.append(f"  {'n':>2s} {'bare us':>9s} {'step us':>9s} {'step/bare':>10s}")
     for n, row in g.items():
-        lines.append(
-            f"  {n:>2d} {row['bare']:9.1f} {row['proposed']:9.1f} {row['proposed'] / row['bare']:10.2f}"
-        )
+        ratio = row["proposed"] / row["bare"]
+        lines.append(f"  {n:>2d} {row['bare']:9.1f} {row['proposed']:9.1f} {ratio:10.2f}")
     step_growth = g[7]["proposed"] / g[2]["proposed"]
     bare_growth = g[7]["bare"] / g[2]["bare"]
     verdict = "met" if step_growth <= bare_growth else "NOT met"
     lines.append(
-        f"  2 -> 7 joints: step cost x{step_growth:.2f}, pinocchio calls x{bare_growth:.2f} ({verdict})"
+        f"  2 -> 7 joints: step cost x{step_growth:.2f}, "
+        f"pinocchio calls x{bare_growth:.2f} ({verdict})"
     )
     if "profile" in results:
         lines += [
