@@ -158,10 +158,8 @@ def report(results: dict[str, Any]) -> str:
     lines.append("growth, serial chains of n revolute joints (proposed controller):")
     lines.append(f"  {'n':>2s} {'bare us':>9s} {'step us':>9s} {'step/bare':>10s}")
     for n, row in g.items():
-        lines.append(
-            f"  {n:>2d} {row['bare']:9.1f} {row['proposed']:9.1f} "
-            f"{row['proposed'] / row['bare']:10.2f}"
-        )
+        ratio = row["proposed"] / row["bare"]
+        lines.append(f"  {n:>2d} {row['bare']:9.1f} {row['proposed']:9.1f} {ratio:10.2f}")
     step_growth = g[7]["proposed"] / g[2]["proposed"]
     bare_growth = g[7]["bare"] / g[2]["bare"]
     verdict = "met" if step_growth <= bare_growth else "NOT met"
@@ -183,6 +181,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from teleop_live.live.benchlive import main as live_main
 
         return live_main(args)
+    if args.what == "encode":
+        from teleop_live.live.benchencode import main as encode_main
+
+        return encode_main(args)
     results = run_core(args.steps, args.repeats, not args.json)
     if args.json:
         print(json.dumps(results, indent=2, default=str))
@@ -193,7 +195,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="performance figures (core step cost, or the live server)")
-    p.add_argument("what", nargs="?", choices=("core", "live"), default="core")
+    p.add_argument("what", nargs="?", choices=("core", "live", "encode"), default="core")
     p.add_argument("--steps", type=int, default=2000, help="steps per measurement (core)")
     p.add_argument("--repeats", type=int, default=3, help="repeats, best kept (core)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds of live run (live)")

@@ -48,7 +48,7 @@ from teleop_live.numerics import matvec, rowdot, tmatvec
 from teleop_live.plant import Disturbance, HumanForce, per_joint, wall_force
 from teleop_live.recovery import CAUSES, DELAY_WINDOW, cause, fits, reseed_bounds
 from teleop_live.robot import ModelPerturbation, RobotModel
-from teleop_live.sample import BLOCKS, RECORDED, SIDES, row_width, sample_layout
+from teleop_live.samples import BLOCKS, RECORDED, SIDES, row_width, sample_layout
 
 __all__ = [
     "BACKENDS", "BLOCKS", "RECORDED", "SIDES", "Simulation", "SimulationDiverged",
@@ -540,22 +540,24 @@ class Simulation:
         """Constant delays T_m/T_s, jitter_m/jitter_s, loss_m/loss_s, max_delay_rate (both
         directions; s/s in [0, 0.99]) (any subset). A new delay is reached at that rate."""
         ch = self.channel
+        known = ("T_m", "T_s", "jitter_m", "jitter_s", "loss_m", "loss_s", "max_delay_rate")
+        for key, value in values.items():  # check them all first: a refused change changes nothing
+            if key not in known:
+                raise ConfigError(f"unknown channel setting {key}")
+            if key in ("T_m", "T_s") and not 0.0 <= value <= ch.max_delay:
+                raise ConfigError(f"{key} must be in [0, {ch.max_delay}] s, got {value}")
+            if key == "max_delay_rate" and not 0.0 <= value <= 0.99:
+                raise ConfigError(f"max_delay_rate must be in [0, 0.99] s/s, got {value}")
         for key, value in values.items():
             if key == "max_delay_rate":
-                if not 0.0 <= value <= 0.99:
-                    raise ConfigError(f"max_delay_rate must be in [0, 0.99] s/s, got {value}")
                 ch.max_rate = [float(value), float(value)]
             elif key in ("T_m", "T_s"):
-                if not 0.0 <= value <= ch.max_delay:
-                    raise ConfigError(f"{key} must be in [0, {ch.max_delay}] s, got {value}")
                 spec = DelaySpec("constant", float(value))
                 ch.set_delay(0 if key == "T_m" else 1, spec, self.t)
             elif key in ("jitter_m", "jitter_s"):
                 ch.jitter[0 if key == "jitter_m" else 1] = float(value)
-            elif key in ("loss_m", "loss_s"):
-                ch.loss[0 if key == "loss_m" else 1] = float(value)
             else:
-                raise ConfigError(f"unknown channel setting {key}")
+                ch.loss[0 if key == "loss_m" else 1] = float(value)
         self._changed()
 
     def set_controller(self, name: str, gains: dict[str, Any] | None = None) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from teleop_live.channel import INT_BLOCKS as CHANNEL_INT_BLOCKS
 from teleop_live.channel import state_blocks as channel_blocks
-from teleop_live.sample import row_width
+from teleop_live.samples import row_width
 from teleop_live.state import Layout
 
 if TYPE_CHECKING:

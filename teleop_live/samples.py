@@ -1,7 +1,10 @@
-"""The flat sample row one step produces, and the recording's arrays, by name.
+"""The flat sample row the loop records each step, by name: shared by the engine and the writers.
 
-The loop (both backends), the recorder, the live state message and the kernel share this
-layout; it depends on nothing else.
+One row is ``t, Ts, Tm`` then, per block, the master's then the slave's n values (see
+:data:`BLOCKS`), then the recovery flags. :class:`~teleop_live.sim.Simulation` fills it (both
+backends, and the compiled kernel writes the same layout); the recorders
+(:mod:`teleop_live.recording`, :mod:`teleop_live.mcap_recording`) slice it by name. Kept apart
+from the simulation so that a writer (and the dashboard) can use it without pinocchio.
 """
 
 from __future__ import annotations
@@ -24,6 +27,10 @@ RECORDED = (
     "kam", "kbm", "kas", "kbs", "xim", "xis", "taum", "taus", "fh", "fe", "Tm", "Ts",
     "recm", "recs",
 )  # fmt: skip
+
+
+SCALARS = ("t", "Tm", "Ts", "recm", "recs")
+"""Recorded arrays with one value per sample (the others have one per joint)."""
 
 
 def sample_layout(n: int) -> dict[str, slice]:
