@@ -3,18 +3,19 @@
 A :class:`RobotModel` wraps one pinocchio model. The simulation holds two per arm: the
 *nominal* one the controller knows (M_o, C_o, G_o) and the *actual* one the plant is
 integrated with, built from the same URDF with per-link mass, inertia and length scales
-(:class:`ModelPerturbation`). Friction and the bounded disturbance B(q') of (1) are not part
-of the rigid-body model: see :mod:`teleop_live.plant`.
+(:class:`ModelPerturbation`). Friction, the bounded disturbance B(q') of (1) and the joint
+stops are not part of the rigid-body model: see :mod:`teleop_live.plant`.
 
-Any fixed-base URDF whose movable joints are revolute or continuous loads (continuous joints
-are simulated as unbounded revolute joints with one coordinate). Other joint types raise
-:class:`~teleop_live.errors.RobotModelError` naming the joint.
+The URDF is read by :func:`teleop_live.urdf_tree.parse_urdf` (which joints count, what is
+refused, which link is the end effector; see there) and pinocchio is given the cleaned tree.
+Continuous joints are simulated as unbounded revolute joints with one coordinate; mimic joints
+are pinocchio mimic joints (driven from their master, no coordinate of their own). An optional
+``armature`` (reflected rotor inertia, kg m^2 per joint) is added to the diagonal of M.
 """
 
 from __future__ import annotations
 
 import re
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,16 +23,15 @@ import numpy as np
 import pinocchio as pin
 
 from teleop_live.errors import RobotModelError
-
-_SUPPORTED = {"revolute", "continuous", "fixed"}
-_EE_NAMES = ("ee", "ee_link", "end_effector", "tool0", "tool", "tip")
+from teleop_live.urdf_tree import UrdfTree, parse_urdf
 
 
 @dataclass(frozen=True)
 class ModelPerturbation:
     """How the actual plant differs from the nominal URDF (the uncertainty P_i of (2)).
 
-    Scales are per movable link in joint order; a single value applies to every link.
+    Scales are per movable link in joint order; a single value applies to every link. The
+    link of a mimic joint takes the scale of its master joint.
     """
 
     mass_scale: tuple[float, ...] = (1.0,)
@@ -50,38 +50,11 @@ class ModelPerturbation:
         return values
 
 
-def _prepare_urdf(path: Path) -> str:
-    """The URDF text with continuous joints turned into unbounded revolute joints.
-
-    Raises RobotModelError for a missing file, unparsable XML or an unsupported joint type.
-    """
+def load_tree(path: Path, ee_frame: str | None = None) -> UrdfTree:
+    """The kept kinematic tree of the URDF at ``path`` (RobotModelError if refused)."""
     if not path.is_file():
         raise RobotModelError(f"URDF not found: {path}")
-    text = path.read_text(encoding="utf-8")
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise RobotModelError(f"URDF {path} is not valid XML: {exc}") from None
-    if root.tag != "robot":
-        raise RobotModelError(f"URDF {path}: the root element is <{root.tag}>, not <robot>")
-    for joint in root.iter("joint"):
-        kind = joint.get("type", "")
-        name = joint.get("name", "?")
-        if kind not in _SUPPORTED:
-            raise RobotModelError(
-                f"URDF {path.name}: joint '{name}' is {kind}; only revolute and continuous "
-                "joints (and fixed ones) are supported"
-            )
-        if kind == "continuous":
-            joint.set("type", "revolute")
-            limit = joint.find("limit")
-            if limit is None:
-                limit = ET.SubElement(joint, "limit")
-            limit.set("lower", str(-1e6))
-            limit.set("upper", str(1e6))
-            limit.set("effort", limit.get("effort", "1e6"))
-            limit.set("velocity", limit.get("velocity", "1e6"))
-    return ET.tostring(root, encoding="unicode")
+    return parse_urdf(path.read_text(encoding="utf-8"), path.name, ee_frame)
 
 
 @dataclass
@@ -91,12 +64,21 @@ class RobotModel:
     urdf: Path
     model: pin.Model
     ee_frame: str
+    tree: UrdfTree | None = None
+    """The kinematic tree the model was built from (None for a model built by hand)."""
     data: pin.Data = field(init=False, repr=False)
     ee_frame_id: int = field(init=False)
 
     def __post_init__(self) -> None:
         self.data = self.model.createData()
-        self.ee_frame_id = self.model.getFrameId(self.ee_frame)
+        self.ee_frame_id = self.model.getFrameId(self.ee_frame, pin.FrameType.BODY)
+        if self.ee_frame_id >= len(self.model.frames):
+            self.ee_frame_id = self.model.getFrameId(self.ee_frame)
+        # Independent joints (pinocchio index) in coordinate order; mimic joints have none.
+        self._coord_joints = [
+            j for j in range(1, self.model.njoints) if not _is_mimic(self.model, j)
+        ]
+        self._has_mimic = len(self._coord_joints) != self.model.njoints - 1
         # pinocchio 3+ returns the whole symmetric M from crba; older ones the upper triangle.
         q = np.linspace(0.3, 0.9, self.model.nq)
         M = pin.crba(self.model, self.data, q)
@@ -109,23 +91,39 @@ class RobotModel:
         perturbation: ModelPerturbation | None = None,
         ee_frame: str | None = None,
         gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
+        armature: tuple[float, ...] | np.ndarray = (0.0,),
     ) -> RobotModel:
-        """Load ``urdf`` (fixed base), optionally perturbed into the 'actual' plant."""
+        """Load ``urdf`` (fixed base), optionally perturbed into the 'actual' plant.
+
+        ``ee_frame`` names the end-effector link (default: the tip of the longest chain);
+        ``armature`` is the reflected rotor inertia per joint (one value: every joint), kg m^2.
+        """
         path = Path(urdf)
-        xml = _prepare_urdf(path)
+        tree = load_tree(path, ee_frame)
+        xml = tree.to_xml(continuous_as_revolute=True)
+        mimic = any(j.mimic is not None for j in tree.joints)
         try:
-            model = pin.buildModelFromXML(xml)
+            model = pin.buildModelFromXML(xml, mimic)
         except (RuntimeError, ValueError) as exc:
             msg = re.sub(r"\s+", " ", str(exc)).strip()
             raise RobotModelError(f"URDF {path.name} cannot be loaded: {msg}") from None
-        if model.nv == 0:
-            raise RobotModelError(f"URDF {path.name} has no revolute or continuous joint")
         if model.nq != model.nv:
             raise RobotModelError(f"URDF {path.name}: unsupported joint parameterisation")
         model.gravity.linear = np.asarray(gravity, dtype=float)
+        arm = np.asarray(armature, dtype=float).ravel()
+        if arm.size not in (1, model.nv) or not np.all(np.isfinite(arm)) or np.any(arm < 0):
+            raise RobotModelError(
+                f"robot.armature must be one value or {model.nv} values >= 0, got {arm.tolist()}"
+            )
+        model.armature = np.broadcast_to(arm, (model.nv,)).copy()
         if perturbation is not None:
             _perturb(model, perturbation)
-        robot = cls(path, model, _pick_ee_frame(model, ee_frame, path))
+        robot = cls(path, model, tree.ee, tree)
+        if robot.joint_names != list(tree.chain):
+            raise RobotModelError(
+                f"URDF {path.name}: pinocchio ordered the joints {robot.joint_names}, "
+                f"the chain is {list(tree.chain)}"
+            )
         q = np.linspace(0.3, 0.9, model.nq)
         if np.linalg.eigvalsh(robot.mass_matrix(q)).min() <= 1e-12:
             raise RobotModelError(
@@ -141,15 +139,32 @@ class RobotModel:
 
     @property
     def joint_names(self) -> list[str]:
-        return [str(name) for name in self.model.names[1:]]
+        """Names of the independent joints, in coordinate order."""
+        return [str(self.model.names[j]) for j in self._coord_joints]
+
+    def _limit(self, attr: str, default: float) -> np.ndarray:
+        if self.tree is None:
+            return np.full(self.n, default)
+        return np.array([getattr(self.tree.joint(name), attr) for name in self.joint_names])
 
     @property
     def lower_limits(self) -> np.ndarray:
-        return np.asarray(self.model.lowerPositionLimit, dtype=float).copy()
+        """URDF lower position limits, (n,) rad (-inf: none)."""
+        return self._limit("lower", -np.inf)
 
     @property
     def upper_limits(self) -> np.ndarray:
-        return np.asarray(self.model.upperPositionLimit, dtype=float).copy()
+        """URDF upper position limits, (n,) rad (inf: none)."""
+        return self._limit("upper", np.inf)
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """URDF effort limits, (n,) N m (inf: none)."""
+        return self._limit("effort", np.inf)
+
+    def reach(self) -> float:
+        """Sum of the joint offsets from the base to the end effector, m (the arm's scale)."""
+        return self.tree.reach() if self.tree is not None else 1.0
 
     # --- dynamics (1): M(q) q'' + C(q, q') q' + G(q) = tau --------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -173,7 +188,10 @@ class RobotModel:
         return pin.nonLinearEffects(self.model, self.data, q, dq).copy()
 
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """q'' = M^-1 (tau - C q' - G), (n,), by the articulated-body algorithm."""
+        """q'' = M^-1 (tau - C q' - G), (n,), by the articulated-body algorithm (pinocchio's
+        ABA has no mimic joints: with them, a solve with M)."""
+        if self._has_mimic:
+            return np.linalg.solve(self.mass_matrix(q), tau - self.nonlinear_effects(q, dq))
         return pin.aba(self.model, self.data, q, dq, tau).copy()
 
     # --- kinematics ------------------------------------------------------------------------
@@ -199,36 +217,32 @@ class RobotModel:
         return J[:3, :].copy()
 
 
-def _pick_ee_frame(model: pin.Model, requested: str | None, path: Path) -> str:
-    names = [str(f.name) for f in model.frames]
-    if requested is not None:
-        if requested not in names:
-            raise RobotModelError(f"URDF {path.name} has no frame '{requested}'")
-        return requested
-    for candidate in _EE_NAMES:
-        if candidate in names:
-            return candidate
-    bodies = [str(f.name) for f in model.frames if f.type == pin.FrameType.BODY]
-    return bodies[-1]
+def _is_mimic(model: pin.Model, j: int) -> bool:
+    return model.joints[j].shortname() == "JointModelMimic"
 
 
 def _perturb(model: pin.Model, p: ModelPerturbation) -> None:
-    """Scale masses, inertias and lengths in place (joint order = pinocchio joint index)."""
-    n = model.njoints - 1
+    """Scale masses, inertias and lengths in place (per coordinate; a mimic joint's link takes
+    its master's scale)."""
+    coord = [0] + [int(model.idx_vs[j]) for j in range(1, model.njoints)]  # joint -> coordinate
+    n = model.nv
     mass = p.per_link("mass_scale", n)
     inertia = p.per_link("inertia_scale", n)
     length = p.per_link("length_scale", n)
     for j in range(1, model.njoints):
+        c = coord[j]
         old = model.inertias[j]
         model.inertias[j] = pin.Inertia(
-            old.mass * mass[j - 1], old.lever * length[j - 1], old.inertia * inertia[j - 1]
+            old.mass * mass[c], old.lever * length[c], old.inertia * inertia[c]
         )
     # A link's length is the offset of the next joint: scale the child's placement.
     for j in range(2, model.njoints):
         parent = model.parents[j]
+        if parent == 0:
+            continue
         placement = model.jointPlacements[j]
         model.jointPlacements[j] = pin.SE3(
-            placement.rotation, placement.translation * length[parent - 1]
+            placement.rotation, placement.translation * length[coord[parent]]
         )
     for i in range(len(model.frames)):
         frame = model.frames[i]
@@ -236,6 +250,6 @@ def _perturb(model: pin.Model, p: ModelPerturbation) -> None:
             # Frames fixed to a link (the end effector) move with its length.
             frame.placement = pin.SE3(
                 frame.placement.rotation,
-                frame.placement.translation * length[frame.parentJoint - 1],
+                frame.placement.translation * length[coord[frame.parentJoint]],
             )
             model.frames[i] = frame

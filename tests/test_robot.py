@@ -1,8 +1,13 @@
-"""Dynamics against closed forms and the Euler-Lagrange properties."""
+"""Dynamics against closed forms, the Euler-Lagrange properties, and pinocchio's own model of
+real URDFs (transmissions, mimic joints, continuous joints, odd axes, several roots)."""
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from teleop_live.errors import RobotModelError
@@ -116,3 +121,103 @@ def test_massless_links_are_refused(tmp_path, planar_urdf):
     path.write_text(text)
     with pytest.raises(RobotModelError, match="inertia matrix is singular"):
         RobotModel.from_urdf(path)
+
+
+# --- real URDFs against pinocchio's own model of the same file ----------------------------
+HERE = Path(__file__).resolve().parent / "urdf"
+ROOT = Path(__file__).resolve().parents[1] / "urdf"
+
+
+def _own_q(own: pin.Model, q: np.ndarray) -> np.ndarray:
+    """Our coordinates q (one per independent joint) as pinocchio's own configuration vector:
+    a continuous joint there is (cos q, sin q); a mimic joint has no coordinate."""
+    out = []
+    k = 0
+    for j in range(1, own.njoints):
+        joint = own.joints[j]
+        if joint.shortname() == "JointModelMimic":
+            continue
+        if joint.nq == 2:
+            out += [np.cos(q[k]), np.sin(q[k])]
+        else:
+            out.append(q[k])
+        k += 1
+    return np.array(out)
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        HERE / "real_arm.urdf",
+        ROOT / "so101.urdf",
+        ROOT / "ur5e.urdf",
+        ROOT / "planar_2dof.urdf",
+        ROOT / "phantom_3dof.urdf",
+    ],
+    ids=lambda p: p.name,
+)
+def test_dynamics_match_pinocchio_built_from_the_file(path: Path) -> None:
+    arm = RobotModel.from_urdf(path)
+    own = pin.buildModelFromUrdf(str(path), True)  # mimic joints as pinocchio reads them
+    own_data = own.createData()
+    assert own.nv == arm.n
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = rng.uniform(-1.5, 1.5, arm.n)
+        dq = rng.uniform(-2.0, 2.0, arm.n)
+        qo = _own_q(own, q)
+        np.testing.assert_allclose(arm.mass_matrix(q), pin.crba(own, own_data, qo), atol=1e-10)
+        np.testing.assert_allclose(
+            arm.coriolis(q, dq), pin.computeCoriolisMatrix(own, own_data, qo, dq), atol=1e-10
+        )
+        np.testing.assert_allclose(
+            arm.gravity(q), pin.computeGeneralizedGravity(own, own_data, qo), atol=1e-10
+        )
+        tau = rng.uniform(-1, 1, arm.n)
+        M = pin.crba(own, own_data, qo)
+        h = pin.nonLinearEffects(own, own_data, qo, dq)
+        np.testing.assert_allclose(
+            arm.forward_dynamics(q, dq, tau), np.linalg.solve(M, tau - h), rtol=1e-8, atol=1e-8
+        )
+
+
+def test_second_root_does_not_change_the_dynamics() -> None:
+    text = (HERE / "two_roots.urdf").read_text()
+    single = re.sub(
+        r"\s*<link name=\"camera[^>]*/>|\s*<link name=\"camera[^>]*>.*?</link>", "", text
+    )
+    single = re.sub(r"\s*<joint name=\"camera_joint\".*?</joint>", "", single)
+    assert 'name="camera' not in single
+    own = pin.buildModelFromXML(single)
+    arm = RobotModel.from_urdf(HERE / "two_roots.urdf")
+    q = np.array([0.4, -0.7])
+    np.testing.assert_allclose(arm.mass_matrix(q), pin.crba(own, own.createData(), q), atol=1e-12)
+
+
+def test_mimic_joint_follows_its_master() -> None:
+    arm = RobotModel.from_urdf(HERE / "real_arm.urdf")
+    q = np.array([0.1, 0.2, -0.3, 0.4, 0.5])
+    pin.forwardKinematics(arm.model, arm.data, q)
+    right = arm.model.getJointId("finger_right_joint")
+    left = arm.model.getJointId("finger_left_joint")
+    # q_right = -1 * 0.5 + 0.05 = -0.45 about -z: +0.45 about z, against the left's +0.5.
+    rel = arm.data.oMi[left].rotation.T @ arm.data.oMi[right].rotation
+    assert np.arctan2(rel[1, 0], rel[0, 0]) == pytest.approx(0.45 - 0.5, abs=1e-9)
+
+
+def test_armature_adds_to_the_diagonal(planar_urdf) -> None:
+    plain = RobotModel.from_urdf(planar_urdf)
+    geared = RobotModel.from_urdf(planar_urdf, armature=(0.02, 0.01))
+    q = np.array([0.3, -0.2])
+    np.testing.assert_allclose(
+        geared.mass_matrix(q) - plain.mass_matrix(q), np.diag([0.02, 0.01]), atol=1e-12
+    )
+    with pytest.raises(RobotModelError, match=r"robot.armature must be one value or 2 values >= 0"):
+        RobotModel.from_urdf(planar_urdf, armature=(0.1, 0.1, 0.1))
+
+
+def test_perturbation_with_a_mimic_joint() -> None:
+    nominal = RobotModel.from_urdf(HERE / "real_arm.urdf")
+    actual = RobotModel.from_urdf(HERE / "real_arm.urdf", ModelPerturbation((2.0,), (2.0,), (1.0,)))
+    q = np.zeros(5)
+    np.testing.assert_allclose(actual.gravity(q), 2.0 * nominal.gravity(q), atol=1e-12)
