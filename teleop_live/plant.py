@@ -5,15 +5,34 @@
 - :class:`HumanForce`: F_h on the master, in joint space: a scripted term from the scenario
   (constant, piecewise-linear profile, sine, or a virtual operator pulling q_m to q_d(t)).
 - :func:`wall_force`: a spring-damper wall at the slave end effector.
+- :class:`JointStops`: the URDF position limits as hard stops, a stiff one-sided
+  spring-damper per joint whose stiffness follows the joint's inertia (see there).
+- :func:`effort_limits`: the URDF effort limits, the default torque saturation.
+- :func:`handle_stiffness`: the drag handle's spring, from the arm's Cartesian inertia.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from teleop_live.scenario import EnvironmentSection, HumanSection, PlantSection
+
+if TYPE_CHECKING:
+    from teleop_live.robot import RobotModel
+
+#: omega_s dt of the joint stops: their natural frequency against the joint's own inertia,
+#: per step. Semi-implicit Euler holds a critically damped spring up to omega dt ~ 1.2; 0.3
+#: leaves room for the effective inertia to fall ~15x below its value at the initial pose.
+STOP_OMEGA_DT = 0.3
+#: Damping ratio of the joint stops (critical: an inelastic stop).
+STOP_ZETA = 1.0
+#: Natural frequency of the drag handle's spring against the end effector's effective mass,
+#: rad/s (3.3 Hz): 200 N/m on the 2-DOF arm at paper_sim's initial pose.
+HANDLE_OMEGA = 20.8
 
 
 def per_joint(values: tuple[float, ...], n: int, name: str) -> np.ndarray:
@@ -92,3 +111,99 @@ def wall_force(env: EnvironmentSection, p: np.ndarray, v: np.ndarray) -> np.ndar
         return np.zeros(3)
     push = env.stiffness * depth - env.damping * float(np.dot(v, normal))
     return max(push, 0.0) * normal
+
+
+@dataclass(frozen=True)
+class JointStops:
+    """URDF position limits as hard stops: a one-sided spring-damper per joint, (2, n) arrays.
+
+    Beyond a limit the stop pushes back with tau = -K (q - q_lim) - C q', never pulling
+    (a joint leaving the stop is not held). K = m omega_s^2 and C = 2 zeta m omega_s, with m
+    the joint's effective inertia 1 / (M^-1)_jj (the others free) of the actual arm at its
+    initial pose, omega_s = STOP_OMEGA_DT / dt and zeta = STOP_ZETA: as stiff as the fixed
+    step integrates stably, so a torque tau_max presses a joint tau_max / K beyond its limit
+    (m omega_s^2 is 9e4 m N m/rad at 1 kHz). Joints without limits have K = C = 0.
+    """
+
+    lower: np.ndarray
+    """Lower limits, rad (-inf: none)."""
+    upper: np.ndarray
+    """Upper limits, rad (inf: none)."""
+    stiffness: np.ndarray
+    """K, N m/rad."""
+    damping: np.ndarray
+    """C, N m s/rad."""
+
+    @classmethod
+    def for_arms(cls, arms: list[RobotModel], q0: np.ndarray, dt: float) -> JointStops:
+        """Stops of both arms (actual models) at initial positions q0 (2, n)."""
+        from teleop_live.errors import ConfigError
+
+        omega = STOP_OMEGA_DT / dt
+        lower = np.stack([a.lower_limits for a in arms])
+        upper = np.stack([a.upper_limits for a in arms])
+        m = np.stack(
+            [1.0 / np.diag(np.linalg.inv(a.mass_matrix(q))) for a, q in zip(arms, q0, strict=True)]
+        )
+        limited = np.isfinite(lower) | np.isfinite(upper)
+        for side, (a, q) in enumerate(zip(arms, q0, strict=True)):
+            bad = np.flatnonzero((q < lower[side]) | (q > upper[side]))
+            if bad.size:
+                j = int(bad[0])
+                name = ("q_m", "q_s")[side]
+                raise ConfigError(
+                    f"initial.{name}[{j}] = {q[j]:g} rad is outside the limits "
+                    f"[{lower[side, j]:g}, {upper[side, j]:g}] of joint '{a.joint_names[j]}'"
+                )
+        k = np.where(limited, m * omega * omega, 0.0)
+        c = np.where(limited, 2.0 * STOP_ZETA * m * omega, 0.0)
+        return cls(lower, upper, k, c)
+
+    def __call__(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray | float:
+        """The stops' torques at (q, q'), (2, n) N m; the scalar 0.0 while every joint is
+        inside its limits (the common case, kept cheap)."""
+        if (q > self.upper).any() or (q < self.lower).any():
+            return stop_torque(q, dq, self.lower, self.upper, self.stiffness, self.damping)
+        return 0.0
+
+
+def stop_torque(
+    q: np.ndarray,
+    dq: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    stiffness: np.ndarray,
+    damping: np.ndarray,
+) -> np.ndarray:
+    """One-sided spring-damper at each limit: pushes back, never pulls (all arrays alike)."""
+    over = q - upper
+    under = lower - q
+    push_down = np.minimum(-stiffness * over - damping * dq, 0.0)
+    push_up = np.maximum(stiffness * under - damping * dq, 0.0)
+    return np.where(over > 0.0, push_down, 0.0) + np.where(under > 0.0, push_up, 0.0)
+
+
+def effort_limits(arms: list[RobotModel]) -> np.ndarray | None:
+    """The URDF effort limits of both arms, (2, n) N m (inf where a joint has none), or None
+    when no joint has one: the torque saturation when the scenario sets no torque_limit."""
+    limits = np.stack([a.effort_limits for a in arms])
+    return limits if np.isfinite(limits).any() else None
+
+
+def handle_stiffness(arm: RobotModel, q: np.ndarray) -> float:
+    """The drag handle's default spring, N/m: m_ee HANDLE_OMEGA^2, 3 significant digits.
+
+    m_ee = r / trace(J M^-1 J^T) is the harmonic mean of the end effector's effective
+    Cartesian masses over the r directions it can move in (J: the linear Jacobian, r its
+    rank), at q: the lightest direction counts most, so the spring's frequency stays near
+    HANDLE_OMEGA whichever way the handle is dragged first, on an arm of any size and mass.
+    """
+    J = arm.ee_jacobian(q)  # (3, n)
+    A = J @ np.linalg.solve(arm.mass_matrix(q), J.T)  # (3, 3), J M^-1 J^T
+    sv = np.linalg.svd(J, compute_uv=False)
+    rank = int((sv > 1e-6 * max(float(sv.max()), 1e-12)).sum())
+    trace = float(np.trace(A))
+    if rank == 0 or not trace > 0.0:
+        return 200.0
+    k = rank / trace * HANDLE_OMEGA**2
+    return float(f"{k:.3g}")

@@ -56,7 +56,9 @@ class RobotSection:
     urdf_slave: str = ""
     """URDF of the slave (default: the master's); it must have as many joints."""
     ee_frame: str = ""
-    """End-effector frame name (default: a frame named ee/tool0/..., else the last body)."""
+    """End-effector link name (default: the tip of the longest chain of the URDF)."""
+    armature: tuple[float, ...] = (0.0,)
+    """Reflected rotor inertia added to each joint of both arms (nominal and actual), kg m^2."""
     gravity: tuple[float, ...] = (0.0, 0.0, -9.81)
     """Gravity in the base frame, m/s^2."""
     spacing: float = 1.6
@@ -68,6 +70,7 @@ class RobotSection:
         for g in self.gravity:
             finite("gravity", g)
         non_negative("spacing", self.spacing)
+        non_negative("armature", *self.armature)
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,15 @@ from teleop_live.config import to_dict
 from teleop_live.controllers import REGISTRY, ControlInput, Controller, make_gains, resolve_name
 from teleop_live.envelope import exp_envelope, transformed_error
 from teleop_live.errors import ConfigError, TeleopError
-from teleop_live.plant import Disturbance, HumanForce, per_joint, wall_force
+from teleop_live.plant import (
+    Disturbance,
+    HumanForce,
+    JointStops,
+    effort_limits,
+    handle_stiffness,
+    per_joint,
+    wall_force,
+)
 from teleop_live.robot import ModelPerturbation, RobotModel
 from teleop_live.scenario import Scenario
 
@@ -79,8 +87,9 @@ class Simulation:
         urdfs = (sc.urdf_path("master"), sc.urdf_path("slave"))
         ee = sc.robot.ee_frame or None
         pert = ModelPerturbation(sc.plant.mass_scale, sc.plant.inertia_scale, sc.plant.length_scale)
-        self.nominal = [RobotModel.from_urdf(u, None, ee, sc.robot.gravity) for u in urdfs]
-        self.actual = [RobotModel.from_urdf(u, pert, ee, sc.robot.gravity) for u in urdfs]
+        arm = sc.robot.armature
+        self.nominal = [RobotModel.from_urdf(u, None, ee, sc.robot.gravity, arm) for u in urdfs]
+        self.actual = [RobotModel.from_urdf(u, pert, ee, sc.robot.gravity, arm) for u in urdfs]
         n = self.nominal[0].n
         if self.nominal[1].n != n:
             raise ConfigError(
@@ -108,11 +117,13 @@ class Simulation:
         self.gains = {name: sc.gains_for(name) for name in REGISTRY}
         self.controller: Controller = self._make_controller(sc.controller.name)
         self.torque_limit = sc.controller.torque_limit
+        self.effort_limit = effort_limits(self.nominal)  # (2, n) or None: when torque_limit = 0
+        self.stops = JointStops.for_arms(self.actual, self.q0, self.dt)  # URDF position limits
         self.layout = sample_layout(n)
         self.row = np.zeros(self.layout["qm_delayed"].stop)
         self.extra_fh = np.zeros(n)
         self.handle_target: np.ndarray | None = None
-        self.handle_stiffness = 200.0
+        self.handle_stiffness = handle_stiffness(self.nominal[0], self.q0[0])
         self.fh_cart = np.zeros(3)
         self.fe_cart = np.zeros(3)
         self.reset()
@@ -209,10 +220,12 @@ class Simulation:
         tau = self.controller.torque(inp)
         if self.torque_limit > 0.0:
             tau = np.clip(tau, -self.torque_limit, self.torque_limit)
+        elif self.effort_limit is not None:
+            tau = np.clip(tau, -self.effort_limit, self.effort_limit)
         F = np.empty((2, n))
         F[0] = self._human_force(t)
         F[1] = self._environment_force()
-        B = self.disturbance(t, dq)
+        B = self.disturbance(t, dq) - self.stops(q, dq)  # the stops enter the plant as -B
         act = self.actual
         ddq = np.stack((
             act[0].forward_dynamics(q[0], dq[0], tau[0] + F[0] - B[0]),
@@ -364,4 +377,13 @@ def _model_params(robot: RobotModel) -> dict[str, Any]:
         "masses": [float(m.inertias[j].mass) for j in range(1, m.njoints)],
         "com": [m.inertias[j].lever.tolist() for j in range(1, m.njoints)],
         "joint_offsets": [m.jointPlacements[j].translation.tolist() for j in range(1, m.njoints)],
+        "lower_limits": _finite_or_none(robot.lower_limits),
+        "upper_limits": _finite_or_none(robot.upper_limits),
+        "effort_limits": _finite_or_none(robot.effort_limits),
+        "armature": np.asarray(m.armature).tolist(),
     }
+
+
+def _finite_or_none(values: np.ndarray) -> list[float | None]:
+    """For JSON: None where a limit is absent (infinite)."""
+    return [float(v) if np.isfinite(v) else None for v in values]
