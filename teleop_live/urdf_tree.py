@@ -144,16 +144,24 @@ class UrdfTree:
         the distance the end effector can be from the base (the arm's scale)."""
         return float(sum(math.hypot(*j.xyz) for j in self.path(self.ee)))
 
-    def to_xml(self, *, continuous_as_revolute: bool = False) -> str:
+    def to_xml(
+        self,
+        *,
+        continuous_as_revolute: bool = False,
+        link_elements: dict[str, ET.Element] | None = None,
+    ) -> str:
         """The kept tree as URDF text: materials, links and joints only.
 
         ``continuous_as_revolute`` writes continuous joints as revolute joints with limits at
         +-1e6 rad, so pinocchio gives them one coordinate (q) instead of (cos q, sin q).
+        ``link_elements`` replaces the <link> elements (and then the materials are left out).
         """
         root = ET.Element("robot", {"name": self.name})
-        root.extend(self.materials)
+        links = self.elements if link_elements is None else link_elements
+        if link_elements is None:
+            root.extend(self.materials)
         for name in self.links:
-            root.append(self.elements[name])
+            root.append(links[name])
         for j in self.joints:
             root.append(_joint_element(j, continuous_as_revolute))
         return ET.tostring(root, encoding="unicode")

@@ -87,7 +87,10 @@ def test_drag_sends_handle_in_master_base_frame(rig: tuple[Dashboard, FakeSim]) 
         lambda c: c["type"] == "handle" and c["active"] and c["target"][0] > ee_base[0] + 0.04
     )
     np.testing.assert_allclose(moved["target"], ee_base + [0.05, 0.0, 0.1], atol=1e-9)
-    assert moved["stiffness"] == pytest.approx(load_config().handle_stiffness)
+    # The config's 0 means the simulation's spring (info["handle_stiffness"]; 200 N/m when the
+    # info has none, as this fake's).
+    assert load_config().handle_stiffness == 0.0
+    assert moved["stiffness"] == pytest.approx(200.0)
     dash.release_handle()
     sim.wait_command(lambda c: c["type"] == "handle" and not c["active"])
     # Released: the gizmo follows the end effector again.

@@ -24,7 +24,13 @@ from teleop_live.dashboard.history import History
 from teleop_live.dashboard.link import ZenohLink
 from teleop_live.dashboard.panels import ControlPanel
 from teleop_live.dashboard.plots import PlotPanel
-from teleop_live.dashboard.scene import ArmScene, base_offsets
+from teleop_live.dashboard.scene import (
+    FOV_Y,
+    REFERENCE_REACH,
+    ArmScene,
+    base_offsets,
+    camera_pose,
+)
 from teleop_live.dashboard.status import Color, connection_badge, format_status, violation_badge
 
 log = logging.getLogger(__name__)
@@ -142,11 +148,13 @@ class Dashboard:
             cfg = self.config
             # Built into locals and published together, so readers never see a half-built set.
             scene = ArmScene(self.server, info, cfg.force_scale)
+            # 0 in the config: the simulation's spring, derived from the arm's inertia.
+            stiffness = cfg.handle_stiffness or float(info.get("handle_stiffness") or 200.0)
             panel = ControlPanel(
                 self.server,
                 self.send,
                 info,
-                handle_stiffness=cfg.handle_stiffness,
+                handle_stiffness=stiffness,
                 on_ghosts=self._show_ghosts,
                 order=10,
             )
@@ -156,6 +164,7 @@ class Dashboard:
                 base_offsets(info)["master"],
                 cfg.handle_rate,
                 stiffness=lambda: panel.stiffness.value,
+                scale=0.24 * scene.reach,
             )
             gains = GainsPanel(self.server, self.send, info, order=13)
             plots = PlotPanel(self.server, int(info["n"]), cfg.plot_max_points)
@@ -178,18 +187,9 @@ class Dashboard:
             self.scene.set_ghosts_visible(visible)
 
     def _set_camera(self, info: dict[str, Any]) -> None:
-        offsets = base_offsets(info)
-        mid = 0.5 * (offsets["master"] + offsets["slave"])
-        apart = offsets["slave"] - offsets["master"]
-        span = max(float(np.linalg.norm(apart)), 0.8)
-        side = apart / np.linalg.norm(apart) if np.linalg.norm(apart) > 0 else np.array([0, 1.0, 0])
-        front = np.cross(np.array([0.0, 0.0, 1.0]), side)  # horizontal, perpendicular to the row
-        # The arms reach out along +x from their bases (planar arms move in x-z): look from
-        # the -side direction, a little ahead and above, so both are in view, apart on screen.
-        look_at = mid + np.array([0.3, 0.0, 0.1])
-        direction = -0.75 * side - 0.3 * front + np.array([0.0, 0.0, 0.6])
-        direction /= np.linalg.norm(direction)
-        position = look_at + 1.5 * span * direction
+        reach = self.scene.reach if self.scene is not None else REFERENCE_REACH
+        position, look_at = camera_pose(base_offsets(info), reach)
+        self.server.initial_camera.fov = float(np.radians(FOV_Y))
         self.server.initial_camera.position = tuple(position)
         self.server.initial_camera.look_at = tuple(look_at)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)

@@ -41,7 +41,7 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "scene_rate": (1.0, 120.0),
     "force_scale": (0.0, 10.0),
     "stale_after": (0.1, 60.0),
-    "handle_stiffness": (0.1, 1e4),
+    "handle_stiffness": (0.0, 1e4),
     "handle_rate": (1.0, 1000.0),
 }
 
@@ -62,8 +62,9 @@ class DashboardConfig:
     """Length of a force arrow per unit force, m/N."""
     stale_after: float = 1.0
     """Time without a state message before the status shows "not connected", s."""
-    handle_stiffness: float = 200.0
-    """Default stiffness of the drag handle's virtual spring, N/m."""
+    handle_stiffness: float = 0.0
+    """Default stiffness of the drag handle's virtual spring, N/m; 0: the simulation's, which
+    it derives from the arm's inertia (200 N/m on the 2-DOF arm)."""
     handle_rate: float = 50.0
     """Most handle commands sent per second while dragging, Hz."""
 

@@ -28,6 +28,7 @@ class DragHandle:
         base_master: np.ndarray,
         rate: float,
         stiffness: Callable[[], float],
+        scale: float = 0.18,
     ) -> None:
         self._send = send
         self._base = np.asarray(base_master, dtype=float).reshape(3)  # T_world_base (3,)
@@ -39,7 +40,7 @@ class DragHandle:
         self._pending: np.ndarray | None = None  # a target not sent yet (rate limit)
         self.gizmo = server.scene.add_transform_controls(
             "/handle",
-            scale=0.18,
+            scale=scale,
             disable_rotations=True,
             depth_test=False,
             position=self._base,

@@ -3,6 +3,12 @@
 World frame: each arm's base stands at ``info["base_offset"][side]`` (no rotation), so a point
 ``p_base`` in an arm's base frame is ``p_world = base_offset + p_base``. Vectors (forces) are
 the same in both frames.
+
+Each arm is drawn from its URDF's kept kinematic tree (:mod:`teleop_live.urdf_tree`, the
+same reading as the simulation's): with its own visuals when every mesh file resolves (see
+:mod:`teleop_live.dashboard.primitives`), else as a primitive model in the side's colour.
+Sizes (labels, arrows, the camera) follow the arms' reach. Joint values arrive in the
+simulation's order (``info["joint_names"]``) and are mapped onto the URDF's by name.
 """
 
 from __future__ import annotations
@@ -16,17 +22,83 @@ import viser.transforms as tf
 import yourdfpy
 from viser.extras import ViserUrdf
 
+from teleop_live.dashboard.primitives import primitive_urdf, resolved_meshes
+from teleop_live.errors import RobotModelError
+from teleop_live.urdf_tree import UrdfTree, parse_urdf
+
 #: Base offsets used when the info message carries none, m.
 DEFAULT_BASE_OFFSET = {"master": (0.0, -0.6, 0.0), "slave": (0.0, 0.6, 0.0)}
 GHOST_RGBA = {"master": (0.3, 0.55, 1.0, 0.35), "slave": (1.0, 0.6, 0.2, 0.35)}
+#: Colour of each side's primitive model.
+ARM_RGBA = {"master": (0.15, 0.4, 0.95, 1.0), "slave": (0.95, 0.5, 0.1, 1.0)}
 FH_COLOR = (40, 110, 230)
 FE_COLOR = (220, 40, 40)
-LABEL_HEIGHT = 0.45  # m above each base
+#: The arm the fixed sizes were tuned on (urdf/planar_2dof.urdf): reach 0.75 m, handle 200 N/m.
+REFERENCE_REACH = 0.75
+REFERENCE_STIFFNESS = 200.0
+LABEL_HEIGHT = 0.6  # reaches above each base
+#: How far right of the arms the camera aims, as a fraction of the canvas width.
+PANEL_SHIFT = 0.08
+FOV_Y = 35.0  # degrees, the initial camera's vertical field of view (viser's default is 75:
+# a narrow lens from further away keeps the nearer arm from looking much bigger)
 
 
-def load_urdf(xml: str) -> yourdfpy.URDF:
-    """Parse a URDF from its XML text (geometry primitives only: mesh files are not resolved)."""
-    return yourdfpy.URDF.load(io.StringIO(xml), build_scene_graph=True, load_meshes=True)
+def load_urdf(xml: str, filename_handler: Any = None) -> yourdfpy.URDF:
+    """Parse a URDF from its XML text (meshes through ``filename_handler``, if given)."""
+    kwargs = {} if filename_handler is None else {"filename_handler": filename_handler}
+    return yourdfpy.URDF.load(io.StringIO(xml), build_scene_graph=True, load_meshes=True, **kwargs)
+
+
+def arm_drawing(xml: str, side: str) -> tuple[yourdfpy.URDF, str, UrdfTree | None]:
+    """What to draw for one arm: (the URDF for viser, "meshes" or "primitives", the tree).
+
+    "meshes": the URDF's own visuals (every mesh file resolves, or there are only geometric
+    primitives); "primitives": a model drawn from the kinematics. A description the tree
+    reader refuses (the simulation would have too) is drawn as yourdfpy reads it.
+    """
+    try:
+        tree = parse_urdf(xml, f"{side} URDF")
+    except RobotModelError:
+        return load_urdf(xml), "meshes", None
+    meshes = resolved_meshes(tree)
+    if meshes is not None:
+
+        def handler(fname: str) -> str:
+            return str(meshes.get(fname, fname))
+
+        return load_urdf(tree.to_xml(), handler), "meshes", tree
+    return load_urdf(primitive_urdf(tree, ARM_RGBA[side])), "primitives", tree
+
+
+def camera_pose(
+    offsets: dict[str, np.ndarray], reach: float, aspect: float = 1.2
+) -> tuple[np.ndarray, np.ndarray]:
+    """Initial camera (position, look_at), world frame: both arms in view by their reach.
+
+    The arms stand side by side along the line between their bases and reach out along +x;
+    the camera looks from 50 degrees off their front, on the master's side, from about 25
+    degrees up (so each arm's reach shows across the view, not towards it), far
+    enough for the span of both arms (the bases' gap as seen + 0.6 reach each way) to fill
+    ~90 % of a viewport of the given aspect (width / height, the 3D view beside the panel).
+    """
+    mid = 0.5 * (offsets["master"] + offsets["slave"])
+    apart = offsets["slave"] - offsets["master"]
+    gap = float(np.linalg.norm(apart))
+    side = apart / gap if gap > 1e-9 else np.array([0.0, 1.0, 0.0])
+    front = np.cross(side, np.array([0.0, 0.0, 1.0]))  # +x for bases along +y
+    look_at = mid + 0.3 * reach * front + np.array([0.0, 0.0, 0.3 * reach])
+    direction = 0.64 * front - 0.77 * side + np.array([0.0, 0.0, 0.47])
+    direction /= np.linalg.norm(direction)
+    half = np.tan(np.radians(FOV_Y) / 2.0)
+    # The reach bounds the arm; what an arm occupies is about 0.6 of it each way.
+    width, height = 0.65 * gap + 1.2 * reach, 1.0 * reach
+    distance = max(width / (2.0 * half * aspect), height / (2.0 * half)) / 0.9
+    # The GUI panel covers the right quarter of the canvas (1.6 wide): aim right of the
+    # arms so they sit in the middle of what is left.
+    right = np.cross(-direction, np.array([0.0, 0.0, 1.0]))
+    right /= np.linalg.norm(right)
+    look_at = look_at + PANEL_SHIFT * (2.0 * distance * half * 1.6) * right
+    return look_at + distance * direction, look_at
 
 
 def base_offsets(info: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -62,38 +134,41 @@ class ArmScene:
         self._roots: list[viser.SceneNodeHandle] = []
         self.arms: dict[str, ViserUrdf] = {}
         self.ghosts: dict[str, ViserUrdf] = {}
-        for side, other in (("master", "slave"), ("slave", "master")):
-            root = f"/{side}"
-            self._roots.append(scene.add_frame(root, position=self.offsets[side], show_axes=False))
-            self.arms[side] = ViserUrdf(server, load_urdf(urdfs[side]), root_node_name=root)
-            # The ghost of `side` is drawn where the other side sees it: at the other base.
-            ghost_root = f"/ghost_{side}"
-            self._roots.append(
-                scene.add_frame(ghost_root, position=self.offsets[other], show_axes=False)
+        self.drawn: dict[str, str] = {}
+        """How each arm is drawn: "meshes" (its own visuals) or "primitives"."""
+        self._order: dict[str, np.ndarray] = {}
+        reaches = []
+        for side in ("master", "slave"):
+            drawing, self.drawn[side], tree = arm_drawing(urdfs[side], side)
+            reaches.append(tree.reach() if tree is not None else REFERENCE_REACH)
+            drawings = (drawing, arm_drawing(urdfs[side], side)[0])  # the ghost needs its own
+            self._add_arm(side, drawings, info)
+        self.reach = max(reaches)
+        """The longer arm's reach, m: the scale of the scene."""
+        self.labels: dict[str, viser.LabelHandle] = {}
+        """The "master" and "slave" labels above the bases."""
+        for side in ("master", "slave"):
+            self.labels[side] = scene.add_label(
+                f"/labels/{side}",
+                side,
+                position=self.offsets[side] + np.array([0.0, 0.0, LABEL_HEIGHT * self.reach]),
+                font_screen_scale=1.4,
             )
-            self.ghosts[side] = ViserUrdf(
-                server,
-                load_urdf(urdfs[side]),
-                root_node_name=ghost_root,
-                mesh_color_override=GHOST_RGBA[side],
-            )
-            self._roots.append(
-                scene.add_label(
-                    f"/labels/{side}",
-                    side,
-                    position=self.offsets[side] + np.array([0.0, 0.0, LABEL_HEIGHT]),
-                    font_screen_scale=1.4,
-                )
-            )
-        for arm in self.arms.values():
-            self._check_joints(arm)
+            self._roots.append(self.labels[side])
+        size = self.reach / REFERENCE_REACH
         zero = np.zeros((1, 2, 3))
-        self.fh_arrow = scene.add_arrows(
-            "/forces/F_h", zero, FH_COLOR, shaft_radius=0.008, head_radius=0.02, head_length=0.04
-        )
-        self.fe_arrow = scene.add_arrows(
-            "/forces/F_e", zero, FE_COLOR, shaft_radius=0.008, head_radius=0.02, head_length=0.04
-        )
+        arrow = {
+            "shaft_radius": 0.008 * size,
+            "head_radius": 0.02 * size,
+            "head_length": 0.04 * size,
+        }
+        self.fh_arrow = scene.add_arrows("/forces/F_h", zero, FH_COLOR, **arrow)
+        self.fe_arrow = scene.add_arrows("/forces/F_e", zero, FE_COLOR, **arrow)
+        stiffness = float(info.get("handle_stiffness") or REFERENCE_STIFFNESS)
+        self.arrow_scale = force_scale * size * REFERENCE_STIFFNESS / stiffness
+        """Arrow length per newton, m/N: ``force_scale`` on the reference arm, scaled by the
+        reach and by 200 N/m over the handle's stiffness (a given pull draws the same share
+        of the arm on any arm)."""
         self.fh_arrow.visible = False
         self.fe_arrow.visible = False
         self._roots += [self.fh_arrow, self.fe_arrow]
@@ -102,10 +177,37 @@ class ArmScene:
         self.ee_world = {side: self.offsets[side].copy() for side in ("master", "slave")}
         self.set_ghosts_visible(False)
 
-    def _check_joints(self, arm: ViserUrdf) -> None:
-        names = arm.get_actuated_joint_names()
+    def _add_arm(
+        self, side: str, drawings: tuple[yourdfpy.URDF, yourdfpy.URDF], info: dict[str, Any]
+    ) -> None:
+        """The arm of ``side`` at its base, and its ghost at the other base."""
+        scene = self.server.scene
+        other = "slave" if side == "master" else "master"
+        root = f"/{side}"
+        self._roots.append(scene.add_frame(root, position=self.offsets[side], show_axes=False))
+        self.arms[side] = ViserUrdf(self.server, drawings[0], root_node_name=root)
+        # The ghost of `side` is drawn where the other side sees it: at the other base.
+        ghost_root = f"/ghost_{side}"
+        self._roots.append(
+            scene.add_frame(ghost_root, position=self.offsets[other], show_axes=False)
+        )
+        self.ghosts[side] = ViserUrdf(
+            self.server,
+            drawings[1],
+            root_node_name=ghost_root,
+            mesh_color_override=GHOST_RGBA[side],
+        )
+        self._order[side] = self._joint_order(self.arms[side], info)
+
+    def _joint_order(self, arm: ViserUrdf, info: dict[str, Any]) -> np.ndarray:
+        """Indices into the state's q (simulation order) for viser's actuated joints."""
+        names = list(arm.get_actuated_joint_names())
         if len(names) != self.n:
             raise ValueError(f"URDF has {len(names)} actuated joints, info says n={self.n}")
+        given = list(info.get("joint_names") or [])
+        if sorted(given) == sorted(names):
+            return np.array([given.index(name) for name in names])
+        return np.arange(self.n)
 
     def set_wall(self, wall: dict[str, Any] | None) -> None:
         """Draw (or remove) the wall through ``point`` along ``normal`` (slave base frame)."""
@@ -119,7 +221,7 @@ class ArmScene:
         self.wall = self.server.scene.add_box(
             "/wall",
             color=(150, 150, 160),
-            dimensions=(0.8, 0.8, 0.004),
+            dimensions=(1.1 * self.reach, 1.1 * self.reach, 0.004),
             opacity=0.45,
             position=point,
             wxyz=_wxyz_z_to(normal),
@@ -135,12 +237,13 @@ class ArmScene:
         qm = np.asarray(state["qm"], dtype=float)  # (n,)
         qs = np.asarray(state["qs"], dtype=float)  # (n,)
         assert qm.shape == (self.n,) and qs.shape == (self.n,), "state q has the wrong length"
+        om, os_ = self._order["master"], self._order["slave"]
         with self.server.atomic():
-            self.arms["master"].update_cfg(qm)
-            self.arms["slave"].update_cfg(qs)
+            self.arms["master"].update_cfg(qm[om])
+            self.arms["slave"].update_cfg(qs[os_])
             if self.ghosts["master"].show_visual:
-                self.ghosts["master"].update_cfg(np.asarray(state.get("qm_delayed", qm), float))
-                self.ghosts["slave"].update_cfg(np.asarray(state.get("qs_delayed", qs), float))
+                self.ghosts["master"].update_cfg(np.asarray(state.get("qm_delayed", qm), float)[om])
+                self.ghosts["slave"].update_cfg(np.asarray(state.get("qs_delayed", qs), float)[os_])
             for side, key in (("master", "ee_m"), ("slave", "ee_s")):
                 if key in state:
                     self.ee_world[side] = self.offsets[side] + np.asarray(state[key], float)
@@ -151,7 +254,7 @@ class ArmScene:
         if force is None:
             handle.visible = False
             return
-        vec = np.asarray(force, dtype=float) * self.force_scale  # (3,) m
+        vec = np.asarray(force, dtype=float) * self.arrow_scale  # (3,) m
         if not np.all(np.isfinite(vec)) or np.linalg.norm(vec) < 1e-3:
             handle.visible = False
             return

@@ -102,6 +102,7 @@ def build_info(sim: Simulation, speed: float) -> dict[str, Any]:
             "l": float(sim.envelope.l[0]),
         },
         "torque_limit": float(sim.torque_limit) if sim.torque_limit > 0 else None,
+        "handle_stiffness": float(sim.handle_stiffness),
         "speed": float(speed),
         "scenario": sc.sim.name,
         "presets": list_presets(),
