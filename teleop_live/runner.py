@@ -123,6 +123,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"barrier crossings (D <= 0 clamped): master {bc['master']}, slave {bc['slave']}")
         if args.out:
             print(f"recording: {args.out}")
+    if args.figures:
+        from teleop_live.runfigures import write_run_figures
+
+        files = write_run_figures(rec.arrays(), rec.meta, Path(args.figures))
+        print(
+            f"figures: {', '.join(str(f) for f in files)}",
+            file=sys.stderr if args.json else sys.stdout,
+        )
     if error:
         print(f"teleop-live: error: {error}", file=sys.stderr)
         return 1
@@ -136,4 +144,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, help="override the duration, s")
     p.add_argument("--out", help="write the recording here (.npz or .csv)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--figures", metavar="DIR", help="write the run's figures (PNG) into DIR")
     p.set_defaults(func=cmd_run)

@@ -1,0 +1,44 @@
+"""`teleop-live run PRESET --figures DIR` on the arm presets: the constraint holds under the
+proposed law, the effort limits saturate, the figures are written."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from teleop_live.cli import main
+from teleop_live.recording import read_recording
+from teleop_live.runfigures import write_run_figures
+
+FILES = {
+    "errors_master.png",
+    "errors_slave.png",
+    "slave_positions.png",
+    "xi_norm.png",
+    "torques.png",
+}
+
+
+@pytest.mark.parametrize(("preset", "effort"), [("so101", 2.94), ("ur5_600ms", 150.0)])
+def test_preset_holds_the_envelope_and_draws_its_figures(
+    preset: str, effort: float, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    figs = tmp_path / "figs"
+    out = tmp_path / "run.npz"
+    args = ["run", preset, "--duration", "2", "--json", "--figures", str(figs), "--out", str(out)]
+    assert main(args) == 0
+    m = json.loads(capsys.readouterr().out)
+    for side in ("master", "slave"):
+        assert m[side]["outside_samples"] == 0
+        assert m[side]["peak_xi"] < 1.0
+        assert m[side]["peak_torque"] <= effort + 1e-9  # the URDF's effort limit saturates
+    assert m["barrier_clamps"] == {"master": 0, "slave": 0}
+    assert FILES <= {p.name for p in figs.iterdir()}
+    assert all((figs / f).stat().st_size > 10_000 for f in FILES)
+    # The figures can be redrawn from the recording alone.
+    arrays, meta = read_recording(out)
+    again = write_run_figures(arrays, meta, tmp_path / "again")
+    assert FILES <= {p.name for p in again}
+    assert meta["models"]["nominal"][0]["effort_limits"][0] == pytest.approx(effort)
