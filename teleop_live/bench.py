@@ -29,6 +29,8 @@ from teleop_live.scenario import URDF_DIR, InitialSection, PlantSection, RobotSe
 from teleop_live.sim import Simulation
 
 TARGET_RATIO = 3.0
+#: The arms measured: the paper's two and the two 6-DOF presets' (SO-101, UR5e).
+ARMS = ("planar_2dof", "phantom_3dof", "so101", "ur5e")
 
 
 def chain_urdf(n: int) -> str:
@@ -73,7 +75,14 @@ class BareLoop:
             pin.aba(m, d, q, dq, tau)
 
 
+#: Arms measured in their own preset (its armature, friction and gains), not paper_sim's.
+PRESET_OF = {"so101": "so101", "ur5e": "ur5_600ms"}
+
+
 def _scenario(urdf: Path, controller: str):
+    preset = PRESET_OF.get(urdf.stem)
+    if preset is not None:
+        return load_scenario(preset).with_controller(controller).with_duration(1e6)
     sc = load_scenario("paper_sim")
     n = RobotModel.from_urdf(urdf).n
     q_m = tuple(0.3 + 0.05 * j for j in range(n))
@@ -127,7 +136,7 @@ def profile(urdf: Path, controller: str, steps: int, top: int = 12) -> str:
 def run_core(steps: int, repeats: int, show_profile: bool) -> dict[str, Any]:
     controllers = list(REGISTRY)
     results: dict[str, Any] = {"arms": {}, "growth": {}}
-    for name in ("planar_2dof", "phantom_3dof"):
+    for name in ARMS:
         results["arms"][name] = measure(URDF_DIR / f"{name}.urdf", controllers, steps, repeats)
     with tempfile.TemporaryDirectory() as tmp:
         for n in range(2, 8):
@@ -143,7 +152,8 @@ def report(results: dict[str, Any]) -> str:
     lines = ["step cost, microseconds per step (best of repeats; ratio = step / bare loop)", ""]
     for arm, row in results["arms"].items():
         bare = row["bare"]
-        lines.append(f"{arm}: bare pinocchio loop {bare:8.1f} us")
+        n = RobotModel.from_urdf(URDF_DIR / f"{arm}.urdf").n
+        lines.append(f"{arm} ({n} joints): bare pinocchio loop {bare:8.1f} us")
         for name in REGISTRY:
             lines.append(f"  {name:10s} {row[name]:8.1f} us   ratio {row[name] / bare:6.2f}")
     r = results["arms"]["planar_2dof"]
@@ -152,20 +162,27 @@ def report(results: dict[str, Any]) -> str:
     lines += [
         "",
         f"target: proposed on 2-DOF <= {TARGET_RATIO:.1f}x bare: {ratio:.2f}x ({verdict})",
-        "",
     ]
+    for arm in ("so101", "ur5e"):
+        if arm in results["arms"]:
+            r6 = results["arms"][arm]
+            lines.append(
+                f"  6-DOF {arm}: proposed {r6['proposed'] / r6['bare']:.2f}x bare "
+                f"({r6['proposed']:.1f} us per step, both arms)"
+            )
+    lines.append("")
     g = results["growth"]
     lines.append("growth, serial chains of n revolute joints (proposed controller):")
     lines.append(f"  {'n':>2s} {'bare us':>9s} {'step us':>9s} {'step/bare':>10s}")
     for n, row in g.items():
-        lines.append(
-            f"  {n:>2d} {row['bare']:9.1f} {row['proposed']:9.1f} {row['proposed'] / row['bare']:10.2f}"
-        )
+        ratio_n = row["proposed"] / row["bare"]
+        lines.append(f"  {n:>2d} {row['bare']:9.1f} {row['proposed']:9.1f} {ratio_n:10.2f}")
     step_growth = g[7]["proposed"] / g[2]["proposed"]
     bare_growth = g[7]["bare"] / g[2]["bare"]
     verdict = "met" if step_growth <= bare_growth else "NOT met"
     lines.append(
-        f"  2 -> 7 joints: step cost x{step_growth:.2f}, pinocchio calls x{bare_growth:.2f} ({verdict})"
+        f"  2 -> 7 joints: step cost x{step_growth:.2f}, pinocchio calls x{bare_growth:.2f} "
+        f"({verdict})"
     )
     if "profile" in results:
         lines += [
