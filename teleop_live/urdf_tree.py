@@ -196,16 +196,20 @@ def _joint_element(j: Joint, continuous_as_revolute: bool) -> ET.Element:
     return e
 
 
-def _floats(text: str | None, n: int, default: tuple[float, ...], what: str) -> tuple[float, ...]:
+Vec3 = tuple[float, float, float]
+
+
+def _vec3(text: str | None, default: Vec3, what: str) -> Vec3:
+    """Three finite numbers from an attribute (``default`` when it is absent)."""
     if text is None:
         return default
     try:
-        values = tuple(float(v) for v in text.split())
+        values = [float(v) for v in text.split()]
     except ValueError:
-        raise RobotModelError(f"{what} must be {n} numbers, got '{text}'") from None
-    if len(values) != n or not all(math.isfinite(v) for v in values):
-        raise RobotModelError(f"{what} must be {n} finite numbers, got '{text}'")
-    return values
+        raise RobotModelError(f"{what} must be 3 numbers, got '{text}'") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise RobotModelError(f"{what} must be 3 finite numbers, got '{text}'")
+    return (values[0], values[1], values[2])
 
 
 def _number(e: ET.Element, key: str, default: float, what: str) -> float:
@@ -242,20 +246,21 @@ def _parse_joint(e: ET.Element, src: str) -> Joint:
         links[tag] = link
     where = f"URDF {src}: joint '{name}'"
     origin = e.find("origin")
-    xyz = rpy = (0.0, 0.0, 0.0)
+    zero: Vec3 = (0.0, 0.0, 0.0)
+    xyz = rpy = zero
     if origin is not None:
-        xyz = _floats(origin.get("xyz"), 3, xyz, f"{where} origin xyz")  # type: ignore[assignment]
-        rpy = _floats(origin.get("rpy"), 3, rpy, f"{where} origin rpy")  # type: ignore[assignment]
+        xyz = _vec3(origin.get("xyz"), zero, f"{where} origin xyz")
+        rpy = _vec3(origin.get("rpy"), zero, f"{where} origin rpy")
     if kind == "fixed":
-        return Joint(name, kind, links["parent"], links["child"], xyz, rpy)  # type: ignore[arg-type]
+        return Joint(name, kind, links["parent"], links["child"], xyz, rpy)
     axis_e = e.find("axis")
-    axis = _floats(
-        axis_e.get("xyz") if axis_e is not None else None, 3, (1.0, 0.0, 0.0), f"{where} axis"
+    axis = _vec3(
+        axis_e.get("xyz") if axis_e is not None else None, (1.0, 0.0, 0.0), f"{where} axis"
     )
     norm = math.sqrt(sum(a * a for a in axis))
     if norm < 1e-12:
         raise RobotModelError(f"{where} has a zero axis")
-    axis = tuple(a / norm for a in axis)
+    axis = (axis[0] / norm, axis[1] / norm, axis[2] / norm)
     lower, upper, effort = -math.inf, math.inf, math.inf
     limit = e.find("limit")
     if limit is not None:
@@ -288,7 +293,7 @@ def _parse_joint(e: ET.Element, src: str) -> Joint:
         lower,
         upper,
         effort,
-        mimic,  # type: ignore[arg-type]
+        mimic,
     )
 
 
