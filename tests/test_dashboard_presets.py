@@ -119,7 +119,7 @@ def test_preset_renders_both_arms(
                     close.first.click(timeout=3_000)  # the software-WebGL warning toast
                 except sync_api.TimeoutError:
                     pass
-            time.sleep(3.0)  # primitives and a few scene updates
+            time.sleep(1.0)  # a few scene updates (the screenshot waits for a frame)
             shot = tmp_path / f"{preset}.png"
             page.screenshot(path=str(shot), timeout=120_000)
             shutil.copy(shot, Path(f"/tmp/dashboard_{preset}.png"))

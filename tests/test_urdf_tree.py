@@ -192,3 +192,15 @@ def test_reach_is_the_sum_of_offsets() -> None:
     assert ur.reach() == pytest.approx(
         0.1625 + 0.425 + math.hypot(0.3922, 0.1333) + 0.0997 + 0.0996
     )
+
+
+def test_cli_refuses_in_one_line_with_status_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from teleop_live.cli import main
+
+    scenario = tmp_path / "slider.toml"
+    scenario.write_text(f'[robot]\nurdf = "{HERE / "prismatic.urdf"}"\n')
+    assert main(["run", str(scenario), "--duration", "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"teleop-live: error: URDF prismatic.urdf: joint 'slide' is prismatic; {ONLY}\n"
