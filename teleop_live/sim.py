@@ -45,7 +45,15 @@ from teleop_live.envelope import exp_envelope, transformed_error
 from teleop_live.errors import ConfigError, TeleopError
 from teleop_live.kernel.layout import INT_BLOCKS, NN_MAX, float_blocks, offsets, pack
 from teleop_live.numerics import matvec, rowdot, tmatvec
-from teleop_live.plant import Disturbance, HumanForce, per_joint, wall_force
+from teleop_live.plant import (
+    Disturbance,
+    HumanForce,
+    JointStops,
+    effort_limits,
+    handle_stiffness,
+    per_joint,
+    wall_force,
+)
 from teleop_live.recovery import CAUSES, DELAY_WINDOW, cause, fits, reseed_bounds
 from teleop_live.robot import ModelPerturbation, RobotModel
 from teleop_live.samples import BLOCKS, RECORDED, SIDES, row_width, sample_layout
@@ -55,7 +63,7 @@ __all__ = [
     "row_width", "sample_layout",
 ]  # fmt: skip
 from teleop_live.scenario import Scenario
-from teleop_live.state import Layout
+from teleop_live.state import DRAWS_PER_STEP, Layout
 
 BACKENDS = ("compiled", "numpy")
 DEFAULT_BACKEND = "compiled"
@@ -84,8 +92,9 @@ class Simulation:
         urdfs = (sc.urdf_path("master"), sc.urdf_path("slave"))
         ee = sc.robot.ee_frame or None
         pert = ModelPerturbation(sc.plant.mass_scale, sc.plant.inertia_scale, sc.plant.length_scale)
-        self.nominal = [RobotModel.from_urdf(u, None, ee, sc.robot.gravity) for u in urdfs]
-        self.actual = [RobotModel.from_urdf(u, pert, ee, sc.robot.gravity) for u in urdfs]
+        arm = sc.robot.armature
+        self.nominal = [RobotModel.from_urdf(u, None, ee, sc.robot.gravity, arm) for u in urdfs]
+        self.actual = [RobotModel.from_urdf(u, pert, ee, sc.robot.gravity, arm) for u in urdfs]
         n = self.nominal[0].n
         if self.nominal[1].n != n:
             raise ConfigError(
@@ -126,12 +135,13 @@ class Simulation:
         self.recovery = sc.controller.recovery
         self.recovery_margin = sc.controller.recovery_margin
         self.torque_limit = sc.controller.torque_limit
+        self.effort_limit = effort_limits(self.nominal)  # (2, n) or None: when torque_limit = 0
+        self.stops = JointStops.for_arms(self.actual, self.q0, self.dt)  # URDF position limits
         self.layout = sample_layout(n)
         self.row = f["row"]
         self.ddq, self.ddq_sent = f["ddq"], f["ddq_sent"]  # q'' and the q'' sent (low-passed)
-        self.extra_fh = f["extra_fh"]
         self.handle_stiffness_box = f["handle_stiffness"]
-        self.handle_stiffness_box[0] = 200.0
+        self.handle_stiffness_box[0] = handle_stiffness(self.nominal[0], self.q0[0])
         self.fh_cart, self.fe_cart = f["fh_cart"], f["fe_cart"]
         self.k0_force, self.t0_force = f["k0_force"], f["t0_force"]  # the envelope in force
         self._ages, self._age_jump_t = f["ages"], f["age_jump_t"]
@@ -223,6 +233,15 @@ class Simulation:
     @dq.setter
     def dq(self, value: np.ndarray) -> None:
         self._f["dq"][:] = value
+
+    @property
+    def extra_fh(self) -> np.ndarray:
+        """F_h added to the scenario's (GUI sliders), (n,) N m (a view of the state)."""
+        return self._f["extra_fh"]
+
+    @extra_fh.setter
+    def extra_fh(self, value: np.ndarray) -> None:
+        self._f["extra_fh"][:] = value
 
     @property
     def handle_target(self) -> np.ndarray | None:
@@ -318,10 +337,13 @@ class Simulation:
         if self.torque_limit > 0.0:
             self._clipped[:] = (np.abs(tau) > self.torque_limit).any(axis=1)
             tau = np.clip(tau, -self.torque_limit, self.torque_limit)
+        elif self.effort_limit is not None:
+            self._clipped[:] = (np.abs(tau) > self.effort_limit).any(axis=1)
+            tau = np.clip(tau, -self.effort_limit, self.effort_limit)
         F = np.empty((2, n))
         F[0] = self._human_force(t)
         F[1] = self._environment_force()
-        B = self.disturbance(t, dq)
+        B = self.disturbance(t, dq) - self.stops(q, dq)  # the stops enter the plant as -B
         act = self.actual
         ddq = np.stack((
             act[0].forward_dynamics(q[0], dq[0], tau[0] + F[0] - B[0]),
@@ -388,6 +410,10 @@ class Simulation:
         q0, q1, dq0, dq1, u0, u1 = q[0], q[1], dq[0], dq[1], u[0], u[1]
         (m0, d0), (m1, d1) = ((m.model, m.data) for m in self.nominal)
         (a0, e0), (a1, e1) = ((m.model, m.data) for m in self.actual)
+        fd0, fd1 = (  # pinocchio's ABA has no mimic joints: such an arm solves with M
+            (lambda q, dq, u, m=m: m.forward_dynamics(q, dq, u)) if m._has_mimic else None
+            for m in self.actual
+        )
         crba, nle, aba = pin.crba, pin.nonLinearEffects, pin.aba
         if not all(m._crba_full for m in self.nominal):  # old pinocchio: upper triangle only
             crba = lambda m, d, q: self.nominal[0 if m is m0 else 1].mass_matrix(q)  # noqa: E731
@@ -399,8 +425,12 @@ class Simulation:
         handle, wall = self._handle_active, self.scenario.environment.wall
         nom_m, act_s = self.nominal[0], self.actual[1]
         stream = self.channel.stream
+        rand = stream.index  # the channel's random blocks: refilled where the numpy path does
+        low_u, low_z = stream.U.size - DRAWS_PER_STEP, stream.Z.size - 2
 
         def step() -> np.ndarray:
+            if rand[0] > low_u or rand[1] > low_z:
+                stream.refill_if_low()
             if handle[0]:
                 ee_p[0], ee_J[0] = nom_m.ee_position(q0), nom_m.ee_jacobian(q0)
             if wall:
@@ -412,11 +442,10 @@ class Simulation:
                 )  # fmt: skip
             else:
                 control(F, I, P, O, dummy, dummy, grav(m0, d0, q0), grav(m1, d1, q1))
-            status = finish(F, I, P, O, aba(a0, e0, q0, dq0, u0), aba(a1, e1, q1, dq1, u1))
-            if status:
-                if status & 1:
-                    raise self._diverged(self.t)
-                stream.refill_if_low()  # the numpy path does it before its next step
+            ddq0 = aba(a0, e0, q0, dq0, u0) if fd0 is None else fd0(q0, dq0, u0)
+            ddq1 = aba(a1, e1, q1, dq1, u1) if fd1 is None else fd1(q1, dq1, u1)
+            if finish(F, I, P, O, ddq0, ddq1):
+                raise self._diverged(self.t)
             return row
 
         return step
@@ -642,4 +671,13 @@ def _model_params(robot: RobotModel) -> dict[str, Any]:
         "masses": [float(m.inertias[j].mass) for j in range(1, m.njoints)],
         "com": [m.inertias[j].lever.tolist() for j in range(1, m.njoints)],
         "joint_offsets": [m.jointPlacements[j].translation.tolist() for j in range(1, m.njoints)],
+        "lower_limits": _finite_or_none(robot.lower_limits),
+        "upper_limits": _finite_or_none(robot.upper_limits),
+        "effort_limits": _finite_or_none(robot.effort_limits),
+        "armature": np.asarray(m.armature).tolist(),
     }
+
+
+def _finite_or_none(values: np.ndarray) -> list[float | None]:
+    """For JSON: None where a limit is absent (infinite)."""
+    return [float(v) if np.isfinite(v) else None for v in values]

@@ -202,3 +202,27 @@ def test_every_feature_equals_the_reference(recovery):
 
 def test_three_dof_experiment_equals_the_reference():
     _same_run(load_scenario("paper_exp_600ms").with_duration(4.0))
+
+
+@pytest.mark.parametrize("preset", ["so101", "ur5_600ms"])
+def test_real_arms_equal_the_reference(preset):
+    """URDF effort limits as the saturation, position limits as stops, armature."""
+    _same_run(load_scenario(preset).with_duration(3.0))
+
+
+def test_an_arm_with_a_mimic_joint_equals_the_reference():
+    """pinocchio's ABA has no mimic joints: that arm's forward dynamics solves with M."""
+    from pathlib import Path
+
+    from teleop_live.scenario import scenario_from_dict
+
+    urdf = Path(__file__).parent / "urdf" / "real_arm.urdf"
+    sc = scenario_from_dict(
+        {
+            "scenario": {"name": "mimic", "duration": 2.0},
+            "robot": {"urdf": str(urdf)},
+            "initial": {"q_m": [0.2, 0.3, 0.4, 0.0, 0.1], "q_s": [0.1, 0.2, 0.3, 0.0, 0.2]},
+            "channel": {"T_m": 0.1, "T_s": 0.1},
+        }
+    )
+    _same_run(sc)

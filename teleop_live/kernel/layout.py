@@ -100,6 +100,7 @@ SCALARS = (
     "kind_m", "value_m", "amplitude_m", "frequency_m", "step_m", "lower_m", "upper_m",
     "kind_s", "value_s", "amplitude_s", "frequency_s", "step_s", "lower_s", "upper_s",
     "c_velocity", "c_position", "a_max", "d_tiny", "d_min", "delay_window", "draws",
+    "effort_active", "stops_active",
 )  # fmt: skip
 LAWS = ("proposed", "nftsm", "p_d", "pd_d")
 HUMAN_KINDS = ("none", "constant", "profile", "sine", "operator")
@@ -115,13 +116,15 @@ def param_blocks(n: int, neurons: int, knots: int) -> list[tuple[str, tuple[int,
         ("viscous", (n,)), ("coulomb", (n,)), ("dist_amplitude", (n,)), ("phase", (2, n)),
         ("human_force", (n,)), ("times", (max(knots, 1),)), ("forces", (max(knots, 1), n)),
         ("wall_point", (3,)), ("wall_normal", (3,)), ("rest", (2, 3 * n)),
+        ("effort", (2, n)), ("stop_lower", (2, n)), ("stop_upper", (2, n)),
+        ("stop_k", (2, n)), ("stop_c", (2, n)),
     ]  # fmt: skip
 
 
 P_SLOTS = (
     "scalars", "k0", "k_inf", "l", "centres", "inv_two_b2", "gamma", "delta1", "viscous",
     "coulomb", "dist_amplitude", "phase", "human_force", "times", "forces", "wall_point",
-    "wall_normal", "rest",
+    "wall_normal", "rest", "effort", "stop_lower", "stop_upper", "stop_k", "stop_c",
 )  # fmt: skip
 
 
@@ -167,6 +170,7 @@ def pack(sim: Simulation) -> tuple[Layout, np.ndarray]:
     ch = sim.channel
     env = sim.scenario.environment
     dist = sim.disturbance
+    limited = bool(np.isfinite(sim.stops.lower).any() or np.isfinite(sim.stops.upper).any())
     s.update(
         dt=sim.dt, n=n, law=LAWS.index(ctl.name), safe=float(ctl.safe),
         recover=float(sim.recovering_enabled), margin=sim.recovery_margin, env_t0=sim.env_t0,
@@ -181,6 +185,8 @@ def pack(sim: Simulation) -> tuple[Layout, np.ndarray]:
         rate_m=ch.max_rate[0], rate_s=ch.max_rate[1],
         c_velocity=C_VELOCITY, c_position=C_POSITION, a_max=A_MAX, d_tiny=D_TINY,
         d_min=D_MIN, delay_window=DELAY_WINDOW, draws=DRAWS_PER_STEP,
+        effort_active=float(sim.effort_limit is not None),
+        stops_active=float(limited),
     )  # fmt: skip
     for d, tag in ((0, "m"), (1, "s")):
         spec = ch.specs[d]
@@ -213,4 +219,8 @@ def pack(sim: Simulation) -> tuple[Layout, np.ndarray]:
     normal = np.asarray(env.normal, dtype=float)
     v["wall_normal"][:] = normal / np.linalg.norm(normal)
     v["rest"][:] = ch.rest
+    v["effort"][:] = np.inf if sim.effort_limit is None else sim.effort_limit
+    stops = sim.stops
+    v["stop_lower"][:], v["stop_upper"][:] = stops.lower, stops.upper
+    v["stop_k"][:], v["stop_c"][:] = stops.stiffness, stops.damping
     return layout, P

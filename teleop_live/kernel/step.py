@@ -23,7 +23,6 @@ import numpy as np
 from numba import njit
 
 from teleop_live.kernel.layout import NN_MAX, f_slot, i_slot, p_slot, scalar
-from teleop_live.state import BLOCK
 
 F_Q = f_slot("q")
 F_DQ = f_slot("dq")
@@ -104,6 +103,11 @@ P_FORCES = p_slot("forces")
 P_WALL_POINT = p_slot("wall_point")
 P_WALL_NORMAL = p_slot("wall_normal")
 P_REST = p_slot("rest")
+P_EFFORT = p_slot("effort")
+P_STOP_LOWER = p_slot("stop_lower")
+P_STOP_UPPER = p_slot("stop_upper")
+P_STOP_K = p_slot("stop_k")
+P_STOP_C = p_slot("stop_c")
 S_DT = scalar("dt")
 S_N = scalar("n")
 S_LAW = scalar("law")
@@ -173,8 +177,9 @@ S_D_TINY = scalar("d_tiny")
 S_D_MIN = scalar("d_min")
 S_DELAY_WINDOW = scalar("delay_window")
 S_DRAWS = scalar("draws")
+S_EFFORT_ACTIVE = scalar("effort_active")
+S_STOPS_ACTIVE = scalar("stops_active")
 NN_MAX_SLOT = NN_MAX  # stride of F["phi"] per side
-F_RAND_SIZE = BLOCK  # length of each random block
 NEVER = -(10**9)
 JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
@@ -758,6 +763,21 @@ def _forces(F, I, P, O, t, n):
                 )
             else:
                 B[s, j] = 0.0
+    if P[sc + S_STOPS_ACTIVE] != 0.0:  # the URDF's position limits as stops (plant.stop_torque)
+        for s in range(2):
+            for j in range(n):
+                i = s * n + j
+                q = F[O[F_Q] + i]
+                dq = F[O[F_DQ] + i]
+                over = q - P[O[P_STOP_UPPER] + i]
+                under = P[O[P_STOP_LOWER] + i] - q
+                K, C = P[O[P_STOP_K] + i], P[O[P_STOP_C] + i]
+                stop = 0.0
+                if over > 0.0:
+                    stop = stop + min(-K * over - C * dq, 0.0)
+                if under > 0.0:
+                    stop = stop + max(K * under - C * dq, 0.0)
+                B[s, j] = B[s, j] - stop
 
 
 # --- the step -----------------------------------------------------------------------------
@@ -804,13 +824,14 @@ def control_step(F, I, P, O, M0, M1, h0, h1):
         _damping_torque(F, P, O, h1, 1, n, law)
     tau = F[O[F_TAU] : O[F_TAU] + 2 * n].reshape((2, n))
     limit = P[sc + S_TORQUE_LIMIT]
-    if limit > 0.0:
+    if limit > 0.0 or P[sc + S_EFFORT_ACTIVE] != 0.0:  # the scenario's limit, else the URDF's
         for s in range(2):
             hit = 0
             for j in range(n):
-                if abs(tau[s, j]) > limit:
+                lim = limit if limit > 0.0 else P[O[P_EFFORT] + s * n + j]
+                if abs(tau[s, j]) > lim:
                     hit = 1
-                tau[s, j] = min(max(tau[s, j], -limit), limit)
+                tau[s, j] = min(max(tau[s, j], -lim), lim)
             I[O[I_CLIPPED] + s] = hit
     _forces(F, I, P, O, t, n)
     ext = F[O[F_EXT] : O[F_EXT] + 2 * n].reshape((2, n))
@@ -848,8 +869,7 @@ def control_step(F, I, P, O, M0, M1, h0, h1):
 def finish_step(F, I, P, O, ddq0, ddq1):
     """Steps 7-8 once pinocchio gave q'': returns 1 (and changes nothing) if q'' is not
     finite or above 1e8, else counts violations, records q'', pushes the sample into the
-    channel and integrates (semi-implicit Euler); returns 0, or 2 if the random blocks
-    need a refill."""
+    channel and integrates (semi-implicit Euler); returns 0."""
     sc = O[P_SCALARS]
     n = int(P[sc + S_N])
     dt = P[sc + S_DT]
@@ -882,8 +902,4 @@ def finish_step(F, I, P, O, ddq0, ddq1):
             F[O[F_DQ] + i] += dt * a
             F[O[F_Q] + i] += dt * F[O[F_DQ] + i]
     I[O[I_K]] = k + 1
-    # 2: the channel's random blocks run low; the caller refills them before the next step
-    rand = O[I_RAND]
-    if I[rand] > F_RAND_SIZE - P[sc + S_DRAWS] or I[rand + 1] > F_RAND_SIZE - 2:
-        return 2
     return 0

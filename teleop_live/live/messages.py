@@ -96,6 +96,7 @@ def build_info(sim: Simulation, speed: float) -> dict[str, Any]:
             "methods": list(schema.RECOVERY_METHODS),
             "active": bool(sim.recovering_enabled),
         },
+        "handle_stiffness": float(sim.handle_stiffness),
         "speed": float(speed),
         "scenario": sc.sim.name,
         "presets": list_presets(),
