@@ -167,6 +167,15 @@ class Controller(Command):
     )
 
 
+@command("demo", {"active": False})
+@dataclass(frozen=True, kw_only=True)
+class Demo(Command):
+    """The scenario's scripted F_h on or off: the sandbox's demo motion (a virtual operator);
+    a dragged handle overrides it while dragged."""
+
+    active: bool = param(doc="true: the scripted F_h acts; false: only sliders and handle")
+
+
 @command("gains", {"gains": {"K1": 80}})
 @dataclass(frozen=True, kw_only=True)
 class Gains(Command):

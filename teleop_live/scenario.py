@@ -137,11 +137,11 @@ class ChannelSection:
     """Probability that a slave-to-master sample is lost."""
     max_delay: float = 5.0
     """Longest delay the channel keeps history for, s."""
-    max_delay_rate: tuple[float, ...] = (0.2,)
+    max_delay_rate: tuple[float, ...] = (0.4,)
     """Largest rate at which the delivered delay follows a change, s/s, in [0, 0.99]: one
     value for both directions or [T_m, T_s]. 0: a change takes effect at once. The default
-    is the largest rate at which the sandbox keeps its constraint under live changes
-    (README, "Choices and findings")."""
+    keeps 20 % below the largest rate (0.5) at which (16) as written holds the sandbox's
+    constraint through live changes (README, "Choices and findings")."""
     accel_cutoff: float = 0.0
     """Cut-off of the first-order low-pass on the q'' each arm sends (and feeds its own NN),
     Hz; 0 (the default, as the paper writes it) sends the raw plant acceleration. A filter

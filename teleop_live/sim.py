@@ -155,6 +155,8 @@ class Simulation:
         self._started = i["started"]  # cause index of a recovery started at the last step
         self._k = i["k"]
         self._handle_active = i["handle_active"]
+        self._script_on = i["script_on"]
+        self._script_on[0] = 1
         self._params: np.ndarray | None = None
         self._offsets: np.ndarray | None = None
         self._stepper: Callable[[], np.ndarray] = self._step_numpy
@@ -522,7 +524,8 @@ class Simulation:
 
     def _human_force(self, t: float) -> np.ndarray:
         q, dq = self.q[0], self.dq[0]
-        fh = self.human(t, q, dq) + self.extra_fh
+        scripted = self._script_on[0] and not self._handle_active[0]  # the handle overrides it
+        fh = (self.human(t, q, dq) if scripted else np.zeros(self.n)) + self.extra_fh
         if self._handle_active[0]:
             arm = self.nominal[0]
             p = arm.ee_position(q)
@@ -553,6 +556,16 @@ class Simulation:
         if fh.shape != (self.n,):
             raise ConfigError(f"fh must have {self.n} values")
         self.extra_fh[:] = fh
+
+    @property
+    def script_on(self) -> bool:
+        """Whether the scenario's scripted F_h ([human]: a profile, a sine, the virtual
+        operator of the demo motion) acts; a dragged handle overrides it meanwhile."""
+        return bool(self._script_on[0])
+
+    def set_script(self, active: bool) -> None:
+        """Turn the scenario's scripted F_h on or off (the dashboard's "demo motion")."""
+        self._script_on[0] = int(bool(active))
 
     def set_handle(self, target: np.ndarray | None, stiffness: float | None = None) -> None:
         """Drag-handle spring to ``target`` (master base frame, m); None releases it."""

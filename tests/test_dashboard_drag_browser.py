@@ -112,6 +112,7 @@ def rig() -> Iterator[Rig]:
     port = free_port()
     sim_session = zenoh.open(peer_config(listen=port))
     server = SimServer(sim_session, "sandbox", ServerConfig(prefix=PREFIX))
+    server.sim.set_script(False)  # F_h from the handle only: the demo motion off
     plain_session = zenoh.open(peer_config(connect=port))
     plain = PlainClient(plain_session, PREFIX)
     commands: list[dict[str, Any]] = []

@@ -226,3 +226,31 @@ def test_an_arm_with_a_mimic_joint_equals_the_reference():
         }
     )
     _same_run(sc)
+
+
+def test_live_changes_mid_run_equal_the_reference():
+    """The commands a user sends (delays, the demo motion off and on, the handle, gains,
+    envelope, torque limit) applied at the same steps in both backends."""
+    sc = load_scenario("sandbox").with_duration(4.0)
+    sims = [Simulation(sc, backend="numpy"), Simulation(sc, backend="compiled")]
+    rows = [[], []]
+    for k in range(4000):
+        for sim, out in zip(sims, rows, strict=True):
+            if k == 500:
+                sim.set_channel(T_m=0.6, max_delay_rate=0.4)
+            if k == 900:
+                sim.set_script(False)
+            if k == 1300:
+                sim.set_handle(np.array([0.4, 0.0, 0.35]), 150.0)
+            if k == 1800:
+                sim.set_script(True)  # still overridden by the handle until it is released
+            if k == 2200:
+                sim.set_handle(None)
+            if k == 2600:
+                sim.set_gains({"K1": 60.0})
+            if k == 3000:
+                sim.set_envelope(k0=0.8, k_inf=0.05, l=2.0)
+            if k == 3400:
+                sim.set_torque_limit(8.0)
+            out.append(sim.step().copy())
+    np.testing.assert_array_equal(np.array(rows[0]), np.array(rows[1]))

@@ -39,6 +39,8 @@ def live() -> Iterator[tuple[SimServer, PlainClient]]:
         with zenoh.open(plain_peer(connect=endpoint)) as session:
             client = PlainClient(session)
             client.state(timeout=10.0)  # the subscription is live
+            # F_h from commands only: the sandbox's demo motion off (test_demo_motion has it)
+            command(client, {"type": "demo", "active": False})
             yield server, client
             client.close()
         assert server.running, f"the loop thread died: {server.error}"
@@ -124,7 +126,7 @@ def test_info_is_published_and_answers_queries(live):
         "jitter_s": 0.0,
         "loss_m": 0.0,
         "loss_s": 0.0,
-        "max_delay_rate": 0.2,
+        "max_delay_rate": 0.4,
     }
     assert info["envelope"] == {"k0": 1.5, "k_inf": 0.1, "l": 1.0}
     assert info["torque_limit"] == 30.0 and info["speed"] == 1.0 and info["wall"] is None
@@ -373,3 +375,22 @@ def test_a_path_outside_the_scenario_dirs_is_refused_alike_whether_or_not_it_exi
             info(client, lambda i: i["scenario"] == "sandbox")
             client.close()
         assert server.running
+
+
+def test_demo_motion_is_the_scripted_operator_and_the_handle_overrides_it(live):
+    _, client = live
+    assert client.query_info()["demo"] == {"available": True, "active": False}
+    assert client.state()["fh"] == [0.0, 0.0]
+    command(client, {"type": "demo", "active": True})
+    info(client, lambda i: i["demo"]["active"] is True)
+    # the sandbox's operator: kp (q_d - q) + kd (q_d' - q'), q_d = 0.5 + 0.3 sin(0.8 t)
+    m = client.state(lambda m: max(abs(f) for f in m["fh"]) > 0.3, 3.0)
+    assert max(abs(f) for f in m["fh"]) < 4.0 * 2.0 + 0.4 * 2.0  # a gentle spring
+    ee = m["ee_m"]
+    command(client, {"type": "handle", "active": True, "target": ee, "stiffness": 1.0})
+    held = client.state(lambda s: s["fh_cart"] != [0.0, 0.0, 0.0], 2.0)
+    # a 1 N/m handle near the end effector: its spring alone acts, the operator is overridden
+    assert max(abs(f) for f in held["fh"]) < 0.1
+    command(client, {"type": "handle", "active": False})
+    command(client, {"type": "demo", "active": False})
+    assert client.state()["fh"] == [0.0, 0.0]

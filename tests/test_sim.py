@@ -87,6 +87,7 @@ def test_reset_and_step_are_repeatable():
 
 def test_handle_spring_points_along_the_drag():
     sim = Simulation(load_scenario("sandbox"))
+    sim.set_script(False)  # F_h from the handle only (the demo motion off)
     p = sim.nominal[0].ee_position(sim.q[0])
     sim.set_handle(p + np.array([0.0, 0.0, 0.1]), stiffness=100.0)
     sim.step()

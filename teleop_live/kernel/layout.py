@@ -71,7 +71,7 @@ INT_BLOCKS: list[tuple[str, tuple[int, ...]]] = [
     ("violation_samples", (2,)), ("in_violation", (2,)),
     ("recoveries", (2,)), ("recovering", (2,)), ("clipped", (2,)), ("started", (2,)),
     ("barrier_clamps", (2,)), ("robust_capped", (2,)),
-    ("handle_active", (1,)),
+    ("handle_active", (1,)), ("script_on", (1,)),
     *CHANNEL_INT_BLOCKS,
 ]  # fmt: skip
 
@@ -84,7 +84,7 @@ F_SLOTS = (
 )  # fmt: skip
 I_SLOTS = (
     "k", "violation_samples", "in_violation", "recoveries", "recovering", "clipped",
-    "started", "barrier_clamps", "robust_capped", "handle_active", "last", "rand",
+    "started", "barrier_clamps", "robust_capped", "handle_active", "script_on", "last", "rand",
 )  # fmt: skip
 
 #: Scalars at the start of P, by name; the kernel reads P[O[P_SCALARS] + index].

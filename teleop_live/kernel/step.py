@@ -83,6 +83,7 @@ I_STARTED = i_slot("started")
 I_BARRIER_CLAMPS = i_slot("barrier_clamps")
 I_ROBUST_CAPPED = i_slot("robust_capped")
 I_HANDLE_ACTIVE = i_slot("handle_active")
+I_SCRIPT_ON = i_slot("script_on")
 I_LAST = i_slot("last")
 I_RAND = i_slot("rand")
 P_SCALARS = p_slot("scalars")
@@ -691,6 +692,8 @@ def _forces(F, I, P, O, t, n):
     sc = O[P_SCALARS]
     ext = F[O[F_EXT] : O[F_EXT] + 2 * n].reshape((2, n))
     kind = int(P[sc + S_HUMAN_KIND])
+    if I[O[I_SCRIPT_ON]] == 0 or I[O[I_HANDLE_ACTIVE]] != 0:
+        kind = 0  # the scripted F_h is off, or the handle overrides it
     force = P[O[P_HUMAN_FORCE] : O[P_HUMAN_FORCE] + n]
     for j in range(n):
         q = F[O[F_Q] + j]

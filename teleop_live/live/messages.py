@@ -97,6 +97,7 @@ def build_info(sim: Simulation, speed: float) -> dict[str, Any]:
             "active": bool(sim.recovering_enabled),
         },
         "handle_stiffness": float(sim.handle_stiffness),
+        "demo": {"available": sim.human.kind != "none", "active": sim.script_on},
         "speed": float(speed),
         "scenario": sc.sim.name,
         "presets": list_presets(),

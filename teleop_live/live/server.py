@@ -366,6 +366,7 @@ class SimServer:
             commands.Speed: self._on_speed,
             commands.LoadScenario: self._on_scenario,
             commands.Publish: self._on_publish,
+            commands.Demo: self._on_demo,
         }
 
     def _on_human_force(self, cmd: commands.HumanForce) -> bool:
@@ -436,6 +437,10 @@ class SimServer:
         self._n = self.sim.n
         self.pacer.dt = self.sim.dt
         self._reset_loop()
+        return True
+
+    def _on_demo(self, cmd: commands.Demo) -> bool:
+        self.sim.set_script(cmd.active)
         return True
 
     def _on_publish(self, cmd: commands.Publish) -> bool:
