@@ -76,14 +76,16 @@ def test_numbers_equal_run_metrics_of_the_recordings(out_dirs: tuple[Path, Path]
     out = out_dirs[0]
     metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
     rows = _table_rows((out / "report.md").read_text(encoding="utf-8"))
-    assert len(rows) == 2 * len(SCENARIOS) * len(CONTROLLERS)
+    # every (scenario, controller) pair, and (16) with recovery on once per scenario
+    assert len(rows) == 2 * len(SCENARIOS) * (len(CONTROLLERS) + 1)
     by_cell = {(r[0], r[1], r[2]): r for r in rows}
     for spec in run_matrix(quick=True):
         arrays, meta = read_recording(out / "runs" / f"{spec.key}.npz")
         expected = run_metrics(arrays, meta)
         assert metrics["runs"][spec.key]["metrics"] == expected
+        law = spec.controller + (" + reseed" if spec.recovery == "reseed" else "")
         for side in ("master", "slave"):
-            row = by_cell[(spec.scenario, spec.controller, side)]
+            row = by_cell[(spec.scenario, law, side)]
             for i, (header, key, decimals) in enumerate(COLUMNS):
                 cell, value = row[3 + i], expected[side][key]
                 if decimals is None:
@@ -130,18 +132,27 @@ def _outside(r: dict[str, str]) -> int:
     return int(r["master.outside_samples"]) + int(r["slave.outside_samples"])
 
 
-def _expected(rows: list[dict[str, str]], values: tuple[float, ...]) -> dict[float, bool]:
-    """Claim (b) per K1, recomputed here from the rows alone."""
+def _expected(
+    rows: list[dict[str, str]], values: tuple[float, ...], recovery: str = "none"
+) -> dict[float, bool]:
+    """Claim (b) per K1, recomputed here from the rows alone (one recovery setting)."""
 
     def row(k1: float, ctrl: str) -> dict[str, str]:
-        (r,) = [x for x in rows if float(x["gains.proposed.K1"]) == k1 and x["controller"] == ctrl]
+        (r,) = [
+            x
+            for x in rows
+            if float(x["gains.proposed.K1"]) == k1
+            and x["controller"] == ctrl
+            and x.get("controller.recovery", "none") == recovery
+        ]
         return r
 
     out = {}
     for k1 in values:
         p, n = row(k1, "proposed"), row(k1, "nftsm")
         clamps = int(p["barrier_clamps.master"]) + int(p["barrier_clamps.slave"])
-        held = p["status"] == "ok" and _outside(p) == 0 and clamps == 0
+        recoveries = int(p["master.recoveries"]) + int(p["slave.recoveries"])
+        held = p["status"] == "ok" and _outside(p) == 0 and clamps == 0 and recoveries == 0
         out[k1] = held and _outside(n) > 0
     return out
 
@@ -150,7 +161,7 @@ def test_claim_b_verdict_is_computed_from_the_sweep_rows(out_dirs: tuple[Path, P
     out = out_dirs[0]
     rows = _sweep_rows(out)
     values = CLAIM_B.quick
-    assert len(rows) == 2 * len(values)
+    assert len(rows) == 2 * len(values) * 2  # (16), (38) x K1 x recovery none, reseed
     assert {r["status"] for r in rows} <= {"ok", "diverged"}
     holds = _expected(rows, values)
     window = [k for k in values if holds[k]]
@@ -162,16 +173,24 @@ def test_claim_b_verdict_is_computed_from_the_sweep_rows(out_dirs: tuple[Path, P
     assert b["numbers"]["window"]["groups"][0]["window"] == window
     report = (out / "report.md").read_text(encoding="utf-8")
     assert f"Verdict (b): **{verdict}**" in report
-    assert f"Verdict (b) over the window: **{verdict}**." in report
-    assert f"Verdict (b) at the preset K1 = 100: **{at_preset}**." in report
+    where = " (controller.recovery = none)"  # the paper's law: the reference verdict
+    assert f"Verdict (b) over the window{where}: **{verdict}**." in report
+    assert f"Verdict (b) at the preset K1 = 100{where}: **{at_preset}**." in report
     assert "(figures/claim_b_window.png)" in report
     assert (out / "figures" / "claim_b_window.png").stat().st_size > 10_000
-    # every table row shows the rows' numbers
+    # every table row shows the rows' numbers (one table per recovery setting, in order)
     for k1 in values:
-        (line,) = [ln for ln in report.splitlines() if ln.startswith(f"| {k1:g} ")]
-        for r in rows:
-            if float(r["gains.proposed.K1"]) == k1:
-                assert f"{float(r['master.peak_xi']):.3f} / {float(r['slave.peak_xi']):.3f}" in line
+        lines = [ln for ln in report.splitlines() if ln.startswith(f"| {k1:g} ")]
+        assert len(lines) == 2
+        for line, recovery in zip(lines, ("none", "reseed"), strict=True):
+            for r in rows:
+                if float(r["gains.proposed.K1"]) == k1 and r["controller.recovery"] == recovery:
+                    peaks = f"{float(r['master.peak_xi']):.3f} / {float(r['slave.peak_xi']):.3f}"
+                    assert peaks in line
+    # and the second setting's verdict is computed from its own rows
+    holds_on = _expected(rows, values, "reseed")
+    second = b["numbers"]["window"]["groups"][1]
+    assert second["window"] == [k for k in values if holds_on[k]]
 
 
 def test_the_sweep_row_at_the_preset_is_the_matrix_run(out_dirs: tuple[Path, Path]) -> None:
@@ -181,7 +200,9 @@ def test_the_sweep_row_at_the_preset_is_the_matrix_run(out_dirs: tuple[Path, Pat
         (row,) = [
             r
             for r in _sweep_rows(out)
-            if float(r["gains.proposed.K1"]) == 100.0 and r["controller"] == ctrl
+            if float(r["gains.proposed.K1"]) == 100.0
+            and r["controller"] == ctrl
+            and r["controller.recovery"] == "none"  # the preset's setting
         ]
         run = metrics["runs"][f"paper_sim__{ctrl}"]["metrics"]
         for side in ("master", "slave"):
@@ -193,8 +214,10 @@ def test_the_sweep_row_at_the_preset_is_the_matrix_run(out_dirs: tuple[Path, Pat
 
 def test_the_verdict_follows_the_rows_and_variants_are_data(out_dirs: tuple[Path, Path]) -> None:
     """Edit the real rows: the verdicts follow them. A second swept key (as
-    controller.recovery will be) is one more entry in `variants`, judged per value."""
-    rows = [dict(r) for r in _sweep_rows(out_dirs[0])]
+    controller.recovery is) is one more entry in `variants`, judged per value."""
+    rows = [dict(r) for r in _sweep_rows(out_dirs[0]) if r["controller.recovery"] == "none"]
+    for r in rows:
+        del r["controller.recovery"]
     for r in rows:  # (38) leaves the envelope at K1 = 80 only
         nftsm = r["controller"] == "nftsm"
         r["master.outside_samples"] = "7" if nftsm and float(r["gains.proposed.K1"]) == 80 else "0"
@@ -202,7 +225,8 @@ def test_the_verdict_follows_the_rows_and_variants_are_data(out_dirs: tuple[Path
             r["master.outside_samples"] = r["slave.outside_samples"] = "0"
             r["barrier_clamps.master"] = r["barrier_clamps.slave"] = "0"
             r["status"] = "ok"
-    w = judge_window(rows, CLAIM_B, quick=True, preset=100.0)
+    one = dataclasses.replace(CLAIM_B, variants={})
+    w = judge_window(rows, one, quick=True, preset=100.0)
     (g,) = w["groups"]
     assert g["window"] == [80.0] and g["verdict"] == "Reproduced"
     assert g["verdict_at_preset"] == "Not reproduced"
@@ -210,7 +234,7 @@ def test_the_verdict_follows_the_rows_and_variants_are_data(out_dirs: tuple[Path
     assert claim["verdict"] == "Reproduced" and "K1 = 80" in claim["detail"]
     assert "Verdict (b) at the preset K1 = 100: **Not reproduced**." in window_section(claim, None)
 
-    sweep = dataclasses.replace(CLAIM_B, variants={"controller.recovery": ("none", "reseed")})
+    sweep = CLAIM_B  # variants: controller.recovery in (none, reseed)
     two = []
     for recovery in ("none", "reseed"):
         for r in rows:
@@ -221,6 +245,6 @@ def test_the_verdict_follows_the_rows_and_variants_are_data(out_dirs: tuple[Path
     none, reseed = judge_window(two, sweep, quick=True, preset=100.0)["groups"]
     assert none["variant"] == "controller.recovery = none" and none["window"] == [80.0]
     assert reseed["window"] == [80.0, 100.0] and reseed["verdict_at_preset"] == "Reproduced"
-    missing = judge_window(rows[:1], CLAIM_B, quick=True, preset=100.0)["groups"][0]
+    missing = judge_window(rows[:1], one, quick=True, preset=100.0)["groups"][0]
     assert missing["verdict"] == "Not reproduced"
     assert all(pt["nftsm_violated"] is None for pt in missing["points"])

@@ -46,6 +46,7 @@ def run_entry(
     return {
         "scenario": spec.scenario,
         "controller": spec.controller,
+        "recovery": meta["controller"].get("recovery", "none"),
         "requested_duration": spec.duration,
         "recording": f"runs/{spec.key}.npz",
         "error": error,
@@ -128,7 +129,8 @@ def metrics_table(runs: dict[str, dict[str, Any]]) -> list[str]:
         status = "ok" if not r["error"] else f"diverged at {r['simulated_time']:.3f} s"
         for side in ("master", "slave"):
             m = r["metrics"][side]
-            cells = [r["scenario"], r["controller"], side]
+            law = r["controller"] + (" + reseed" if r.get("recovery") == "reseed" else "")
+            cells = [r["scenario"], law, side]
             cells += [fmt_cell(m[k], d) for _, k, d in COLUMNS]
             cells.append(status)
             lines.append("| " + " | ".join(cells) + " |")
@@ -337,8 +339,8 @@ def window_section(claim: dict[str, Any], figure: str | None) -> list[str]:
         f"A sweep of `{key}` on {window['scenario']} under (16) and (38) with equal gains "
         f"(`teleop-live sweep {window['scenario']} --set {key}=...  --controllers "
         "proposed,nftsm`; rows in `sweep_claim_b/results.csv`). (16) *holds* when it runs to "
-        "the end with no sample outside the envelope and no barrier clamp; (38) *violates* "
-        "when some sample leaves the envelope.",
+        "the end with no sample outside the envelope, no barrier clamp and (with recovery "
+        "on) no recovery; (38) *violates* when some sample leaves the envelope.",
         "",
     ]
     for g in window["groups"]:
@@ -390,6 +392,44 @@ def window_section(claim: dict[str, Any], figure: str | None) -> list[str]:
 # --- the report ------------------------------------------------------------------------
 
 
+def practical_section(runs: dict[str, dict[str, Any]]) -> list[str]:
+    """(16) as the paper writes it (the presets, recovery "none") beside the practical law
+    (recovery "reseed": the discrete-time-safe form and the re-seeded envelope), per scenario."""
+    pairs = []
+    for scn in SCENARIOS:
+        paper, practical = runs.get(f"{scn}__proposed"), runs.get(f"{scn}__proposed__reseed")
+        if paper and practical:
+            pairs.append((scn, paper, practical))
+    if not pairs:
+        return []
+    lines = [
+        "## (16) as written and with recovery on",
+        "",
+        'The presets run the paper\'s (16) (`[controller] recovery = "none"`); each is run '
+        'once more with `recovery = "reseed"`: the law departs from (16) only where a 1 ms '
+        "step cannot integrate it (steps below the barrier floor, robust gain capped) and "
+        "re-seeds the envelope if an error reaches its barrier (teleop_live/barrier.py, "
+        "teleop_live/recovery.py). Samples outside are counted against the envelope in force.",
+        "",
+        "| scenario | recovery | peak norm xi m / s | samples outside m / s | "
+        "convergence (s) m / s | departures from (16) m / s | recoveries m / s | status |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for scn, *both in pairs:
+        for r in both:
+            m, s = r["metrics"]["master"], r["metrics"]["slave"]
+            status = "ok" if not r["error"] else f"diverged at {r['simulated_time']:.3f} s"
+            lines.append(
+                f"| {scn} | {r.get('recovery', 'none')} | {m['peak_xi']:.3f} / "
+                f"{s['peak_xi']:.3f} | {m['outside_samples']} / {s['outside_samples']} | "
+                f"{m['convergence_time']:.2f} / {s['convergence_time']:.2f} | "
+                f"{r['barrier_clamps'][0]} / {r['barrier_clamps'][1]} | "
+                f"{m.get('recoveries', 0)} / {s.get('recoveries', 0)} | {status} |"
+            )
+    lines.append("")
+    return lines
+
+
 def write_report(
     path: Path,
     metrics: dict[str, Any],
@@ -425,6 +465,7 @@ def write_report(
             "",
         ]
     lines += window_section(claims["b"], window_figure)
+    lines += practical_section(runs)
     lines += [
         "## Metrics",
         "",

@@ -8,6 +8,7 @@ the pool changes the wall time, never the numbers).
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import sys
 import time
@@ -49,15 +50,20 @@ class RunSpec:
     """Controller registry name."""
     duration: float
     """Simulated length, s."""
+    recovery: str = ""
+    """``[controller] recovery`` for this run ("": the preset's, "none" for the paper's)."""
 
     @property
     def key(self) -> str:
-        """``<scenario>__<controller>``: the recording's file stem and the metrics key."""
-        return f"{self.scenario}__{self.controller}"
+        """``<scenario>__<controller>`` (``__<recovery>`` when set): the recording's file stem
+        and the metrics key."""
+        tail = f"__{self.recovery}" if self.recovery else ""
+        return f"{self.scenario}__{self.controller}{tail}"
 
     @property
     def label(self) -> str:
-        return f"{self.scenario} / {self.controller}"
+        tail = f" ({self.recovery})" if self.recovery else ""
+        return f"{self.scenario} / {self.controller}{tail}"
 
 
 @dataclass(frozen=True)
@@ -74,13 +80,19 @@ class RunResult:
     """The simulation's divergence message, or None if it ran to the end."""
 
 
+PRACTICAL = "reseed"
+"""The recovery the practical law runs with; the presets keep the paper's "none"."""
+
+
 def run_matrix(quick: bool = False) -> list[RunSpec]:
-    """Every (scenario, controller) pair, in report order."""
-    return [
-        RunSpec(s, c, QUICK_DURATION if quick else FULL_DURATION[s])
-        for s in SCENARIOS
-        for c in CONTROLLERS
-    ]
+    """Every (scenario, controller) pair, in report order, then (16) once more per scenario
+    with the discrete-time-safe law and recovery on (the presets run the paper's (16))."""
+
+    def length(s: str) -> float:
+        return QUICK_DURATION if quick else FULL_DURATION[s]
+
+    paper = [RunSpec(s, c, length(s)) for s in SCENARIOS for c in CONTROLLERS]
+    return paper + [RunSpec(s, "proposed", length(s), PRACTICAL) for s in SCENARIOS]
 
 
 def recording_path(out: Path, spec: RunSpec) -> Path:
@@ -91,6 +103,9 @@ def run_one(spec: RunSpec, path: str, progress: bool = False) -> RunResult:
     """Simulate one run and write its recording (a worker entry point: top level, picklable)."""
     scenario = load_scenario(spec.scenario).with_controller(spec.controller)
     scenario = scenario.with_duration(spec.duration)
+    if spec.recovery:
+        ctl = dataclasses.replace(scenario.controller, recovery=spec.recovery)
+        scenario = dataclasses.replace(scenario, controller=ctl)
     start = time.perf_counter()
     _, _, error = simulate(scenario, out=path, progress=progress, label=spec.label)
     return RunResult(spec, path, time.perf_counter() - start, error)

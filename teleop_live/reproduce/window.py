@@ -58,6 +58,7 @@ CLAIM_B = WindowSweep(
     key="gains.proposed.K1",
     full=(60.0, 65.0, 70.0, 75.0, 80.0, 85.0, 90.0, 100.0, 110.0, 120.0),
     quick=(80.0, 100.0),
+    variants={"controller.recovery": ("none", "reseed")},
 )
 """The claim (b) sweep: K1 of (16) = K1 of (38), 60-120, every 5 where the window's edges
 were found by hand (``teleop-live sweep paper_sim --set gains.proposed.K1=50:130:5``: (16)
@@ -92,11 +93,13 @@ def _clamps(r: dict[str, str]) -> int:
 
 
 def held(r: dict[str, str] | None) -> bool | None:
-    """(16) held: ran to the end, no sample outside, no barrier clamp (claim (a)'s test).
+    """(16) held: ran to the end, no sample outside, no barrier clamp (claim (a)'s test), and
+    no recovery (with recovery on, a recovery means the configured envelope was left).
     None when the row is missing or the run failed."""
     if r is None or r.get("status") not in (OK, DIVERGED):
         return None
-    return r["status"] == OK and _outside(r) == 0 and _clamps(r) == 0
+    recoveries = int(r.get("master.recoveries", 0)) + int(r.get("slave.recoveries", 0))
+    return r["status"] == OK and _outside(r) == 0 and _clamps(r) == 0 and recoveries == 0
 
 
 def violated(r: dict[str, str] | None) -> bool | None:
