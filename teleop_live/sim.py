@@ -255,6 +255,12 @@ class Simulation:
         return float(self.handle_stiffness_box[0])
 
     @property
+    def started(self) -> np.ndarray:
+        """Cause index (recovery.CAUSES) of a recovery started at the last step, per side, -1
+        if none: the cheap per-step check (a view of the state)."""
+        return self._started
+
+    @property
     def recovery_started(self) -> list[str | None]:
         """The cause of a recovery that started at the last step, per side (else None)."""
         return [CAUSES[c] if c >= 0 else None for c in self._started]

@@ -39,11 +39,23 @@ COMMAND_HZ = 20.0
 WARMUP = 1.5  # s of state messages ignored for the rtf window (it spans the last second)
 TARGETS = {
     "lag_p99": ("lag p99 (state messages)", "<= 5 ms"),
-    "rtf": ("real-time factor", "1.00 +- 0.01"),
+    "rtf": ("real-time factor", "speed +- 1 %"),
+    "sim_cpu": ("sim process CPU, share of one core", "<= 15 % at speed 1"),
     "latency_p95": ("command to effect p95 (applied event)", "< 20 ms"),
     "state_rate": ("state rate at the subscriber (scene)", ">= 30 Hz"),
     "plot_rate": ("state rate at the subscriber (plots)", ">= 10 Hz"),
 }
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time of a running process, s (Linux /proc; None elsewhere)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    import os
+
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _pct(values: list[float], q: float) -> float | None:
@@ -112,9 +124,17 @@ def _free_port() -> int:
 
 
 def run_live_bench(
-    duration: float, scenario: str = "sandbox", *, with_dashboard: bool = True
+    duration: float,
+    scenario: str = "sandbox",
+    *,
+    with_dashboard: bool = True,
+    speed: float = 1.0,
 ) -> dict[str, Any]:
-    """Run the live processes for ``duration`` s and measure; returns the figures (s, Hz)."""
+    """Run the live processes for ``duration`` s and measure; returns the figures (s, Hz).
+
+    ``speed`` is the sim's speed factor (simulated seconds per wall second); the sim
+    process's CPU share is its CPU time over the command phase divided by that phase's wall
+    time (so 0.10 is 10 % of one core)."""
     if scenario not in list_presets() and not Path(scenario).is_file():
         scenario = "paper_sim"
     endpoint = bus.free_endpoint()
@@ -136,6 +156,8 @@ def run_live_bench(
                     str(ready),
                     "--summary-file",
                     str(sim_sum),
+                    "--speed",
+                    str(speed),
                 ],
             )
             children.append(sim)
@@ -173,12 +195,14 @@ def run_live_bench(
             children.append(listener)
             with zenoh.open(bus.peer_config(connect=[endpoint])) as session:
                 client = _Client(session, prefix)
-                t0 = time.monotonic()
+                time.sleep(WARMUP)  # past the start: the figures are the steady state
+                cpu0, t0 = cpu_seconds(sim.proc.pid), time.monotonic()
                 i = 0
                 while time.monotonic() - t0 < duration:
                     client.send(i)
                     i += 1
                     time.sleep(max(0.0, t0 + i / COMMAND_HZ - time.monotonic()))
+                cpu1, t1 = cpu_seconds(sim.proc.pid), time.monotonic()
                 time.sleep(0.3)  # the last acks
                 client.close()
             listener.proc.wait(timeout=30)
@@ -198,7 +222,9 @@ def run_live_bench(
         "lag_wakeup_p50": sim_s["lag_p50"],
         "lag_wakeup_p99": sim_s["lag_p99"],
         "lag_max": sim_s["lag_max"],
+        "speed": speed,
         "rtf": sim_s["rtf"],
+        "sim_cpu": None if cpu0 is None or cpu1 is None else (cpu1 - cpu0) / (t1 - t0),
         "rtf_min_1s": min(rtf_states) if rtf_states else None,
         "rtf_max_1s": max(rtf_states) if rtf_states else None,
         "deadline_misses": sim_s["deadline_misses"],
@@ -227,7 +253,9 @@ def _verdict(key: str, r: dict[str, Any]) -> tuple[str, bool]:
     if key == "lag_p99":
         return f"{v * 1e3:.2f} ms", v <= 0.005
     if key == "rtf":
-        return f"{v:.4f}", abs(v - 1.0) <= 0.01
+        return f"{v:.4f}", abs(v - r["speed"]) <= 0.01 * r["speed"]
+    if key == "sim_cpu":
+        return f"{100 * v:.1f} %", r["speed"] != 1.0 or v <= 0.15
     if key == "latency_p95":
         return f"{v * 1e3:.2f} ms", v < 0.020
     return f"{v:.1f} Hz", v >= (30.0 if key == "state_rate" else 10.0)
@@ -237,7 +265,8 @@ def report(r: dict[str, Any]) -> str:
     """The figures against product.md's targets, as a table."""
     ms = lambda v: "-" if v is None else f"{v * 1e3:.2f} ms"  # noqa: E731 (a local formatter)
     lines = [
-        f"bench live: {r['duration']:.0f} s of {r['scenario']}, sim + subscriber"
+        f"bench live: {r['duration']:.0f} s of {r['scenario']} at speed {r['speed']:g}, "
+        "sim + subscriber"
         + (" + dashboard" if r["dashboard"] else "")
         + " + command client (20 Hz)",
         "",
@@ -267,7 +296,7 @@ def report(r: dict[str, Any]) -> str:
 
 def main(args: argparse.Namespace) -> int:
     """``teleop-live bench live`` (registered by :mod:`teleop_live.bench`)."""
-    results = run_live_bench(args.duration, args.scenario)
+    results = run_live_bench(args.duration, args.scenario, speed=getattr(args, "speed", 1.0))
     if getattr(args, "json", False):
         print(json.dumps(results, indent=2))
     else:

@@ -34,6 +34,11 @@ class ServerConfig:
     """Least time between two violation (or lag) events of the same kind and side, s."""
     spin: float = 0.0
     """Busy-wait this long before each deadline instead of sleeping, s (0: sleep only)."""
+    wake_period: float = 0.002
+    """Least wall time between two wakeups of the loop, s; each wakeup takes every step due
+    (two at 1 kHz). Measured here: a step right after a sleep (cold caches) costs ~4x one
+    taken back to back, so waking every other step cuts the loop's CPU from ~10 % to ~8 % of
+    a core, for ~1 ms more lag (0: wake for every step)."""
     latency_window: int = 10_000
     """Command receipt-to-applied latencies kept for the bench."""
     scenario_dirs: tuple[str, ...] = ()
@@ -50,4 +55,9 @@ class ServerConfig:
         _check(self.speed <= 10.0, "speed", f"must be in (0, 10], got {self.speed}")
         _check(self.max_catch_up >= 1, "max_catch_up", f"must be >= 1, got {self.max_catch_up}")
         _check(0.0 <= self.spin <= 0.002, "spin", f"must be in [0, 0.002] s, got {self.spin}")
+        _check(
+            0.0 <= self.wake_period < self.deadline_tolerance,
+            "wake_period",
+            f"must be in [0, deadline_tolerance) s, got {self.wake_period}",
+        )
         _check(self.latency_window >= 1, "latency_window", "must be >= 1")

@@ -103,7 +103,7 @@ class SimServer:
         self._sim_seconds = 0.0  # simulated time advanced, summed over resets
         self._active_wall = 0.0  # wall time spent running (not paused)
         self._pending_steps = 0
-        self._prev_violation = np.zeros(2, dtype=bool)
+        self._prev_out = [False, False]  # in_violation at the last step, per side
         self._last_event: dict[str, float] = {}
         self._started = 0.0
         self._pubs: dict[str, Any] = {}
@@ -235,6 +235,7 @@ class SimServer:
         next_pub = last = self.pacer.wall0
         try:
             while not self._stop.is_set():
+                woke = time.monotonic()
                 self._drain()
                 now = time.monotonic()
                 if not self.paused:
@@ -252,7 +253,8 @@ class SimServer:
                         self._wake.wait(max(0.0, next_pub - time.monotonic()))
                         self._wake.clear()
                 else:
-                    self.pacer.sleep_until(min(self.pacer.next_deadline(), next_pub, now + 0.05))
+                    due = max(self.pacer.next_deadline(), woke + self.config.wake_period)
+                    self.pacer.sleep_until(min(due, next_pub, now + 0.05))
         except Exception as exc:  # keep the message: the CLI reports it
             self.error = f"{type(exc).__name__}: {exc}"
             self.event("error", f"simulation loop stopped: {self.error}")
@@ -287,9 +289,10 @@ class SimServer:
 
     def _steps(self, count: int) -> int:
         sim = self.sim
+        step, started, outside, prev = sim.step, sim.started, sim.in_violation, self._prev_out
         for i in range(count):
             try:
-                sim.step()
+                step()
             except SimulationDiverged as exc:
                 self.paused = True
                 self._pending_steps = 0
@@ -297,26 +300,31 @@ class SimServer:
                 return i
             self.steps += 1
             self._sim_seconds += sim.dt
-            for side, why in enumerate(sim.recovery_started):
-                if why is not None:
-                    self.event(
-                        "recovery",
-                        f"{SIDE_NAMES[side]} error reached its barrier at t = "
-                        f"{sim.t - sim.dt:.3f} s ({why.replace('_', ' ')}); envelope re-seeded",
-                        side=SIDE_KEYS[side], cause=why, count=int(sim.recoveries[side]),
+            if started[0] >= 0 or started[1] >= 0:  # a recovery started (rare)
+                self._recovery_events(sim)
+            for side in (0, 1):  # per-step checks on plain ints: the loop's hot path
+                now = bool(outside[side])
+                if now and not prev[side]:
+                    self._rate_limited(
+                        f"violation_{side}", "violation",
+                        f"{SIDE_NAMES[side]} error left its envelope at t = "
+                        f"{sim.t - sim.dt:.3f} s",
+                        side=SIDE_KEYS[side],
                     )  # fmt: skip
-            now_out = sim.in_violation.astype(bool)
-            rising = now_out & ~self._prev_violation
-            self._prev_violation = now_out
-            for side in np.flatnonzero(rising):
-                self._rate_limited(
-                    f"violation_{side}", "violation",
-                    f"{SIDE_NAMES[side]} error left its envelope at t = {sim.t - sim.dt:.3f} s",
-                    side=SIDE_KEYS[side],
-                )  # fmt: skip
+                prev[side] = now
             if self.every_sample:
                 self._publish_state(time.monotonic())
         return count
+
+    def _recovery_events(self, sim: Simulation) -> None:
+        for side, why in enumerate(sim.recovery_started):
+            if why is not None:
+                self.event(
+                    "recovery",
+                    f"{SIDE_NAMES[side]} error reached its barrier at t = "
+                    f"{sim.t - sim.dt:.3f} s ({why.replace('_', ' ')}); envelope re-seeded",
+                    side=SIDE_KEYS[side], cause=why, count=int(sim.recoveries[side]),
+                )  # fmt: skip
 
     def _rate_limited(self, what: str, kind: str, message: str, **extra: Any) -> None:
         now = time.monotonic()
@@ -326,7 +334,7 @@ class SimServer:
 
     # --- commands (loop thread) -----------------------------------------------------------
     def _drain(self) -> None:
-        while True:
+        while not self._queue.empty():
             try:
                 pending = self._queue.get_nowait()
             except queue.Empty:
@@ -450,7 +458,7 @@ class SimServer:
     def _reset_loop(self) -> None:
         self.pacer.rebase()
         self._pending_steps = 0
-        self._prev_violation = np.zeros(2, dtype=bool)
+        self._prev_out = [False, False]  # in_violation at the last step, per side
 
     # --- figures --------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
