@@ -27,7 +27,7 @@ def test_preset_holds_the_envelope_and_draws_its_figures(
 ) -> None:
     figs = tmp_path / "figs"
     out = tmp_path / "run.npz"
-    args = ["run", preset, "--duration", "2", "--json", "--figures", str(figs), "--out", str(out)]
+    args = ["run", preset, "--json", "--figures", str(figs), "--out", str(out)]  # its 20 s
     assert main(args) == 0
     m = json.loads(capsys.readouterr().out)
     for side in ("master", "slave"):
@@ -42,3 +42,22 @@ def test_preset_holds_the_envelope_and_draws_its_figures(
     again = write_run_figures(arrays, meta, tmp_path / "again")
     assert FILES <= {p.name for p in again}
     assert meta["models"]["nominal"][0]["effort_limits"][0] == pytest.approx(effort)
+
+
+@pytest.mark.parametrize("preset", ["so101", "ur5_600ms"])
+def test_default_gains_hold_on_the_real_arms(preset: str) -> None:
+    """Scale-aware defaults: the presets without their own [gains.proposed] (K1 = 100, the
+    network's constants scaled by each arm's inertia) keep the constraint too."""
+    import dataclasses
+
+    from teleop_live.runner import simulate
+    from teleop_live.scenario import load_scenario
+
+    sc = load_scenario(preset)
+    sc = dataclasses.replace(sc, gains={k: v for k, v in sc.gains.items() if k != "proposed"})
+    sim, rec, err = simulate(sc.with_duration(10.0))
+    assert err is None
+    a = rec.arrays()
+    for side in ("m", "s"):
+        assert (abs(a[f"xi{side}"]) < 1.0).all()
+    assert sim.recoveries.tolist() == [0, 0]
