@@ -29,6 +29,7 @@ from teleop_live.scenario import URDF_DIR, InitialSection, PlantSection, RobotSe
 from teleop_live.sim import Simulation
 
 TARGET_RATIO = 3.0
+STRETCH_RATIO = 2.0
 #: The arms measured: the paper's two and the two 6-DOF presets' (SO-101, UR5e).
 ARMS = ("planar_2dof", "phantom_3dof", "so101", "ur5e")
 
@@ -159,9 +160,18 @@ def report(results: dict[str, Any]) -> str:
     r = results["arms"]["planar_2dof"]
     ratio = r["proposed"] / r["bare"]
     verdict = "met" if ratio <= TARGET_RATIO else "NOT met"
+    worst = max(
+        ((row[name] / row["bare"], f"{name} on {arm}") for arm, row in results["arms"].items()
+         for name in REGISTRY),
+    )  # fmt: skip
+    every = "met" if worst[0] <= TARGET_RATIO else "NOT met"
+    stretch = "met" if ratio <= STRETCH_RATIO else "not met"
     lines += [
         "",
-        f"target: proposed on 2-DOF <= {TARGET_RATIO:.1f}x bare: {ratio:.2f}x ({verdict})",
+        f"target: proposed on 2-DOF <= {TARGET_RATIO:.1f}x bare: {ratio:.2f}x ({verdict}; "
+        f"stretch {STRETCH_RATIO:.1f}x {stretch})",
+        f"target: every law on every arm <= {TARGET_RATIO:.1f}x bare: worst {worst[0]:.2f}x, "
+        f"{worst[1]} ({every})",
     ]
     for arm in ("so101", "ur5e"):
         if arm in results["arms"]:
