@@ -25,7 +25,8 @@ class ServerConfig:
     speed: float = 1.0
     """Initial speed factor: simulated seconds per wall second."""
     max_catch_up: int = 50
-    """Most steps taken in one wakeup; a larger backlog is dropped and counted as a miss."""
+    """Most steps taken in one wakeup at speed 1 (times the speed above it: the same wall
+    time of backlog); a larger backlog is dropped and counted as a miss."""
     deadline_tolerance: float = 0.005
     """A wakeup at which simulated time lags wall time by more than this is a miss, s."""
     lag_warning: float = 0.1

@@ -7,7 +7,8 @@ each command, and acknowledges it with an ``info`` event; a command that cannot 
 becomes an ``error`` event and changes nothing.
 
 Pacing: each wakeup computes the steps due from the monotonic clock times the speed factor and
-takes at most ``max_catch_up`` of them; a larger backlog is dropped (simulated time slips) and
+takes at most ``max_catch_up`` (times the speed) of them; a larger backlog is dropped (simulated
+time slips) and
 counted. A wakeup that finds simulated time behind wall time by more than
 ``deadline_tolerance`` is a deadline miss.
 """
@@ -271,10 +272,11 @@ class SimServer:
         if lag > self.config.deadline_tolerance:
             self.deadline_misses += 1
         due = self.pacer.steps_due(now)
-        count = min(due, self.config.max_catch_up)
+        limit = int(self.config.max_catch_up * max(1.0, self.pacer.speed))  # same wall backlog
+        count = min(due, limit)
         taken = self._steps(count)
         self.pacer.done += taken
-        if due > self.config.max_catch_up:
+        if due > limit:
             self.dropped_steps += due - count
             self.pacer.drop_backlog(time.monotonic())
             self._rate_limited(
