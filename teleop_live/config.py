@@ -90,7 +90,7 @@ def _convert(value: Any, hint: Any, where: str) -> Any:
         inner = args[0]
         return tuple(_convert(v, inner, f"{where}[{i}]") for i, v in enumerate(value))
     if dataclasses.is_dataclass(hint):
-        if isinstance(value, hint):  # already built (e.g. a delay given as a number)
+        if isinstance(value, typing.cast(type, hint)):  # already built (a delay as a number)
             return value
         if not isinstance(value, dict):
             raise ConfigError(f"{where} must be a table, got {value!r}")

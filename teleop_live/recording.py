@@ -74,7 +74,8 @@ def write_recording(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[
     meta_json = json.dumps(meta, allow_nan=False)
     if suffix == ".npz":
         with open(tmp, "wb") as fh:
-            np.savez(fh, meta=np.array(meta_json), **arrays)
+            contents: dict[str, Any] = {"meta": np.array(meta_json), **arrays}
+            np.savez(fh, **contents)
     else:
         names, cols = [], []
         for name in RECORDED:

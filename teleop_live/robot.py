@@ -90,7 +90,7 @@ class RobotModel:
         urdf: str | Path,
         perturbation: ModelPerturbation | None = None,
         ee_frame: str | None = None,
-        gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
+        gravity: tuple[float, ...] = (0.0, 0.0, -9.81),
         armature: tuple[float, ...] | np.ndarray = (0.0,),
     ) -> RobotModel:
         """Load ``urdf`` (fixed base), optionally perturbed into the 'actual' plant.

@@ -172,7 +172,7 @@ def fig_exp_xi(rec: Rec, path: Path) -> None:
         ax.plot(t, xi[:, j], label=f"xi_s{j + 1}")
     ax.axhline(1.0, color="k", ls="--", lw=1, label="+1 / -1 (constraint)")
     ax.axhline(-1.0, color="k", ls="--", lw=1)
-    out = (np.abs(xi) >= 1.0).any(axis=1)
+    out = np.asarray((np.abs(xi) >= 1.0).any(axis=1))
     _shade(ax, t, out, label=f"some |xi_sj| >= 1 ({int(out.sum())} samples)")
     lim = max(1.2, min(1.1 * float(np.nanmax(np.abs(xi))) if xi.size else 1.2, 3.0))
     ax.set_ylim(-lim, lim)
