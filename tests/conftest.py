@@ -17,3 +17,13 @@ def planar_urdf() -> Path:
 @pytest.fixture
 def phantom_urdf() -> Path:
     return ROOT / "urdf" / "phantom_3dof.urdf"
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the numba kernel once (or load it from its on-disk cache) before any test, so
+    the subprocesses tests start (run, serve, sweep and reproduce workers) load the cache
+    instead of each compiling it at the same time on a fresh clone."""
+    from teleop_live.scenario import load_scenario
+    from teleop_live.sim import Simulation
+
+    Simulation(load_scenario("paper_sim")).prepare()
