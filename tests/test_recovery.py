@@ -202,3 +202,23 @@ def test_paper_sim_over_K1_never_diverges_and_ends_inside(K1, torque_limit):
         assert (np.abs(a[f"xi{side}"]) < 1.0).all()
         assert (np.abs(a[f"xi{side}"][-1]) < 1.0).all()
         assert configured_xi(a, sc, side)[-1] < 1.0
+
+
+def test_paper_sim_left_running_collapses_as_written_and_holds_with_recovery():
+    """No excursion needed: on paper_sim as preset the adaptive robust gain of (16) keeps
+    growing (psi_hat decays at Pi delta3 only) until the 1 ms step cannot hold it; as written the
+    law leaves its envelope soon after the preset's 20 s, the safe form caps that gain."""
+    base = load_scenario("paper_sim").with_duration(30.0)
+    runs = {}
+    for mode in ("none", "reseed"):
+        ctl = dataclasses.replace(base.controller, recovery=mode)
+        sc = dataclasses.replace(base, controller=ctl)
+        sim, rec, err = simulate(sc)
+        a = rec.arrays()
+        out = (np.abs(a["xim"]) >= 1).any(axis=1) | (np.abs(a["xis"]) >= 1).any(axis=1)
+        runs[mode] = (sim, a, out)
+    _, a, out = runs["none"]
+    assert out.sum() > 1000 and a["t"][np.flatnonzero(out)[0]] > 20.0
+    sim, a, out = runs["reseed"]
+    assert out.sum() == 0 and sim.recoveries.sum() == 0
+    assert sim.controller.robust_capped.sum() > 0  # what kept it in range
