@@ -16,46 +16,17 @@ from typing import ClassVar
 
 import numpy as np
 
-from teleop_live.controllers.base import ControlInput, Controller
-from teleop_live.controllers.proposed import AdaptiveNN, SlidingGains
+from teleop_live.controllers.base import ControlInput
+from teleop_live.controllers.proposed import NetworkLaw, SlidingGains
 from teleop_live.numerics import matvec, solve_sides
 from teleop_live.surface import dlam, lam, sig
 
 
-class NftsmController(Controller):
+class NftsmController(NetworkLaw):
     """Unconstrained NFTSM with the adaptive RBF network, (38)."""
 
     name: ClassVar[str] = "nftsm"
-    Gains: ClassVar[type] = SlidingGains
-    needs: ClassVar[frozenset[str]] = frozenset({"M", "h"})
     equation: ClassVar[str] = "(38)"
-
-    def __init__(
-        self,
-        gains: SlidingGains,
-        n: int,
-        dt: float,
-        *,
-        safe: bool = False,
-        inertia: np.ndarray | None = None,
-    ) -> None:
-        self.nn = AdaptiveNN(gains, n, inertia)
-        super().__init__(gains, n, dt, safe=safe, inertia=inertia)
-
-    def reset(self) -> None:
-        super().reset()
-        self.nn.reset()
-
-    def bind_state(self, floats: dict[str, np.ndarray], ints: dict[str, np.ndarray]) -> None:
-        self.nn.bind(floats["W_hat"], floats["psi"])
-        super().bind_state(floats, ints)
-
-    def set_gains(self, gains: SlidingGains) -> bool:
-        if gains.neurons != self.gains.neurons:
-            return False
-        self.gains = gains
-        self.nn.set_gains(gains)
-        return True
 
     def torque(self, inp: ControlInput) -> np.ndarray:
         g: SlidingGains = self.gains
@@ -68,6 +39,3 @@ class NftsmController(Controller):
         tau = matvec(inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w)
         self.nn.adapt(phi, w, self.dt)
         return tau
-
-    def state(self) -> dict[str, np.ndarray]:
-        return {"W_hat": self.nn.W.copy(), "psi_hat": self.nn.psi.copy()}

@@ -205,14 +205,11 @@ def proposed_tau1_direction(
     )
 
 
-class ProposedController(Controller):
-    """BLF-NFTSM with an adaptive RBF network, (16)-(20)."""
+class NetworkLaw(Controller):
+    """What (16) and (38) share: the adaptive RBF network of (3)-(4), (19)-(20), both sides."""
 
-    name: ClassVar[str] = "proposed"
     Gains: ClassVar[type] = SlidingGains
     needs: ClassVar[frozenset[str]] = frozenset({"M", "h"})
-    equation: ClassVar[str] = "(16)-(20)"
-    uses_barrier: ClassVar[bool] = True
 
     def __init__(
         self,
@@ -225,8 +222,6 @@ class ProposedController(Controller):
     ) -> None:
         self.nn = AdaptiveNN(gains, n, inertia)
         super().__init__(gains, n, dt, safe=safe, inertia=inertia)
-        self.last_s = np.zeros((2, n))
-        self.last_D = np.ones(2)
 
     def reset(self) -> None:
         super().reset()
@@ -238,10 +233,21 @@ class ProposedController(Controller):
 
     def set_gains(self, gains: SlidingGains) -> bool:
         if gains.neurons != self.gains.neurons:
-            return False
+            return False  # a network of another size: the law is rebuilt
         self.gains = gains
         self.nn.set_gains(gains)
         return True
+
+    def state(self) -> dict[str, np.ndarray]:
+        return {"W_hat": self.nn.W.copy(), "psi_hat": self.nn.psi.copy()}
+
+
+class ProposedController(NetworkLaw):
+    """BLF-NFTSM with an adaptive RBF network, (16)-(20)."""
+
+    name: ClassVar[str] = "proposed"
+    equation: ClassVar[str] = "(16)-(20)"
+    uses_barrier: ClassVar[bool] = True
 
     def surface(self, inp: ControlInput) -> tuple[np.ndarray, np.ndarray]:
         """s of (12) and lambda'(xi), (2, n) each."""
@@ -285,8 +291,4 @@ class ProposedController(Controller):
         phi = self.nn.features(inp)
         tau = matvec(inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w, coef)
         self.nn.adapt(phi, w, self.dt, hold)  # (20)
-        self.last_s, self.last_D = s, D
         return tau
-
-    def state(self) -> dict[str, np.ndarray]:
-        return {"W_hat": self.nn.W.copy(), "psi_hat": self.nn.psi.copy()}
