@@ -266,6 +266,18 @@ class Publish(Command):
     every_sample: bool = param(doc="every simulated sample (true) or the fixed rate (false)")
 
 
+@command("record", {"active": True, "format": "npz"})
+@dataclass(frozen=True, kw_only=True)
+class Record(Command):
+    """Start or stop recording the live session: every sample the loop steps, into a file the
+    server names in its own recording directory (never a path from the command). `recording`
+    events say when it starts and stops and the file's size; a query on `<prefix>/recording`
+    returns the file."""
+
+    active: bool = param(doc="true: start (refused while recording); false: stop and save")
+    format: str = param("npz", choices=("npz", "mcap"), doc="the file's format")
+
+
 def command_doc(cls: type[Command]) -> str:
     """The class docstring of a command on one line."""
     return " ".join((cls.__doc__ or "").split())

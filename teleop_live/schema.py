@@ -14,6 +14,7 @@ key                   direction  payload
                                  also answered as a Zenoh queryable on the same key
 ``<p>/event``         sim -> *   :data:`EVENT`: error, violation, warning, info
 ``<p>/cmd``           * -> sim   a command: one dataclass per type in :mod:`teleop_live.commands`
+``<p>/recording``     sim -> *   a queryable: the bytes of a recording (``?name=<file>``)
 ====================  =========  ============================================================
 """
 
@@ -37,7 +38,7 @@ from teleop_live.commands import parse_command as parse_object
 
 __all__ = [
     "CMD", "COMMANDS", "COMMAND_TYPES", "DEFAULT_PREFIX", "EVENT", "EVENT_KINDS", "INFO",
-    "MAX_DELAY", "RECOVERY_METHODS", "SCHEMA_VERSION", "STATE", "STATE_SCALARS",
+    "MAX_DELAY", "RECORDING", "RECOVERY_METHODS", "SCHEMA_VERSION", "STATE", "STATE_SCALARS",
     "STATE_VECTORS", "Command", "CommandError", "command_table", "decode", "encode", "key",
     "parse_command",
 ]  # fmt: skip
@@ -48,6 +49,7 @@ STATE = "state"
 INFO = "info"
 EVENT = "event"
 CMD = "cmd"
+RECORDING = "recording"
 
 #: Arrays in a state message, each a list of n floats (joint order of the URDF).
 STATE_VECTORS = (
@@ -68,7 +70,7 @@ STATE_SCALARS = (
     "speed",  # commanded speed factor
 )  # fmt: skip
 
-EVENT_KINDS = ("error", "violation", "recovery", "warning", "info")
+EVENT_KINDS = ("error", "violation", "recovery", "warning", "info", "recording")
 
 #: ``[controller] recovery`` methods (teleop_live/recovery.py METHODS, kept equal by a test).
 RECOVERY_METHODS = ("none", "reseed")

@@ -71,6 +71,15 @@ def _scenario_dir_arg(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _record_dir_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--record-dir",
+        metavar="DIR",
+        help="where recordings started from the dashboard (a Zenoh 'record' command) are "
+        "written (default: a temporary directory, removed when the sim stops)",
+    )
+
+
 def scenario_dirs(args: argparse.Namespace) -> tuple[str, ...]:
     """The ``--scenario-dir`` directories, absolute; TeleopError if one is not a directory."""
     dirs = []
@@ -102,6 +111,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
     _scenario_dir_arg(p)
+    _record_dir_arg(p)
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("sim", help="run only the live simulation server (Zenoh)")
@@ -110,6 +120,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
     p.add_argument("--speed", type=float, default=1.0, help="initial speed factor")
     _scenario_dir_arg(p)
+    _record_dir_arg(p)
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p.add_argument("--summary-file", help=argparse.SUPPRESS)
     p.add_argument("--ready-file", help=argparse.SUPPRESS)
@@ -144,6 +155,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
         publish_hz=args.rate_hz,
         speed=args.speed,
         scenario_dirs=scenario_dirs(args),
+        record_dir=args.record_dir,
     )
     summary = run_sim(
         conf, args.scenario or default_scenario(), config, duration=args.duration,
@@ -258,6 +270,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         client = ["--zenoh-connect", endpoint]
     scenario = args.scenario or default_scenario()
     dirs = [arg for d in scenario_dirs(args) for arg in ("--scenario-dir", d)]
+    if args.record_dir is not None:
+        dirs += ["--record-dir", str(Path(args.record_dir).expanduser().resolve())]
     with tempfile.TemporaryDirectory(prefix="teleop-serve-") as tmp:
         ready, sim_sum, sub_sum = Path(tmp, "ready"), Path(tmp, "sim.json"), Path(tmp, "sub.json")
         sim_argv = [

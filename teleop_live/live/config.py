@@ -39,10 +39,19 @@ class ServerConfig:
     scenario_dirs: tuple[str, ...] = ()
     """Directories a ``scenario`` command may load a TOML path from (``--scenario-dir``);
     none by default: only presets load by name."""
+    record_dir: str | None = None
+    """Where ``record`` commands write their files (``--record-dir``); None: a temporary
+    directory of the server, removed when it stops (download a recording to keep it)."""
+    record_max_s: float = 300.0
+    """Longest recording, simulated s: a recording that reaches it stops and is saved (an
+    ``.npz`` is held in memory until then: 300 s of a 2-DOF arm at 1 kHz is 120 MB)."""
 
     def __post_init__(self) -> None:
         _check(bool(self.prefix) and "*" not in self.prefix, "prefix", "must be a plain key")
-        for name in ("publish_hz", "speed", "deadline_tolerance", "lag_warning", "event_interval"):
+        for name in (
+            "publish_hz", "speed", "deadline_tolerance", "lag_warning", "event_interval",
+            "record_max_s",
+        ):  # fmt: skip
             value = getattr(self, name)
             ok = isinstance(value, (int, float)) and math.isfinite(value) and value > 0
             _check(ok, name, f"must be a finite number > 0, got {value!r}")

@@ -33,6 +33,7 @@ from teleop_live.live.access import allowed_path, preset_path
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.messages import LoopStatus, build_info, build_state
 from teleop_live.live.pacer import Pacer
+from teleop_live.live.session_recording import RecordingFile, SessionRecorder
 from teleop_live.scenario import Scenario, load_scenario
 from teleop_live.sim import Simulation, SimulationDiverged
 
@@ -112,6 +113,11 @@ class SimServer:
         """The only directories a ``scenario`` command may load a path from."""
         self.handlers = self._handlers()
         """Command class -> handler; every class in :data:`schema.COMMAND_TYPES` has one."""
+        self.recorder = SessionRecorder(
+            self.config.record_dir, self.config.record_max_s, self._on_recording_saved
+        )
+        """The session's recordings (``record`` commands; ``<prefix>/recording`` queries)."""
+        self._info_stale = threading.Event()  # set off the loop: the loop republishes info
 
     # --- life cycle -----------------------------------------------------------------------
     @classmethod
@@ -153,6 +159,7 @@ class SimServer:
         self._decls = [
             self.session.declare_subscriber(self.key(schema.CMD), self._on_command),
             self.session.declare_queryable(self.key(schema.INFO), self._on_query),
+            self.session.declare_queryable(self.key(schema.RECORDING), self._on_recording_query),
         ]
         self.sim.prepare()  # compile (or load) the kernel before the clock starts
         self._started = time.monotonic()
@@ -168,6 +175,7 @@ class SimServer:
         self._wake.set()
         if self._thread is not None:
             self._thread.join(timeout)
+        self.recorder.close()  # a recording in progress is saved (then its directory goes)
         for decl in [*self._decls, *self._pubs.values()]:
             try:
                 decl.undeclare()
@@ -198,6 +206,17 @@ class SimServer:
     def _on_query(self, query: zenoh.Query) -> None:
         query.reply(self.key(schema.INFO), self._info_payload)
 
+    def _on_recording_query(self, query: zenoh.Query) -> None:
+        """``<prefix>/recording?name=<file>``: the file's bytes (the newest without a name),
+        or an error reply naming the problem; only files this server wrote."""
+        name = query.parameters.get("name")
+        try:
+            payload = self.recorder.path_of(name or None).read_bytes()
+        except (TeleopError, OSError) as exc:
+            query.reply_err(str(exc).encode())
+            return
+        query.reply(self.key(schema.RECORDING), payload)
+
     # --- publishing -----------------------------------------------------------------------
     def event(self, kind: str, message: str, command_id: Any = None, **extra: Any) -> None:
         """Publish an event (any thread)."""
@@ -211,7 +230,9 @@ class SimServer:
                 pub.put(payload)
 
     def _publish_info(self) -> None:
-        self._info_payload = schema.encode(build_info(self.sim, self.pacer.speed))
+        info = build_info(self.sim, self.pacer.speed)
+        info["recording"] = self.recorder.info()
+        self._info_payload = schema.encode(info)
         self._put(schema.INFO, self._info_payload)
 
     def _publish_state(self, now: float) -> None:
@@ -236,6 +257,9 @@ class SimServer:
         try:
             while not self._stop.is_set():
                 self._drain()
+                if self._info_stale.is_set():  # a recording was saved meanwhile
+                    self._info_stale.clear()
+                    self._publish_info()
                 now = time.monotonic()
                 if not self.paused:
                     self._active_wall += now - last
@@ -287,9 +311,10 @@ class SimServer:
 
     def _steps(self, count: int) -> int:
         sim = self.sim
+        recorder = self.recorder
         for i in range(count):
             try:
-                sim.step()
+                row = sim.step()
             except SimulationDiverged as exc:
                 self.paused = True
                 self._pending_steps = 0
@@ -297,6 +322,8 @@ class SimServer:
                 return i
             self.steps += 1
             self._sim_seconds += sim.dt
+            if recorder.active is not None and not recorder.append(row):
+                self._stop_recording(f"reached its limit of {self.config.record_max_s:g} s")
             for side, why in enumerate(sim.recovery_started):
                 if why is not None:
                     self.event(
@@ -367,6 +394,7 @@ class SimServer:
             commands.LoadScenario: self._on_scenario,
             commands.Publish: self._on_publish,
             commands.Demo: self._on_demo,
+            commands.Record: self._on_record,
         }
 
     def _on_human_force(self, cmd: commands.HumanForce) -> bool:
@@ -411,6 +439,7 @@ class SimServer:
         return False
 
     def _on_reset(self, cmd: commands.Reset) -> bool:
+        self._stop_recording("the simulation was reset")
         self.sim.reset()
         self._reset_loop()
         return True
@@ -433,6 +462,7 @@ class SimServer:
             source = allowed_path(cmd.path, self.scenario_dirs)
         sim = Simulation(load_scenario(source))
         sim.prepare()  # compile (or load) the kernel before the loop takes it
+        self._stop_recording("another scenario was loaded")
         self.sim = sim
         self._n = self.sim.n
         self.pacer.dt = self.sim.dt
@@ -442,6 +472,52 @@ class SimServer:
     def _on_demo(self, cmd: commands.Demo) -> bool:
         self.sim.set_script(cmd.active)
         return True
+
+    def _on_record(self, cmd: commands.Record) -> bool:
+        if not cmd.active:
+            if self.recorder.active is None:
+                raise TeleopError("not recording")
+            self._stop_recording("", cmd.id)
+            return True
+        sim = self.sim
+        urdfs = {side: sim.scenario.urdf_path(side).read_text("utf-8") for side in SIDE_NAMES}
+        name = self.recorder.start(
+            cmd.format, n=sim.n, dt=sim.dt, meta=sim.meta(), urdfs=urdfs,
+            label=sim.scenario.sim.name,
+        )  # fmt: skip
+        self.event(
+            "recording", f"recording started: {name}", cmd.id,
+            state="started", name=name, format=cmd.format, t=sim.t,
+        )  # fmt: skip
+        return True
+
+    def _stop_recording(self, why: str, command_id: Any = None) -> None:
+        """Stop the recording in progress, if any (a ``recording`` event says so now, and
+        another once its file is saved); the loop republishes the info."""
+        if self.recorder.active is None:
+            return
+        name = self.recorder.stop(why)
+        self.event(
+            "recording", f"recording stopped: {name}, saving" + (f" ({why})" if why else ""),
+            command_id, state="stopped", name=name,
+        )  # fmt: skip
+        self._info_stale.set()
+
+    def _on_recording_saved(self, saved: RecordingFile | BaseException, why: str) -> None:
+        """A recording's file is complete (a writer thread): say so; the loop republishes
+        the info with it."""
+        if isinstance(saved, BaseException):
+            self.event("error", f"recording failed: {type(saved).__name__}: {saved}")
+        else:
+            mb = saved.bytes / 1e6
+            self.event(
+                "recording",
+                f"recording saved: {saved.name}, {saved.samples} samples, {mb:.2f} MB"
+                + (f" ({why})" if why else ""),
+                state="saved", **saved.to_json(),
+            )  # fmt: skip
+        self._info_stale.set()
+        self._wake.set()
 
     def _on_publish(self, cmd: commands.Publish) -> bool:
         self.every_sample = cmd.every_sample
