@@ -22,6 +22,8 @@ ZENOH_DIR = zenoh_dir()
 EMBEDDED = ZENOH_DIR / "embedded.json5"
 ROUTER = ZENOH_DIR / "router.json5"
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+#: How a peer retries its connect endpoints (Zenoh's ``connect/retry``), ms.
+RECONNECT = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
 
 
 def load_config(path: str | Path) -> zenoh.Config:
@@ -46,6 +48,9 @@ def peer_config(
     conf.insert_json5("scouting/gossip/enabled", "false")
     conf.insert_json5("listen/endpoints", json.dumps(list(listen or [])))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect or [])))
+    # A link lost to a stopped sim is retried every 0.25 s, backing off to 1 s (Zenoh's
+    # default backs off to 4 s): a restarted sim is reached within a second of listening.
+    conf.insert_json5("connect/retry", json.dumps(RECONNECT))
     return conf
 
 
@@ -70,6 +75,10 @@ def ensure_free(endpoint: str) -> None:
     """Fail clearly if the TCP port of ``endpoint`` is already taken on its host."""
     host, port = split_endpoint(endpoint)
     with socket.socket() as s:
+        # As Zenoh's own listener does: a port whose last connections linger in TIME_WAIT
+        # (a sim just stopped or killed, its peers still connected) is free to listen on;
+        # without this a restarted sim was refused for a minute ("port in use").
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind((host, port))
         except OSError:
