@@ -230,10 +230,16 @@ class CameraView:
         )
 
 
+#: The three.js canvas (three.js marks its own with ``data-engine``); the page's other
+#: canvases are the charts' and viser's 2D overlay.
+SCENE_CANVAS = "canvas[data-engine]"
+
+
 def canvas_rect(page: Any) -> tuple[float, float, float, float]:
     """The 3D canvas's bounding box in the page, CSS pixels."""
     box = page.evaluate(
-        "(() => { const r = document.querySelector('canvas').getBoundingClientRect();"
+        f"(() => {{ const c = document.querySelector('{SCENE_CANVAS}')"
+        " || document.querySelector('canvas'); const r = c.getBoundingClientRect();"
         " return [r.left, r.top, r.width, r.height]; })()"
     )
     return (float(box[0]), float(box[1]), float(box[2]), float(box[3]))

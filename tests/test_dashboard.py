@@ -69,12 +69,12 @@ def test_builds_scene_and_panels_from_info(rig: tuple[Dashboard, FakeSim]) -> No
     assert (dash.panel.speed.min, dash.panel.speed.max) == (0.1, 10.0)
     assert dash.gains.dropdown.value == "nftsm"
     assert set(dash.gains.inputs) == {"lambda1", "k1"} and len(dash.gains.inputs["k1"]) == 2
-    assert dash.plots is not None and "||xi|| (must stay below 1)" in dash.plots.titles
+    assert dash.plots is not None and "||xi|| of master, slave: below 1" in dash.plots.titles
     wait_for(lambda: dash.connected and dash.connection_badge.label == "connected")
     assert (dash.violation_badge.label, dash.violation_badge.color) == ("no violations", "green")
     # The scene follows the state: the master's EE is drawn at its base offset + ee_m.
     wait_for(lambda: dash.scene.ee_world["master"][2] != 0.0)
-    wait_for(lambda: dash.plots is not None and len(dash.plots._charts[0].handle.data[0]) > 5)
+    wait_for(lambda: dash.plots is not None and len(dash.plots.charts[0].handle.data[0]) > 5)
 
 
 def test_drag_sends_handle_in_master_base_frame(rig: tuple[Dashboard, FakeSim]) -> None:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zenoh
+from browser_support import canvas_rect
 from PIL import Image
 from test_dashboard_support import FakeSim, free_port, peer_config
 
@@ -62,11 +63,11 @@ def test_dashboard_in_chromium(rig: tuple[Dashboard, FakeSim], tmp_path: Path) -
             page.goto(dash.url)
             page.wait_for_selector("canvas", timeout=20_000)
             page.get_by_text("connected", exact=True).first.wait_for(timeout=10_000)
-            for label in ("Simulation", "Delays", "Human force F_h", "Controller", "Envelope"):
+            for label in ("Run", "Channel", "Gains", "Setup", "errors", "torques, delays"):
+                assert page.get_by_role("tab", name=label).count() == 1, label
+            for label in ("demo motion", "record", "human force F_h", "F_h joint1 (N m)"):
                 assert page.get_by_text(label, exact=True).count() >= 1, label
-            for label in ("Scenario", "Plots", "T_m (s)", "T_s (s)", "F_h joint1 (N m)"):
-                assert page.get_by_text(label, exact=True).count() >= 1, label
-            assert page.get_by_text("master: e_1 in [-k_a, k_b]").count() == 1
+            assert page.get_by_text("master e1 (rad) in [-k_a, k_b]").count() == 1
             close = page.locator("button.mantine-Notification-closeButton")
             if close.count():
                 close.first.click()  # the software-WebGL warning toast
@@ -75,11 +76,13 @@ def test_dashboard_in_chromium(rig: tuple[Dashboard, FakeSim], tmp_path: Path) -
             page.screenshot(path=str(shot))
             shutil.copy(shot, HUMAN_SCREENSHOT)
             image = np.asarray(Image.open(shot).convert("L"), dtype=float)
-            scene = image[100:700, 300:900]  # the middle of the 3D view, left of the panel
+            left, top, width, height = (int(v) for v in canvas_rect(page))
+            scene = image[top + 100 : top + height - 100, left : left + width]  # the 3D view
             assert scene.std() > 5.0, "the 3D view looks blank"
             assert (scene < 150).mean() > 0.005, "no arm drawn in the middle of the view"
 
-            # Change T_s in the browser: its number input, next to the slider.
+            # Change T_s in the browser: its number input, next to the slider, in the Channel tab.
+            page.get_by_role("tab", name="Channel").click()
             label = page.locator("label", has_text="T_s (s)").first
             row = label.locator("xpath=ancestor::div[.//input][1]")
             number = row.locator("input:not([type=hidden])").last
@@ -97,6 +100,7 @@ def test_dashboard_in_chromium(rig: tuple[Dashboard, FakeSim], tmp_path: Path) -
             other = browser.new_page(viewport={"width": 1280, "height": 800})
             other.goto(dash.url)
             other.get_by_text("connected", exact=True).first.wait_for(timeout=10_000)
+            other.get_by_role("tab", name="Channel").click()
             label = other.locator("label", has_text="T_s (s)").first
             row = label.locator("xpath=ancestor::div[.//input][1]")
             value = row.locator("input:not([type=hidden])").last

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zenoh
+from browser_support import canvas_rect
 from PIL import Image
 from test_dashboard_browser import ARGS, CHROMIUM
 from test_dashboard_support import free_port, peer_config
@@ -123,10 +124,12 @@ def test_preset_renders_both_arms(
             shot = tmp_path / f"{preset}.png"
             page.screenshot(path=str(shot), timeout=120_000)
             shutil.copy(shot, Path(f"/tmp/dashboard_{preset}.png"))
+            left, top, width, height = canvas_rect(page)
         finally:
             browser.close()
     image = np.asarray(Image.open(shot).convert("RGB"), dtype=float)
-    view = image[160:790, 0:930]  # the 3D view below the toast, left of the panel
+    # The 3D view between the docked panels, below the toast's height.
+    view = image[int(top) + 160 : int(top + height) - 10, int(left) : int(left + width)]
     r, g, b = view[..., 0], view[..., 1], view[..., 2]
     blue = b > r + 60  # the master's colour, shaded
     orange = (r > b + 80) & (g > b + 20) & (r > g + 30)  # the slave's

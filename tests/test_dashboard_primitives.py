@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 import trimesh
 import viser
+import viser.transforms as tf
 from hypothesis import given
 from hypothesis import strategies as st
 from test_dashboard_support import free_port
+from viser.extras import ViserUrdf
 
 from teleop_live.dashboard.primitives import (
     matrix_rpy,
@@ -170,6 +172,21 @@ def test_camera_framing_scales_with_the_arms() -> None:
     assert pos[0] > 0 and pos[1] < 0 and pos[2] > look[2] > 0
 
 
+def drawn_position(arm: ViserUrdf, link: str) -> np.ndarray:
+    """Where viser draws ``link``, in the arm's root frame: the poses of the joint frames
+    from the root down to it, composed (what the browser is sent, not yourdfpy's FK)."""
+    frames = {f.name: f for f in arm._joint_frames}
+    target = next(name for name in frames if name.rsplit("/", 1)[-1] == link)
+    root = f"{arm._root_node_name}/visual"
+    T = tf.SE3.identity()
+    path = root
+    for part in target[len(root) + 1 :].split("/"):
+        path = f"{path}/{part}"
+        frame = frames[path]
+        T = T @ tf.SE3.from_rotation_and_translation(tf.SO3(frame.wxyz), frame.position)
+    return T.translation()
+
+
 def test_state_joint_order_is_mapped_onto_the_urdf() -> None:
     """so101.urdf's source lists its joints tip to root; yourdfpy keeps file order. Written
     here in reverse, the drawn end effector must still be where pinocchio puts it."""
@@ -192,11 +209,11 @@ def test_state_joint_order_is_mapped_onto_the_urdf() -> None:
     }
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     try:
-        scene = ArmScene(server, info, 0.04)
+        scene = ArmScene(server, info)
         assert list(scene.arms["master"].get_actuated_joint_names())[0] == "gripper"
         q = np.array([0.3, -0.4, 0.5, 0.2, 0.1, 0.3])
         scene.update({"qm": q.tolist(), "qs": (-q).tolist()})
-        drawn = scene.arms["master"]._urdf.get_transform(arm.ee_frame, "base_link")[:3, 3]
+        drawn = drawn_position(scene.arms["master"], arm.ee_frame)
         np.testing.assert_allclose(drawn, arm.ee_position(q), atol=1e-9)
         assert scene.reach == pytest.approx(arm.reach())
     finally:

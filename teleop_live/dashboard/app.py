@@ -2,7 +2,13 @@
 
 Zenoh callbacks only store the latest messages; one refresh thread applies them to the scene
 (``scene_rate``), the plots (``plot_rate``) and the status, flushes the drag handle, and notices
-a silent simulation (no state for ``stale_after`` s), re-querying its info until it is back.
+a silent simulation: after ``stale_after`` s without state it shows "sim stopped", and once
+state arrives again (a restarted sim on the same endpoint: Zenoh reconnects on its own) it asks
+for the info again and picks the sim up, with no page reload. Each task keeps its own period
+(deadlines advance by whole periods), so the rates shown are the ones configured.
+
+Layout (:mod:`layout`): the controls docked left in tabs, the scene between, the plots docked
+right. Every command is sent with an id and its answer shown (:mod:`feedback`).
 """
 
 from __future__ import annotations
@@ -19,18 +25,22 @@ import zenoh
 from teleop_live import schema
 from teleop_live.commands import Command
 from teleop_live.dashboard.config import DashboardConfig, load_config
+from teleop_live.dashboard.feedback import CommandFeedback
 from teleop_live.dashboard.gains import GainsPanel
 from teleop_live.dashboard.handle import DragHandle
 from teleop_live.dashboard.history import History
+from teleop_live.dashboard.layout import Layout
 from teleop_live.dashboard.link import ZenohLink
 from teleop_live.dashboard.panels import ControlPanel
 from teleop_live.dashboard.plots import PlotPanel
+from teleop_live.dashboard.recording import RecordPanel
 from teleop_live.dashboard.scene import (
     FOV_Y,
     REFERENCE_REACH,
     ArmScene,
     base_offsets,
     camera_pose,
+    light_scene,
 )
 from teleop_live.dashboard.status import Color, connection_badge, format_status, violation_badge
 
@@ -38,6 +48,25 @@ log = logging.getLogger(__name__)
 
 _STRUCTURE = ("n", "urdf_master", "urdf_slave", "base_offset", "joint_names")
 _INFO_RETRY = 1.0  # s between info queries while none has arrived
+_STATUS_PERIOD = 0.2  # s between status refreshes
+
+
+class _Every:
+    """A periodic task's deadline: due every ``period`` s, never drifting, never bunching
+    (after a stall the next deadline is one period from now)."""
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self.next = 0.0
+
+    def due(self, now: float) -> bool:
+        """Whether the task is due at ``now`` (then its next deadline is set)."""
+        if now < self.next:
+            return False
+        self.next += self.period
+        if self.next <= now:
+            self.next = now + self.period
+        return True
 
 
 class Dashboard:
@@ -58,20 +87,23 @@ class Dashboard:
         self.prefix = prefix
         self.server = viser.ViserServer(host=host, port=port, label="teleop-live", verbose=verbose)
         """The viser server (shared scene and GUI: every browser tab sees the same)."""
+        self.layout = Layout(self.server, self.config.controls_width, self.config.plots_width)
+        light_scene(self.server)
         self.ready = threading.Event()
         """Set once an info message has been received and the scene and panels are built."""
         label, color = connection_badge(None, False)
         self.connection_badge = self.server.gui.add_button(label, color=color, order=0)
-        """Green "connected" or red "simulation stopped / not connected"."""
+        """Green "connected", red "sim stopped", orange "waiting for the sim"."""
         label, color = violation_badge(None)
         self.violation_badge = self.server.gui.add_button(label, color=color, order=1)
-        """Green "no violations" or red with the counts per side."""
+        """Green "no violations", red with the counts per side, orange while recovering."""
         self.status = self.server.gui.add_markdown(format_status(None, False, False), order=2)
         self._lock = threading.Lock()
         self._state: dict[str, Any] | None = None
         self._state_seq = 0  # bumped per state received
         self._state_wall = -np.inf  # monotonic time of the last state
         self._pending_info: dict[str, Any] | None = None
+        self._events: list[dict[str, Any]] = []  # not yet shown
         self._last_event: dict[str, Any] | None = None
         self.info: dict[str, Any] | None = None
         self.connected = False
@@ -82,7 +114,14 @@ class Dashboard:
         self.panel: ControlPanel | None = None
         self.gains: GainsPanel | None = None
         self.plots: PlotPanel | None = None
+        self.record: RecordPanel | None = None
+        self.scene_updates = 0
+        """Scene updates sent to the browsers so far."""
+        self.plot_updates = 0
+        """Plot updates sent to the browsers so far."""
         self._stop = threading.Event()
+        self.feedback = CommandFeedback(self.send)
+        """Sends the GUI's commands with ids and shows the simulation's answers."""
         self.link = ZenohLink(
             session,
             prefix,
@@ -121,7 +160,8 @@ class Dashboard:
 
     def _on_event(self, msg: dict[str, Any]) -> None:
         with self._lock:
-            self._last_event = msg
+            self._events.append(msg)
+            del self._events[:-256]  # a flood of events cannot grow the list
         if msg.get("kind") in ("error", "violation"):
             log.warning("simulation %s: %s", msg.get("kind"), msg.get("message"))
 
@@ -146,42 +186,63 @@ class Dashboard:
         old = self.info
         if old is None or any(old.get(k) != info.get(k) for k in _STRUCTURE):
             self._teardown()
-            cfg = self.config
-            # Built into locals and published together, so readers never see a half-built set.
-            scene = ArmScene(self.server, info, cfg.force_scale)
-            # 0 in the config: the simulation's spring, derived from the arm's inertia.
-            stiffness = cfg.handle_stiffness or float(info.get("handle_stiffness") or 200.0)
-            panel = ControlPanel(
-                self.server,
-                self.send,
-                info,
-                handle_stiffness=stiffness,
-                on_ghosts=self._show_ghosts,
-                order=10,
-            )
-            handle = DragHandle(
-                self.server,
-                self.send,
-                base_offsets(info)["master"],
-                cfg.handle_rate,
-                stiffness=lambda: panel.stiffness.value,
-                scale=0.24 * scene.reach,
-            )
-            gains = GainsPanel(self.server, self.send, info, order=13)
-            plots = PlotPanel(self.server, int(info["n"]), cfg.plot_max_points)
-            with self._lock:
-                self.history = History(int(info["n"]), cfg.plot_window)
-                self.scene, self.panel, self.handle = scene, panel, handle
-                self.gains, self.plots = gains, plots
+            self._build(info)
             self._set_camera(info)
         else:
             assert self.panel is not None and self.gains is not None and self.scene is not None
             self.panel.sync(info)
             self.gains.sync(info)
+            if self.record is not None:
+                self.record.sync(info)
             if old.get("wall") != info.get("wall"):
                 self.scene.set_wall(info.get("wall"))
         self.info = info
         self.ready.set()
+
+    def _build(self, info: dict[str, Any]) -> None:
+        """The scene, handle, tabs' controls and plots for one arm (info's structure)."""
+        cfg, tabs = self.config, self.layout.tabs
+        # Built into locals and published together, so readers never see a half-built set.
+        scene = ArmScene(self.server, info, cfg.newtons_per_metre, cfg.arrow_cap)
+        # 0 in the config: the simulation's spring, derived from the arm's inertia.
+        stiffness = cfg.handle_stiffness or float(info.get("handle_stiffness") or 200.0)
+        built: dict[str, Any] = {}
+
+        def recording_controls() -> None:
+            built["record"] = RecordPanel(
+                self.server, self.feedback, self.link.query_recording, info
+            )
+
+        panel = ControlPanel(
+            self.server,
+            self.feedback,
+            info,
+            tabs,
+            handle_stiffness=stiffness,
+            on_ghosts=self._show_ghosts,
+            run_extra=recording_controls,
+        )
+        handle = DragHandle(
+            self.server,
+            self.send,
+            base_offsets(info)["master"],
+            cfg.handle_rate,
+            stiffness=lambda: panel.stiffness.value,
+            scale=0.24 * scene.reach,
+        )
+        with tabs["Gains"]:
+            gains = GainsPanel(self.server, self.feedback, info)
+        plots = PlotPanel(
+            self.server,
+            int(info["n"]),
+            cfg.plot_max_points,
+            cfg.plot_height,
+            tabs=tuple(self.layout.plots.values()),
+        )
+        with self._lock:
+            self.history = History(int(info["n"]), cfg.plot_window)
+            self.scene, self.panel, self.handle = scene, panel, handle
+            self.gains, self.plots, self.record = gains, plots, built["record"]
 
     def _show_ghosts(self, visible: bool) -> None:
         if self.scene is not None:
@@ -197,16 +258,17 @@ class Dashboard:
 
     def _teardown(self) -> None:
         with self._lock:
-            parts = (self.handle, self.scene, self.panel, self.gains, self.plots)
-            self.scene = self.handle = self.panel = self.gains = self.plots = None
+            parts = (self.handle, self.scene, self.panel, self.gains, self.plots, self.record)
+            self.scene = self.handle = self.panel = self.gains = self.plots = self.record = None
         for part in parts:
             if part is not None:
                 part.remove()
 
     def _run(self) -> None:
         cfg = self.config
-        tick = 1.0 / max(cfg.scene_rate, cfg.plot_rate, cfg.handle_rate, 10.0)
-        next_scene = next_plot = next_status = next_query = 0.0
+        scene_tick, plot_tick = _Every(1.0 / cfg.scene_rate), _Every(1.0 / cfg.plot_rate)
+        status_tick, handle_tick = _Every(_STATUS_PERIOD), _Every(1.0 / cfg.handle_rate)
+        next_query = 0.0
         drawn_seq = -1
         need_query = True
         last_status = ""
@@ -216,7 +278,7 @@ class Dashboard:
                 with self._lock:
                     info, self._pending_info = self._pending_info, None
                     state, seq, state_wall = self._state, self._state_seq, self._state_wall
-                    event = self._last_event
+                    events, self._events = self._events, []
                 connected = now - state_wall <= cfg.stale_after
                 if connected and not self.connected:
                     need_query = True  # (re)connected: the sim may have restarted
@@ -224,36 +286,53 @@ class Dashboard:
                 if info is None and now >= next_query and (self.info is None or need_query):
                     info = self.link.query_info(timeout=0.5)
                     next_query = now + _INFO_RETRY
-                    need_query = False
+                    need_query = info is None and connected
                 if info is not None:
                     self._apply_info(info)
-                if self.handle is not None:
+                self._handle_events(events)
+                if self.handle is not None and handle_tick.due(now):
                     self.handle.flush()
-                if state is not None and seq != drawn_seq and now >= next_scene and self.scene:
+                if state is not None and seq != drawn_seq and self.scene and scene_tick.due(now):
                     if len(state.get("qm", ())) == self.scene.n:
                         self.scene.update(state)
                         assert self.handle is not None
                         self.handle.follow(self.scene.ee_world["master"])
+                        self.scene_updates += 1
                     drawn_seq = seq
-                    next_scene = now + 1.0 / cfg.scene_rate
-                if now >= next_plot and self.plots is not None and self.history is not None:
+                if self.plots is not None and self.history is not None and plot_tick.due(now):
                     with self._lock:
-                        rows_history = self.history
-                    self.plots.update(rows_history)
-                    next_plot = now + 1.0 / cfg.plot_rate
-                if now >= next_status:
-                    if state is not None and self.panel is not None:
-                        self.panel.show_state(state)
-                    text = format_status(state, connected, self.info is not None, event)
-                    if text != last_status:
-                        self.status.content = text
-                        last_status = text
-                        self._set_badge(self.connection_badge, *connection_badge(state, connected))
-                        self._set_badge(self.violation_badge, *violation_badge(state))
-                    next_status = now + 0.2
+                        history = self.history
+                    if connected and self.plots.update(history):
+                        self.plot_updates += 1
+                if status_tick.due(now):
+                    last_status = self._show_status(state, connected, now - state_wall, last_status)
             except Exception:
                 log.exception("dashboard refresh failed")
-            self._stop.wait(tick)
+            wake = min(scene_tick.next, plot_tick.next, status_tick.next, handle_tick.next)
+            self._stop.wait(min(0.05, max(0.0, wake - time.monotonic())))
+
+    def _handle_events(self, events: list[dict[str, Any]]) -> None:
+        for event in events:
+            self.feedback.on_event(event)
+            if event.get("kind") == "recording" and self.record is not None:
+                self.record.on_event(event)
+            if event.get("kind") != "info":
+                self._last_event = event
+
+    def _show_status(
+        self, state: dict[str, Any] | None, connected: bool, silent: float, last: str
+    ) -> str:
+        if state is not None and self.panel is not None:
+            self.panel.show_state(state)
+        if state is not None and self.record is not None:
+            self.record.show_state(state)
+        silent_for = silent if np.isfinite(silent) else None
+        text = format_status(state, connected, self.info is not None, self._last_event, silent_for)
+        if text != last:
+            self.status.content = text
+            self._set_badge(self.connection_badge, *connection_badge(state, connected))
+            self._set_badge(self.violation_badge, *violation_badge(state))
+        return text
 
     @staticmethod
     def _set_badge(badge: viser.GuiButtonHandle, label: str, color: Color) -> None:

@@ -1,8 +1,9 @@
-"""The dashboard's configuration: plot window, refresh rates, handle spring.
+"""The dashboard's configuration: plot window, refresh rates, force arrows, handle spring,
+panel widths.
 
-Read from ``web_config/dashboard.toml`` (sections ``[plots]``, ``[scene]``, ``[handle]``); every
-field is optional and validated, and a bad value raises :class:`DashboardConfigError` naming
-the field.
+Read from ``web_config/dashboard.toml`` (sections ``[plots]``, ``[scene]``, ``[handle]``,
+``[layout]``); every field is optional and validated, and a bad value raises
+:class:`DashboardConfigError` naming the field.
 """
 
 from __future__ import annotations
@@ -28,11 +29,15 @@ _TOML_FIELDS: dict[tuple[str, str], str] = {
     ("plots", "window"): "plot_window",
     ("plots", "rate"): "plot_rate",
     ("plots", "max_points"): "plot_max_points",
+    ("plots", "height"): "plot_height",
     ("scene", "rate"): "scene_rate",
-    ("scene", "force_scale"): "force_scale",
+    ("scene", "newtons_per_metre"): "newtons_per_metre",
+    ("scene", "arrow_cap"): "arrow_cap",
     ("scene", "stale_after"): "stale_after",
     ("handle", "stiffness"): "handle_stiffness",
     ("handle", "rate"): "handle_rate",
+    ("layout", "controls_width"): "controls_width",
+    ("layout", "plots_width"): "plots_width",
 }
 
 # field -> (low, high) inclusive bounds
@@ -40,12 +45,17 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "plot_window": (0.5, 600.0),
     "plot_rate": (1.0, 60.0),
     "plot_max_points": (10, 100_000),
+    "plot_height": (60, 1000),
     "scene_rate": (1.0, 120.0),
-    "force_scale": (0.0, 10.0),
+    "newtons_per_metre": (0.0, 1e6),
+    "arrow_cap": (0.05, 5.0),
     "stale_after": (0.1, 60.0),
     "handle_stiffness": (0.0, 1e4),
     "handle_rate": (1.0, 1000.0),
+    "controls_width": (200, 1000),
+    "plots_width": (200, 2000),
 }
+_INTEGERS = ("plot_max_points", "plot_height", "controls_width", "plots_width")
 
 
 @dataclass(frozen=True)
@@ -54,14 +64,21 @@ class DashboardConfig:
 
     plot_window: float = 10.0
     """Rolling window of the live plots, s."""
-    plot_rate: float = 10.0
-    """Plot refresh rate, Hz."""
-    plot_max_points: int = 600
+    plot_rate: float = 15.0
+    """Plot refresh rate, Hz (what a browser shows is at least 10 Hz on 2 cores)."""
+    plot_max_points: int = 300
     """Points drawn per plotted series (the window is decimated to this), count."""
-    scene_rate: float = 30.0
-    """3D scene refresh rate, Hz."""
-    force_scale: float = 0.04
-    """Length of a force arrow per unit force, m/N."""
+    plot_height: int = 100
+    """Height of each chart, CSS px (its axes included; the title comes on top)."""
+    scene_rate: float = 40.0
+    """3D scene refresh rate, Hz (what a browser shows is at least 30 Hz on 2 cores)."""
+    newtons_per_metre: float = 0.0
+    """Force arrows' scale: newtons per metre of arrow, N/m. 0: the drag handle's spring
+    stiffness (info ``handle_stiffness``, 200 N/m on the 2-DOF arm), so the F_h of a drag is
+    drawn as long as the drag, on any arm."""
+    arrow_cap: float = 0.5
+    """Longest force arrow, as a fraction of the arm's reach; a larger force is drawn at
+    this length (its label gives the magnitude and says "capped")."""
     stale_after: float = 1.0
     """Time without a state message before the status shows "not connected", s."""
     handle_stiffness: float = 0.0
@@ -69,12 +86,16 @@ class DashboardConfig:
     it derives from the arm's inertia (200 N/m on the 2-DOF arm)."""
     handle_rate: float = 50.0
     """Most handle commands sent per second while dragging, Hz."""
+    controls_width: int = 300
+    """Width of the control panel, docked left, CSS px."""
+    plots_width: int = 440
+    """Width of the plot panel, docked right, CSS px."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
             lo, hi = _BOUNDS[f.name]
-            if f.name == "plot_max_points":
+            if f.name in _INTEGERS:
                 if isinstance(value, bool) or not isinstance(value, int):
                     raise DashboardConfigError(
                         f"{f.name} must be an integer, got {type(value).__name__}"

@@ -1,26 +1,57 @@
-"""The controller dropdown and its gains panel (pyroki's WeightTuner pattern).
+"""The controller, its recovery and its gains (pyroki's WeightTuner pattern, compacted).
 
-One number input per gain field of the active controller, from ``info["controllers"][name]``,
-each with a reset button to its default. A list-valued gain gets one input per element.
+One number input per gain field of the active controller (``info["controllers"][name]``),
+labelled with its unit, grouped in folders: the sliding **surface** (12)-(14), the
+**reaching** law, the RBF **network** and its adaptation (3)-(4), (20); gains of other laws
+(P+d, PD+d) in one folder. One "reset gains" button returns every gain to its default. A
+list-valued gain gets one input per element.
+
+Each change is sent with an id and its answer is shown under the inputs: "applied K1 = 80 1/s"
+or, when the simulation refuses it, its reason in red, and the input goes back to the value in
+force (:mod:`teleop_live.dashboard.feedback`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import viser
 
 from teleop_live import commands
+from teleop_live.dashboard.feedback import CommandFeedback, Outcome
 from teleop_live.dashboard.sync import is_quiet, set_quietly
 
-Send = Callable[[commands.Command], None]
+#: Folder -> the gain fields it holds (the paper's grouping); any other field goes to "other".
+GROUPS: dict[str, tuple[str, ...]] = {
+    "surface": ("a1", "a2", "g1", "g2", "mu", "lambda1"),
+    "reaching": ("K1", "K2", "rho", "k1"),
+    "network": (
+        "neurons", "q_range", "dq_range", "ddq_range", "width",
+        "Gamma", "Pi", "delta1", "delta2", "delta3", "inertia_ref",
+    ),
+}  # fmt: skip
+#: Folders open on first view (the network's eleven fields are tuned least).
+EXPANDED = ("surface", "reaching", "gains", "other")
+DIMENSIONLESS = "-"
 
 
-def _label(field: str, spec: dict[str, Any], index: int | None = None) -> str:
-    unit = spec.get("unit") or ""
+def group_of(field: str) -> str:
+    """The folder of a gain field."""
+    for group, names in GROUPS.items():
+        if field in names:
+            return group
+    return "other"
+
+
+def unit_text(spec: dict[str, Any]) -> str:
+    """The unit shown after a gain's name: the declared one, or "-" if dimensionless."""
+    return str(spec.get("unit") or "") or DIMENSIONLESS
+
+
+def label(field: str, spec: dict[str, Any], index: int | None = None) -> str:
+    """``K1 (1/s)``, ``g1 (-)``, ``k1[2] (N m)``."""
     name = field if index is None else f"{field}[{index + 1}]"
-    return f"{name} ({unit})" if unit else name
+    return f"{name} ({unit_text(spec)})"
 
 
 def _bound(spec: dict[str, Any], key: str, index: int | None) -> float | None:
@@ -30,45 +61,64 @@ def _bound(spec: dict[str, Any], key: str, index: int | None) -> float | None:
     return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
 
 
-class GainsPanel:
-    """The "Controller" folder: dropdown, and a gains folder rebuilt per controller."""
+def _number_text(value: Any) -> str:
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(f"{float(v):g}" for v in value) + "]"
+    return f"{float(value):g}"
 
-    def __init__(self, server: viser.ViserServer, send: Send, info: dict[str, Any], order: float):
+
+class GainsPanel:
+    """The Gains tab: controller and recovery dropdowns, the gains, one reset, feedback."""
+
+    def __init__(
+        self, server: viser.ViserServer, feedback: CommandFeedback, info: dict[str, Any]
+    ) -> None:
         self.server = server
-        self._send = send
-        self._folder = server.gui.add_folder("Controller", order=order)
+        self._feedback = feedback
+        gui = server.gui
         controllers = info.get("controllers") or {}
         names = list(controllers) or [str(info.get("controller", "?"))]
-        with self._folder:
-            self.dropdown = server.gui.add_dropdown(
-                "controller", names, initial_value=str(info.get("controller", names[0]))
-            )
-            rec = info.get("recovery") or {}
-            methods = [str(m) for m in rec.get("methods") or ("none", "reseed")]
-            self.recovery = server.gui.add_dropdown(
-                "recovery",
-                methods,
-                initial_value=str(rec.get("method", methods[0])),
-                hint="at the barrier: reseed = discrete-time-safe (16) and the envelope "
-                "re-seeded after an excursion; none = (16) as the paper writes it",
-            )
+        self._handles: list[Any] = []
+        self.dropdown = gui.add_dropdown(
+            "controller", names, initial_value=str(info.get("controller", names[0])), order=1
+        )
+        rec = info.get("recovery") or {}
+        methods = [str(m) for m in rec.get("methods") or ("none", "reseed")]
+        self.recovery = gui.add_dropdown(
+            "recovery",
+            methods,
+            initial_value=str(rec.get("method", methods[0])),
+            hint="at the barrier: reseed = discrete-time-safe (16) and the envelope "
+            "re-seeded after an excursion; none = (16) as the paper writes it",
+            order=2,
+        )
+        self._handles += [self.dropdown, self.recovery]
         self.dropdown.on_update(self._on_controller)
         self.recovery.on_update(self._on_controller)
-        self._gains_folder: viser.GuiFolderHandle | None = None
+        self._folders: list[viser.GuiFolderHandle] = []
         self.inputs: dict[str, list[viser.GuiNumberHandle]] = {}
+        self.units: dict[str, str] = {}
         self._shape: tuple[str, tuple[tuple[str, int | None], ...]] | None = None
+        self._fields: dict[str, dict[str, Any]] = {}
+        self.reset = gui.add_button("reset gains", hint="every gain back to its default", order=90)
+        self.reset.on_click(lambda _: self._reset_all())
+        self.result = gui.add_markdown("", order=91)
+        """The answer to the last gains or controller change."""
+        self._handles += [self.reset, self.result]
+        for kind in ("gains", "controller"):
+            feedback.listen(kind, self._on_outcome)
         self.sync(info)
 
     def _on_controller(self, _: Any) -> None:
         if not is_quiet():
-            self._send(
-                commands.Controller(
-                    name=str(self.dropdown.value), recovery=str(self.recovery.value)
-                )
+            name, recovery = str(self.dropdown.value), str(self.recovery.value)
+            self._feedback.send(
+                commands.Controller(name=name, recovery=recovery),
+                f"controller {name} (recovery {recovery})",
             )
 
     @staticmethod
-    def _fields(info: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    def _active_fields(info: dict[str, Any]) -> dict[str, dict[str, Any]]:
         return (info.get("controllers") or {}).get(info.get("controller"), {}) or {}
 
     def sync(self, info: dict[str, Any]) -> None:
@@ -81,7 +131,7 @@ class GainsPanel:
         rec = info.get("recovery") or {}
         if rec.get("method") in self.recovery.options:
             set_quietly(self.recovery, str(rec["method"]))
-        fields = self._fields(info)
+        fields = self._active_fields(info)
         shape = (
             str(info.get("controller")),
             tuple(
@@ -90,46 +140,57 @@ class GainsPanel:
             ),
         )
         if shape != self._shape:
-            self._build(str(info.get("controller")), fields)
+            self._build(fields)
             self._shape = shape
-        for name, spec in fields.items():
+        self._fields = fields
+        self._show_values()
+
+    def _show_values(self) -> None:
+        """Put the values in force (the last info's) into the inputs."""
+        for name, spec in self._fields.items():
             values = spec.get("value")
             values = values if isinstance(values, list) else [values]
             for handle, value in zip(self.inputs.get(name, []), values, strict=False):
                 set_quietly(handle, value)
 
-    def _build(self, controller: str, fields: dict[str, dict[str, Any]]) -> None:
-        if self._gains_folder is not None:
-            self._gains_folder.remove()
-        self.inputs = {}
-        with self._folder:
-            self._gains_folder = self.server.gui.add_folder(f"gains: {controller}")
-        with self._gains_folder:
-            for name, spec in fields.items():
-                value = spec.get("value")
-                count = len(value) if isinstance(value, list) else None
-                for index in range(count) if count is not None else [None]:
-                    self._add_field(name, spec, index)
-            reset_all = self.server.gui.add_button("reset all gains")
-        reset_all.on_click(lambda _: self._reset_all(fields))
+    def _build(self, fields: dict[str, dict[str, Any]]) -> None:
+        for folder in self._folders:
+            folder.remove()
+        self._folders, self.inputs, self.units = [], {}, {}
+        groups: dict[str, list[str]] = {}
+        for name in fields:
+            groups.setdefault(group_of(name), []).append(name)
+        if list(groups) == ["other"]:  # a law with no surface or network: one "gains" folder
+            groups = {"gains": groups["other"]}
+        order = {name: k for k, name in enumerate((*GROUPS, "gains", "other"))}
+        for group in sorted(groups, key=order.__getitem__):
+            folder = self.server.gui.add_folder(
+                group, order=20 + order[group], expand_by_default=group in EXPANDED
+            )
+            self._folders.append(folder)
+            with folder:
+                for name in groups[group]:
+                    spec = fields[name]
+                    value = spec.get("value")
+                    count = len(value) if isinstance(value, list) else None
+                    for index in range(count) if count is not None else [None]:
+                        self._add_field(name, spec, index)
 
     def _add_field(self, name: str, spec: dict[str, Any], index: int | None) -> None:
         value: Any = spec["value"]
-        default: Any = spec.get("default", value)
         if index is not None:
             value = value[index]
-            default = default[index] if isinstance(default, list) else default
+        doc = str(spec.get("doc") or name)
         number = self.server.gui.add_number(
-            _label(name, spec, index),
+            label(name, spec, index),
             float(value),
             min=_bound(spec, "min", index),
             max=_bound(spec, "max", index),
-            hint=str(spec.get("doc") or name),
+            hint=f"{doc} [{unit_text(spec)}]",
         )
-        reset = self.server.gui.add_button(f"reset {_label(name, spec, index)}")
         self.inputs.setdefault(name, []).append(number)
+        self.units[name] = unit_text(spec)
         number.on_update(lambda _, name=name: self._on_gain(name))
-        reset.on_click(lambda _, number=number, default=default: setattr(number, "value", default))
 
     def _gain_value(self, name: str) -> float | list[float]:
         handles = self.inputs[name]
@@ -137,20 +198,39 @@ class GainsPanel:
             return [float(h.value) for h in handles]
         return float(handles[0].value)
 
+    def _describe(self, gains: dict[str, Any]) -> str:
+        parts = []
+        for name, value in gains.items():
+            unit = self.units.get(name, "")
+            unit = "" if unit == DIMENSIONLESS else f" {unit}"
+            parts.append(f"{name} = {_number_text(value)}{unit}")
+        return ", ".join(parts)
+
     def _on_gain(self, name: str) -> None:
         if not is_quiet():
-            self._send(commands.Gains(gains={name: self._gain_value(name)}))
+            gains = {name: self._gain_value(name)}
+            self._feedback.send(commands.Gains(gains=gains), self._describe(gains))
 
-    def _reset_all(self, fields: dict[str, dict[str, Any]]) -> None:
+    def _reset_all(self) -> None:
         gains: dict[str, Any] = {}
-        for name, spec in fields.items():
+        for name, spec in self._fields.items():
             default = spec.get("default", spec.get("value"))
             values = default if isinstance(default, list) else [default]
             for handle, value in zip(self.inputs.get(name, []), values, strict=False):
                 set_quietly(handle, value)
             gains[name] = default
-        self._send(commands.Gains(gains=gains))
+        self._feedback.send(commands.Gains(gains=gains), "every gain at its default")
+
+    def _on_outcome(self, outcome: Outcome) -> None:
+        self.result.content = outcome.markdown()
+        if not outcome.applied:
+            self._show_values()  # the refused value goes; the one in force comes back
 
     def remove(self) -> None:
-        """Remove the folder."""
-        self._folder.remove()
+        """Remove the inputs, folders and buttons."""
+        self._feedback.forget("gains")
+        self._feedback.forget("controller")
+        for folder in self._folders:
+            folder.remove()
+        for handle in self._handles:
+            handle.remove()

@@ -9,7 +9,9 @@ import numpy as np
 #: Per-joint vectors kept for the plots (from schema.STATE_VECTORS).
 PLOTTED_VECTORS = ("em", "es", "kam", "kbm", "kas", "kbs", "taum", "taus")
 #: Scalars kept for the plots (from schema.STATE_SCALARS).
-PLOTTED_SCALARS = ("Tm", "Ts", "xi_norm_m", "xi_norm_s")
+PLOTTED_SCALARS = ("Tm", "Ts", "Tm_set", "Ts_set", "xi_norm_m", "xi_norm_s")
+#: Flags kept for the plots, 1.0 or 0.0: ``state["recovering"][side]``.
+PLOTTED_FLAGS = ("rec_m", "rec_s")
 
 
 class History:
@@ -23,7 +25,7 @@ class History:
             raise ValueError(f"n must be >= 1, got {n}")
         self.n = n
         self.window = window
-        names = ["t", *PLOTTED_SCALARS]
+        names = ["t", *PLOTTED_SCALARS, *PLOTTED_FLAGS]
         names += [f"{v}_{j}" for v in PLOTTED_VECTORS for j in range(n)]
         self.columns: dict[str, int] = {name: i for i, name in enumerate(names)}
         self._capacity = int(window * max_rate * 1.2) + 16
@@ -50,7 +52,10 @@ class History:
             value = state.get(name)
             if isinstance(value, (int, float)):
                 row[i] = value
-        base = 1 + len(PLOTTED_SCALARS)
+        recovering = state.get("recovering") or {}
+        for i, name in enumerate(PLOTTED_FLAGS, start=1 + len(PLOTTED_SCALARS)):
+            row[i] = 1.0 if recovering.get(name[-1]) else 0.0
+        base = 1 + len(PLOTTED_SCALARS) + len(PLOTTED_FLAGS)
         for k, name in enumerate(PLOTTED_VECTORS):
             vec = state.get(name)
             if isinstance(vec, list) and len(vec) == self.n:
@@ -65,16 +70,20 @@ class History:
     def _last_t(self) -> float:
         return float(self._data[(self._start + self._count - 1) % self._capacity, 0])
 
+    def window_rows(self) -> np.ndarray:
+        """Every row of the last ``window`` seconds, oldest first: shape (rows, columns)."""
+        if not self._count:
+            return np.zeros((0, len(self.columns)))
+        idx = (self._start + np.arange(self._count)) % self._capacity
+        rows = self._data[idx]
+        return rows[rows[:, 0] >= rows[-1, 0] - self.window]
+
     def recent(self, max_points: int) -> np.ndarray:
         """The rows of the last ``window`` seconds, decimated to at most ``max_points``.
 
         Returns an array of shape (rows, columns); the newest row is always included.
         """
-        if not self._count:
-            return np.zeros((0, len(self.columns)))
-        idx = (self._start + np.arange(self._count)) % self._capacity
-        rows = self._data[idx]
-        rows = rows[rows[:, 0] >= rows[-1, 0] - self.window]
+        rows = self.window_rows()
         if len(rows) > max_points:
             stride = int(np.ceil(len(rows) / max_points))
             keep = np.arange(len(rows) - 1, -1, -stride)[::-1]

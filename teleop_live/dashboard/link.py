@@ -105,6 +105,19 @@ class ZenohLink:
                 return msg
         return None
 
+    def query_recording(self, name: str, timeout: float = 30.0) -> bytes:
+        """The bytes of the simulation's recording ``name`` (a query on
+        ``<prefix>/recording``); RuntimeError with the simulation's reason if it has none."""
+        if self._closed:
+            raise RuntimeError("the link is closed")
+        selector = f"{schema.key(self.prefix, schema.RECORDING)}?name={name}"
+        for reply in self.session.get(selector, timeout=timeout):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+            if reply.err is not None:
+                raise RuntimeError(reply.err.payload.to_bytes().decode("utf-8", "replace"))
+        raise RuntimeError(f"the simulation did not answer within {timeout:g} s")
+
     def close(self) -> None:
         """Undeclare everything (and close the session if the link owns it)."""
         if self._closed:

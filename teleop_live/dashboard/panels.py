@@ -1,22 +1,25 @@
-"""The control panels: simulation, delays, F_h, envelope, torque limit, scenario, view.
+"""The control tabs: Run (simulation, demo motion, speed, F_h), Channel (delays) and Setup
+(envelope, torque limit, single steps, publishing, view, scenario).
 
 Every callback only sends a Zenoh command (or changes what is drawn); values set from the
-simulation's info are assigned quietly (see :mod:`sync`) and send nothing.
+simulation's info are assigned quietly (see :mod:`sync`) and send nothing. Each tab ends with a
+line showing the answer to its last command (:mod:`feedback`); a refused value is put back to
+the one in force.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from contextlib import AbstractContextManager
 from typing import Any
 
 import viser
 
 from teleop_live import commands
 from teleop_live.commands import command_params
-from teleop_live.dashboard.sync import is_quiet, set_quietly
+from teleop_live.dashboard.feedback import CommandFeedback, Outcome
+from teleop_live.dashboard.sync import is_quiet, set_flag_quietly, set_quietly
 from teleop_live.params import Param
-
-Send = Callable[[commands.Command], None]
 
 #: Each input's range, unit and step come from the command field it sets (one definition).
 DELAY = command_params(commands.Delay)
@@ -27,6 +30,13 @@ SPEED = command_params(commands.Speed)["factor"]
 STIFFNESS = command_params(commands.Handle)["stiffness"]
 TORQUE_LIMIT = command_params(commands.TorqueLimit)["value"]
 
+#: The command types whose answers each tab shows.
+ANSWERS = {
+    "Run": ("pause", "resume", "reset", "demo", "speed", "human_force"),
+    "Channel": ("delay",),
+    "Setup": ("envelope", "torque_limit", "step", "publish", "scenario"),
+}
+
 
 def label(name: str, spec: Param) -> str:
     """``name (unit)``, or the name alone for a dimensionless field."""
@@ -34,132 +44,206 @@ def label(name: str, spec: Param) -> str:
 
 
 class ControlPanel:
-    """The control folders of one dashboard for an arm of ``n`` joints."""
+    """The Run, Channel and Setup tabs' controls for an arm of ``n`` joints."""
 
     def __init__(
         self,
         server: viser.ViserServer,
-        send: Send,
+        feedback: CommandFeedback,
         info: dict[str, Any],
+        tabs: Mapping[str, AbstractContextManager[Any]],
         *,
         handle_stiffness: float,
         on_ghosts: Callable[[bool], None],
-        order: float,
+        run_extra: Callable[[], None] | None = None,
     ) -> None:
-        self._send = send
+        self._feedback = feedback
         gui = server.gui
         self.n = int(info["n"])
-        self._folders: list[viser.GuiFolderHandle] = []
+        self._handles: list[Any] = []
+        self._info = info
+        self.results: dict[str, viser.GuiMarkdownHandle] = {}
 
-        with self._folder(gui, "Simulation", order):
-            row = [gui.add_button(label) for label in ("pause", "resume", "reset")]
-            for button, kind in zip(row, ("pause", "resume", "reset"), strict=True):
-                button.on_click(lambda _, kind=kind: self._send(commands.COMMAND_TYPES[kind]()))
-            low, high, _ = STEPS.gui_range()
-            self.steps = gui.add_number("steps", 1, min=low, max=high, step=1)
-            step = gui.add_button("single step")
-            step.on_click(lambda _: self._send(commands.Step(n=int(self.steps.value))))
-            low, high, inc = SPEED.gui_range()
-            assert low is not None and high is not None
-            self.speed = gui.add_slider("speed", low, high, inc, float(info.get("speed", 1.0)))
-            self.speed.on_update(
-                self._quiet_guard(lambda: commands.Speed(factor=float(self.speed.value)))
-            )
-            self.every_sample = gui.add_checkbox("publish every sample", False)
-            self.every_sample.on_update(
-                self._quiet_guard(
-                    lambda: commands.Publish(every_sample=bool(self.every_sample.value))
+        with tabs["Run"]:
+            self.run = self._keep(gui.add_button_group("simulation", ("pause", "resume", "reset")))
+            self.run.on_click(lambda event: self._run_command(str(event.target.value)))
+            demo = info.get("demo") or {}
+            self.demo = self._keep(
+                gui.add_checkbox(
+                    "demo motion",
+                    bool(demo.get("active", False)),
+                    disabled=not demo.get("available", False),
+                    hint="a virtual operator moves the master (the scenario's scripted F_h); "
+                    "dragging the handle overrides it while held",
                 )
             )
+            self.demo.on_update(
+                self._quiet_guard(
+                    lambda: commands.Demo(active=bool(self.demo.value)),
+                    lambda: f"demo motion {'on' if self.demo.value else 'off'}",
+                )
+            )
+            if run_extra is not None:
+                run_extra()  # the recording controls, between the demo and the speed
+            low, high, inc = SPEED.gui_range()
+            assert low is not None and high is not None
+            self.speed = self._keep(
+                gui.add_slider("speed (x)", low, high, inc, float(info.get("speed", 1.0)))
+            )
+            self.speed.on_update(
+                self._quiet_guard(
+                    lambda: commands.Speed(factor=float(self.speed.value)),
+                    lambda: f"speed {self.speed.value:g}x",
+                )
+            )
+            folder = self._keep(gui.add_folder("human force F_h"))
+            with folder:
+                names = list(info.get("joint_names") or [f"joint{j + 1}" for j in range(self.n)])
+                low, high, inc = FH.gui_range()
+                assert low is not None and high is not None
+                self.fh = [
+                    gui.add_slider(label(f"F_h {name}", FH), low, high, inc, 0.0) for name in names
+                ]
+                for slider in self.fh:
+                    slider.on_update(self._quiet_guard(self._fh_command, self._fh_text))
+                zero = gui.add_button("zero F_h")
+                zero.on_click(lambda _: self._zero_fh())
+                low, high, _ = STIFFNESS.gui_range()
+                self.stiffness = gui.add_number(
+                    label("handle stiffness", STIFFNESS),
+                    float(handle_stiffness),
+                    min=low,
+                    max=high,
+                    hint="the drag handle's spring: F_h = J^T K (target - p)",
+                )
+            self.results["Run"] = self._keep(gui.add_markdown(""))
 
-        with self._folder(gui, "Delays", order + 1):
+        with tabs["Channel"]:
             self.delays: dict[str, viser.GuiSliderHandle] = {}
             for name, spec in DELAY.items():
                 low, high, inc = spec.gui_range()
                 assert low is not None and high is not None
-                slider = gui.add_slider(label(name, spec), low, high, inc, low)
+                slider = self._keep(
+                    gui.add_slider(label(name, spec), low, high, inc, low, hint=spec.doc)
+                )
                 slider.on_update(
                     self._quiet_guard(
-                        lambda name=name: commands.Delay(**{name: float(self.delays[name].value)})
+                        lambda name=name: commands.Delay(**{name: float(self.delays[name].value)}),
+                        lambda name=name, spec=spec: (
+                            f"{name} = {self.delays[name].value:g} {spec.unit}".rstrip()
+                        ),
                     )
                 )
                 self.delays[name] = slider
-            self.delivered = gui.add_markdown("delivered: -")
+            self.delivered = self._keep(gui.add_markdown("delivered: -"))
+            self.results["Channel"] = self._keep(gui.add_markdown(""))
 
-        with self._folder(gui, "Human force F_h", order + 2):
-            names = list(info.get("joint_names") or [f"joint{j + 1}" for j in range(self.n)])
-            low, high, inc = FH.gui_range()
-            assert low is not None and high is not None
-            self.fh = [
-                gui.add_slider(label(f"F_h {name}", FH), low, high, inc, 0.0) for name in names
-            ]
-            for slider in self.fh:
-                slider.on_update(self._quiet_guard(self._fh_command))
-            zero = gui.add_button("zero F_h")
-            zero.on_click(lambda _: self._zero_fh())
-            low, high, _ = STIFFNESS.gui_range()
-            self.stiffness = gui.add_number(
-                label("handle stiffness", STIFFNESS), float(handle_stiffness), min=low, max=high
-            )
-            self.ghosts = gui.add_checkbox("show delayed ghosts", False)
-            self.ghosts.on_update(lambda _: on_ghosts(self.ghosts.value))
-
-        with self._folder(gui, "Envelope", order + 4):
-            self.envelope: dict[str, viser.GuiNumberHandle] = {}
-            for name, spec in ENVELOPE.items():
-                low, high, inc = spec.gui_range()
-                number = gui.add_number(label(name, spec), 1.0, min=low, max=high, step=inc)
-                number.on_update(
-                    self._quiet_guard(
-                        lambda name=name: commands.Envelope(
-                            **{name: float(self.envelope[name].value)}
+        with tabs["Setup"]:
+            folder = self._keep(gui.add_folder("envelope k(t) of (8)"))
+            with folder:
+                self.envelope: dict[str, viser.GuiNumberHandle] = {}
+                for name, spec in ENVELOPE.items():
+                    low, high, inc = spec.gui_range()
+                    number = gui.add_number(
+                        label(name, spec), 1.0, min=low, max=high, step=inc, hint=spec.doc
+                    )
+                    number.on_update(
+                        self._quiet_guard(
+                            lambda name=name: commands.Envelope(
+                                **{name: float(self.envelope[name].value)}
+                            ),
+                            lambda name=name, spec=spec: (
+                                f"{name} = {self.envelope[name].value:g} {spec.unit}"
+                            ),
                         )
                     )
+                    self.envelope[name] = number
+                low, high, _ = TORQUE_LIMIT.gui_range()
+                self.torque_limit = gui.add_number(
+                    "torque limit (N m)", 0.0, min=low, max=high, hint="0: none"
                 )
-                self.envelope[name] = number
-            low, high, _ = TORQUE_LIMIT.gui_range()
-            self.torque_limit = gui.add_number(
-                "torque limit (N m, 0 = none)", 0.0, min=low, max=high
-            )
-            self.torque_limit.on_update(
-                self._quiet_guard(
-                    lambda: commands.TorqueLimit(value=float(self.torque_limit.value))
+                self.torque_limit.on_update(
+                    self._quiet_guard(
+                        lambda: commands.TorqueLimit(value=float(self.torque_limit.value)),
+                        lambda: f"torque limit {self.torque_limit.value:g} N m",
+                    )
                 )
-            )
+            folder = self._keep(gui.add_folder("stepping"))
+            with folder:
+                low, high, _ = STEPS.gui_range()
+                self.steps = gui.add_number("steps", 1, min=low, max=high, step=1)
+                step = gui.add_button("single step (paused)")
+                step.on_click(
+                    lambda _: self._send(
+                        commands.Step(n=int(self.steps.value)), f"{int(self.steps.value)} steps"
+                    )
+                )
+                self.every_sample = gui.add_checkbox("publish every sample", False)
+                self.every_sample.on_update(
+                    self._quiet_guard(
+                        lambda: commands.Publish(every_sample=bool(self.every_sample.value))
+                    )
+                )
+            folder = self._keep(gui.add_folder("view and scenario"))
+            with folder:
+                self.ghosts = gui.add_checkbox(
+                    "show delayed ghosts", False, hint="each arm as the other side sees it"
+                )
+                self.ghosts.on_update(lambda _: on_ghosts(self.ghosts.value))
+                presets = list(info.get("presets") or []) or ["(none)"]
+                self.scenario = gui.add_dropdown("preset", presets, initial_value=presets[0])
+                load = gui.add_button("load scenario")
+                load.on_click(lambda _: self._load_scenario())
+            self.results["Setup"] = self._keep(gui.add_markdown(""))
 
-        with self._folder(gui, "Scenario", order + 5):
-            presets = list(info.get("presets") or []) or ["(none)"]
-            self.scenario = gui.add_dropdown("preset", presets, initial_value=presets[0])
-            load = gui.add_button("load scenario")
-            load.on_click(lambda _: self._load_scenario())
+        for tab, kinds in ANSWERS.items():
+            for kind in kinds:
+                feedback.listen(kind, lambda outcome, tab=tab: self._on_outcome(tab, outcome))
         self.sync(info)
 
-    def _folder(self, gui: Any, label: str, order: float) -> viser.GuiFolderHandle:
-        folder = gui.add_folder(label, order=order)
-        self._folders.append(folder)
-        return folder
+    def _keep(self, handle: Any) -> Any:
+        self._handles.append(handle)
+        return handle
 
-    def _quiet_guard(self, make: Callable[[], commands.Command]) -> Callable[[Any], None]:
+    def _send(self, command: commands.Command, what: str = "") -> None:
+        self._feedback.send(command, what)
+
+    def _quiet_guard(
+        self, make: Callable[[], commands.Command], what: Callable[[], str] | None = None
+    ) -> Callable[[Any], None]:
         def callback(_: Any) -> None:
             if not is_quiet():
-                self._send(make())
+                self._send(make(), what() if what is not None else "")
 
         return callback
+
+    def _run_command(self, kind: str) -> None:
+        self._send(commands.COMMAND_TYPES[kind](), kind)
 
     def _fh_command(self) -> commands.HumanForce:
         return commands.HumanForce(fh=tuple(float(s.value) for s in self.fh))
 
+    def _fh_text(self) -> str:
+        return "F_h = [" + ", ".join(f"{s.value:g}" for s in self.fh) + "] N m"
+
     def _zero_fh(self) -> None:
         for slider in self.fh:
             set_quietly(slider, 0.0)
-        self._send(self._fh_command())
+        self._send(self._fh_command(), "F_h = 0")
 
     def _load_scenario(self) -> None:
         if self.scenario.value != "(none)":
-            self._send(commands.LoadScenario(name=str(self.scenario.value)))
+            name = str(self.scenario.value)
+            self._send(commands.LoadScenario(name=name), f"scenario {name}")
+
+    def _on_outcome(self, tab: str, outcome: Outcome) -> None:
+        self.results[tab].content = outcome.markdown()
+        if not outcome.applied:
+            self.sync(self._info)  # the refused value goes; the one in force comes back
 
     def sync(self, info: dict[str, Any]) -> None:
         """Show the values of a new info message (sends nothing)."""
+        self._info = info
         delays = info.get("delays") or {}
         for name, slider in self.delays.items():
             if name in delays:
@@ -172,6 +256,10 @@ class ControlPanel:
         set_quietly(self.torque_limit, float(limit) if limit else 0.0)
         if "speed" in info:
             set_quietly(self.speed, float(info["speed"]))
+        demo = info.get("demo") or {}
+        if "active" in demo:
+            set_flag_quietly(self.demo, bool(demo["active"]))
+            self.demo.disabled = not demo.get("available", False)
         presets = list(info.get("presets") or [])
         if presets and tuple(presets) != tuple(self.scenario.options):
             self.scenario.options = presets
@@ -194,6 +282,9 @@ class ControlPanel:
             self.delivered.content = content
 
     def remove(self) -> None:
-        """Remove every folder."""
-        for folder in self._folders:
-            folder.remove()
+        """Remove every control."""
+        for kinds in ANSWERS.values():
+            for kind in kinds:
+                self._feedback.forget(kind)
+        for handle in self._handles:
+            handle.remove()

@@ -9,6 +9,13 @@ same reading as the simulation's): with its own visuals when every mesh file res
 :mod:`teleop_live.dashboard.primitives`), else as a primitive model in the side's colour.
 Sizes (labels, arrows, the camera) follow the arms' reach. Joint values arrive in the
 simulation's order (``info["joint_names"]``) and are mapped onto the URDF's by name.
+
+Force arrows (F_h at the master's end effector, F_e at the slave's, the state's ``fh_cart``
+and ``fe_cart``) are drawn at ``newtons_per_metre`` N per metre of arrow: by default the
+drag handle's spring stiffness K (200 N/m on the 2-DOF arm), so the F_h of a drag is exactly
+as long as the drag and one scale holds on any arm. An arrow is capped at ``arrow_cap`` times
+the reach (a larger force keeps its direction and is drawn at the cap) and labelled with its
+magnitude in N ("F_h 12.3 N", "... (capped)").
 """
 
 from __future__ import annotations
@@ -17,9 +24,12 @@ import io
 from typing import Any
 
 import numpy as np
+import trimesh
 import viser
 import viser.transforms as tf
 import yourdfpy
+from trimesh.visual import TextureVisuals
+from trimesh.visual.material import PBRMaterial
 from viser.extras import ViserUrdf
 
 from teleop_live.dashboard.primitives import primitive_urdf, resolved_meshes
@@ -37,16 +47,47 @@ FE_COLOR = (220, 40, 40)
 REFERENCE_REACH = 0.75
 REFERENCE_STIFFNESS = 200.0
 LABEL_HEIGHT = 0.6  # reaches above each base
-#: How far right of the arms the camera aims, as a fraction of the canvas width.
-PANEL_SHIFT = 0.08
+#: The 3D view's width / height between the docked panels at 1280x800 (540 x 800 px); at
+#: 1600x1000 it is 0.86, so the arms framed for the narrower view fit both.
+VIEW_ASPECT = 0.7
 FOV_Y = 35.0  # degrees, the initial camera's vertical field of view (viser's default is 75:
 # a narrow lens from further away keeps the nearer arm from looking much bigger)
 
 
 def load_urdf(xml: str, filename_handler: Any = None) -> yourdfpy.URDF:
-    """Parse a URDF from its XML text (meshes through ``filename_handler``, if given)."""
+    """Parse a URDF from its XML text (meshes through ``filename_handler``, if given), its
+    visuals made matte (:func:`matte`)."""
     kwargs = {} if filename_handler is None else {"filename_handler": filename_handler}
-    return yourdfpy.URDF.load(io.StringIO(xml), build_scene_graph=True, load_meshes=True, **kwargs)
+    urdf = yourdfpy.URDF.load(io.StringIO(xml), build_scene_graph=True, load_meshes=True, **kwargs)
+    for geometry in urdf.scene.geometry.values():
+        matte(geometry)
+    return urdf
+
+
+def matte(mesh: trimesh.Trimesh) -> None:
+    """Make a mesh's material non-metallic, in place.
+
+    A URDF colour (one per visual, as yourdfpy reads ``<material><color>``) reaches viser as a
+    glTF whose material says no metalness, and glTF's default is 1: a fully metallic surface,
+    lit only by the environment map's reflections (black under plain lights). The dashboard
+    lights the scene with plain lights and no environment map (a fraction of the cost per
+    pixel in a software-rendering browser), so every colour becomes a rough, non-metallic
+    PBR material; a textured mesh keeps its texture and loses only a metalness it never set.
+    """
+    visual = mesh.visual
+    if visual is None:
+        return
+    if visual.kind == "texture":
+        material = getattr(visual, "material", None)
+        if isinstance(material, PBRMaterial) and material.metallicFactor is None:
+            material.metallicFactor = 0.0
+        return
+    colors = getattr(visual, "face_colors", None)
+    if colors is None or not len(colors) or not np.all(colors == colors[0]):
+        return  # several colours: left as they are
+    mesh.visual = TextureVisuals(
+        material=PBRMaterial(baseColorFactor=colors[0], metallicFactor=0.0, roughnessFactor=0.65)
+    )
 
 
 def arm_drawing(xml: str, side: str) -> tuple[yourdfpy.URDF, str, UrdfTree | None]:
@@ -71,7 +112,7 @@ def arm_drawing(xml: str, side: str) -> tuple[yourdfpy.URDF, str, UrdfTree | Non
 
 
 def camera_pose(
-    offsets: dict[str, np.ndarray], reach: float, aspect: float = 1.2
+    offsets: dict[str, np.ndarray], reach: float, aspect: float = VIEW_ASPECT
 ) -> tuple[np.ndarray, np.ndarray]:
     """Initial camera (position, look_at), world frame: both arms in view by their reach.
 
@@ -79,7 +120,7 @@ def camera_pose(
     the camera looks from 50 degrees off their front, on the master's side, from about 25
     degrees up (so each arm's reach shows across the view, not towards it), far
     enough for the span of both arms (the bases' gap as seen + 0.6 reach each way) to fill
-    ~90 % of a viewport of the given aspect (width / height, the 3D view beside the panel).
+    ~90 % of a viewport of the given aspect (width / height, the 3D view between the panels).
     """
     mid = 0.5 * (offsets["master"] + offsets["slave"])
     apart = offsets["slave"] - offsets["master"]
@@ -93,12 +134,19 @@ def camera_pose(
     # The reach bounds the arm; what an arm occupies is about 0.6 of it each way.
     width, height = 0.65 * gap + 1.2 * reach, 1.0 * reach
     distance = max(width / (2.0 * half * aspect), height / (2.0 * half)) / 0.9
-    # The GUI panel covers the right quarter of the canvas (1.6 wide): aim right of the
-    # arms so they sit in the middle of what is left.
-    right = np.cross(-direction, np.array([0.0, 0.0, 1.0]))
-    right /= np.linalg.norm(right)
-    look_at = look_at + PANEL_SHIFT * (2.0 * distance * half * 1.6) * right
     return look_at + distance * direction, look_at
+
+
+def light_scene(server: viser.ViserServer) -> None:
+    """Plain lights: viser's default directional lights without shadows and a hemisphere
+    light, no environment map. In Chromium without a GPU (software WebGL) the environment
+    map's lighting and the shadow pass took ~40 % of every frame; with them off the scene
+    renders about twice as often, and the arms (matte, :func:`matte`) look the same."""
+    server.scene.configure_environment_map(None)
+    server.scene.configure_default_lights(True, cast_shadow=False)
+    server.scene.add_light_hemisphere(
+        "/lights/sky", sky_color=(255, 255, 255), ground_color=(90, 90, 100), intensity=2.0
+    )
 
 
 def base_offsets(info: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -121,13 +169,67 @@ def _wxyz_z_to(normal: np.ndarray) -> np.ndarray:
     return tf.SO3.from_matrix(np.stack([x, y, z], axis=1)).wxyz
 
 
+class ArmPoser:
+    """Poses a :class:`~viser.extras.ViserUrdf` as its ``update_cfg`` does, several times
+    faster (0.1 ms an arm rather than ~2 ms): the moving joints' frames only, from their
+    origins and axes, without yourdfpy's scene-graph update.
+
+    ``T_parent_child(q) = origin @ R(axis, q)`` for a revolute or continuous joint (a mimic
+    joint: ``q = multiplier q_mimicked + offset``), as yourdfpy's forward kinematics; fixed
+    joints never move and keep the pose ``update_cfg`` gave them once. An arm with any other
+    moving joint (the dashboard draws only what the simulation accepts, but a refused URDF is
+    drawn as yourdfpy reads it) is posed by ``update_cfg`` itself.
+    """
+
+    def __init__(self, arm: ViserUrdf) -> None:
+        self.arm = arm
+        n = len(arm.get_actuated_joint_names())
+        arm.update_cfg(np.zeros(n))  # every frame's pose once, fixed joints included
+        urdf = arm._urdf  # viser 1.1: ViserUrdf keeps its joints and frames here
+        index = {name: i for i, name in enumerate(urdf.actuated_joint_names)}
+        self._joints: list[tuple[viser.SceneNodeHandle, tf.SO3, np.ndarray, int, float, float]]
+        self._joints = []
+        self.fast = True
+        """False if the arm is posed by ``update_cfg``."""
+        pairs = zip(arm._joint_map_values, arm._joint_frames, strict=True)
+        for joint, frame in pairs:
+            if joint.type == "fixed":
+                continue
+            mimic = joint.mimic
+            source = mimic.joint if mimic is not None else joint.name
+            if joint.type not in ("revolute", "continuous") or source not in index:
+                self.fast = False
+                break
+            origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, float)
+            axis = np.asarray(joint.axis, dtype=float)
+            axis = axis / np.linalg.norm(axis)
+            multiplier = 1.0 if mimic is None else float(mimic.multiplier or 1.0)
+            offset = 0.0 if mimic is None else float(mimic.offset or 0.0)
+            R0 = tf.SO3.from_matrix(origin[:3, :3])
+            self._joints.append((frame, R0, axis, index[source], multiplier, offset))
+
+    def update(self, q: np.ndarray) -> None:
+        """Pose the arm at ``q`` (the actuated joints, in the URDF's actuated order)."""
+        if not self.fast:
+            self.arm.update_cfg(q)
+            return
+        for frame, R0, axis, source, multiplier, offset in self._joints:
+            angle = multiplier * float(q[source]) + offset
+            frame.wxyz = (R0 @ tf.SO3.exp(axis * angle)).wxyz
+
+
 class ArmScene:
     """Everything the dashboard draws in 3D for one info message."""
 
-    def __init__(self, server: viser.ViserServer, info: dict[str, Any], force_scale: float) -> None:
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        info: dict[str, Any],
+        newtons_per_metre: float = 0.0,
+        arrow_cap: float = 0.5,
+    ) -> None:
         self.server = server
         self.n = int(info["n"])
-        self.force_scale = force_scale
         self.offsets = base_offsets(info)
         scene = server.scene
         urdfs = {"master": info["urdf_master"], "slave": info["urdf_slave"]}
@@ -137,6 +239,7 @@ class ArmScene:
         self.drawn: dict[str, str] = {}
         """How each arm is drawn: "meshes" (its own visuals) or "primitives"."""
         self._order: dict[str, np.ndarray] = {}
+        self.posers: dict[str, ArmPoser] = {}
         reaches = []
         for side in ("master", "slave"):
             drawing, self.drawn[side], tree = arm_drawing(urdfs[side], side)
@@ -165,13 +268,20 @@ class ArmScene:
         self.fh_arrow = scene.add_arrows("/forces/F_h", zero, FH_COLOR, **arrow)
         self.fe_arrow = scene.add_arrows("/forces/F_e", zero, FE_COLOR, **arrow)
         stiffness = float(info.get("handle_stiffness") or REFERENCE_STIFFNESS)
-        self.arrow_scale = force_scale * size * REFERENCE_STIFFNESS / stiffness
-        """Arrow length per newton, m/N: ``force_scale`` on the reference arm, scaled by the
-        reach and by 200 N/m over the handle's stiffness (a given pull draws the same share
-        of the arm on any arm)."""
-        self.fh_arrow.visible = False
-        self.fe_arrow.visible = False
-        self._roots += [self.fh_arrow, self.fe_arrow]
+        self.newtons_per_metre = newtons_per_metre if newtons_per_metre > 0 else stiffness
+        """The arrows' scale, N per metre of arrow (default: the handle's stiffness)."""
+        self.arrow_cap = arrow_cap * self.reach
+        """The longest arrow drawn, m."""
+        self.arrow_labels = {
+            name: scene.add_label(
+                f"/forces/{name}_label", name, font_screen_scale=0.9, anchor="bottom-left"
+            )
+            for name in ("F_h", "F_e")
+        }
+        """The magnitude labels at the arrows' tips."""
+        for node in (self.fh_arrow, self.fe_arrow, *self.arrow_labels.values()):
+            node.visible = False
+        self._roots += [self.fh_arrow, self.fe_arrow, *self.arrow_labels.values()]
         self.wall: viser.SceneNodeHandle | None = None
         self.set_wall(info.get("wall"))
         self.ee_world = {side: self.offsets[side].copy() for side in ("master", "slave")}
@@ -198,6 +308,8 @@ class ArmScene:
             mesh_color_override=GHOST_RGBA[side],
         )
         self._order[side] = self._joint_order(self.arms[side], info)
+        self.posers[side] = ArmPoser(self.arms[side])
+        self.posers[f"ghost_{side}"] = ArmPoser(self.ghosts[side])
 
     def _joint_order(self, arm: ViserUrdf, info: dict[str, Any]) -> np.ndarray:
         """Indices into the state's q (simulation order) for viser's actuated joints."""
@@ -239,27 +351,49 @@ class ArmScene:
         assert qm.shape == (self.n,) and qs.shape == (self.n,), "state q has the wrong length"
         om, os_ = self._order["master"], self._order["slave"]
         with self.server.atomic():
-            self.arms["master"].update_cfg(qm[om])
-            self.arms["slave"].update_cfg(qs[os_])
+            self.posers["master"].update(qm[om])
+            self.posers["slave"].update(qs[os_])
             if self.ghosts["master"].show_visual:
-                self.ghosts["master"].update_cfg(np.asarray(state.get("qm_delayed", qm), float)[om])
-                self.ghosts["slave"].update_cfg(np.asarray(state.get("qs_delayed", qs), float)[os_])
+                qm_seen = np.asarray(state.get("qm_delayed", qm), float)
+                qs_seen = np.asarray(state.get("qs_delayed", qs), float)
+                self.posers["ghost_master"].update(qm_seen[om])
+                self.posers["ghost_slave"].update(qs_seen[os_])
             for side, key in (("master", "ee_m"), ("slave", "ee_s")):
                 if key in state:
                     self.ee_world[side] = self.offsets[side] + np.asarray(state[key], float)
-            self._arrow(self.fh_arrow, self.ee_world["master"], state.get("fh_cart"))
-            self._arrow(self.fe_arrow, self.ee_world["slave"], state.get("fe_cart"))
+            self._arrow("F_h", self.fh_arrow, self.ee_world["master"], state.get("fh_cart"))
+            self._arrow("F_e", self.fe_arrow, self.ee_world["slave"], state.get("fe_cart"))
 
-    def _arrow(self, handle: viser.ArrowsHandle, start: np.ndarray, force: Any) -> None:
+    def arrow_vector(self, force: Any) -> tuple[np.ndarray, float, bool] | None:
+        """(arrow from the end effector (3,) m, |force| N, capped) for a Cartesian force in N,
+        or None if it is too small to draw (under 0.5 % of the reach) or not finite."""
         if force is None:
-            handle.visible = False
+            return None
+        f = np.asarray(force, dtype=float).reshape(3)  # (3,) N
+        magnitude = float(np.linalg.norm(f))
+        if not np.isfinite(magnitude):
+            return None
+        length = magnitude / self.newtons_per_metre  # m
+        if length < 0.005 * self.reach:
+            return None
+        capped = length > self.arrow_cap
+        return f / magnitude * min(length, self.arrow_cap), magnitude, capped
+
+    def _arrow(self, name: str, handle: viser.ArrowsHandle, start: np.ndarray, force: Any) -> None:
+        label = self.arrow_labels[name]
+        drawn = self.arrow_vector(force)
+        if drawn is None:
+            if handle.visible:
+                handle.visible = label.visible = False
             return
-        vec = np.asarray(force, dtype=float) * self.arrow_scale  # (3,) m
-        if not np.all(np.isfinite(vec)) or np.linalg.norm(vec) < 1e-3:
-            handle.visible = False
-            return
+        vec, magnitude, capped = drawn
         handle.points = np.stack([start, start + vec])[None].astype(np.float32)  # (1, 2, 3)
-        handle.visible = True
+        text = f"{name} {magnitude:.1f} N" + (" (capped)" if capped else "")
+        if label.text != text:
+            label.text = text
+        label.position = start + vec
+        if not handle.visible:
+            handle.visible = label.visible = True
 
     def remove(self) -> None:
         """Remove every node this scene added."""

@@ -8,16 +8,18 @@ from typing import Any, Literal
 
 Color = Literal["green", "red", "orange"]
 
-NOT_CONNECTED = "simulation stopped / not connected"
-WAITING = "waiting for the simulation"
+SIM_STOPPED = "sim stopped"
+WAITING = "waiting for the sim"
 CONNECTED = "connected"
+NOT_CONNECTED = SIM_STOPPED  # the name this label had before
 
 
 def connection_badge(state: dict[str, Any] | None, connected: bool) -> tuple[str, Color]:
-    """(label, colour) of the connection badge."""
+    """(label, colour) of the connection badge: green "connected" while state arrives, red
+    "sim stopped" once it has stopped arriving, orange "waiting for the sim" before any."""
     if connected:
         return CONNECTED, "green"
-    return (NOT_CONNECTED if state is not None else WAITING), "red"
+    return (SIM_STOPPED, "red") if state is not None else (WAITING, "orange")
 
 
 def violation_badge(state: dict[str, Any] | None) -> tuple[str, Color]:
@@ -39,23 +41,28 @@ def format_status(
     connected: bool,
     have_info: bool,
     last_event: dict[str, Any] | None = None,
+    silent_for: float | None = None,
 ) -> str:
-    """The status markdown for the latest state (None before the first one)."""
-    label, _ = connection_badge(state, connected)
-    lines = [f"**{label}**"]
+    """The status markdown for the latest state (None before the first one); ``silent_for``:
+    seconds since the last state."""
+    lines = []
+    if not connected and state is not None:
+        quiet = f" for {silent_for:.0f} s" if silent_for is not None else ""
+        lines.append(f"**{SIM_STOPPED}**: no state{quiet}; picked up again when it is back")
+    elif not connected:
+        lines.append(f"**{WAITING}**")
     if not have_info:
         lines.append("no info from the simulation yet")
     if state is not None:
         paused = " (paused)" if state.get("paused") else ""
         lines.append(
-            f"t = {state.get('t', 0.0):.3f} s{paused} · RTF {state.get('rtf', 0.0):.2f} · "
-            f"lag {1e3 * state.get('lag', 0.0):.1f} ms · speed {state.get('speed', 1.0):g}x"
+            f"t = {state.get('t', 0.0):.2f} s{paused} · RTF {state.get('rtf', 0.0):.2f} · "
+            f"lag {1e3 * state.get('lag', 0.0):.1f} ms · {state.get('speed', 1.0):g}x"
         )
         violations = state.get("violations") or {}
         lines.append(
             f"violations: master {int(violations.get('m', 0))} · "
-            f"slave {int(violations.get('s', 0))} · "
-            f"deadline misses {state.get('deadline_misses', 0)}"
+            f"slave {int(violations.get('s', 0))}"
         )
         recoveries = state.get("recoveries") or {}
         if recoveries.get("m") or recoveries.get("s"):
@@ -63,7 +70,9 @@ def format_status(
                 f"recoveries: master {int(recoveries.get('m', 0))} · "
                 f"slave {int(recoveries.get('s', 0))}"
             )
-        lines.append(f"controller `{state.get('controller', '?')}`")
-    if last_event is not None:
+        lines.append(
+            f"`{state.get('controller', '?')}` · deadline misses {state.get('deadline_misses', 0)}"
+        )
+    if last_event is not None and last_event.get("kind") != "info":
         lines.append(f"last {last_event.get('kind', 'event')}: {last_event.get('message', '')}")
     return "  \n".join(lines)

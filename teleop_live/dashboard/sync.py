@@ -45,3 +45,10 @@ def set_quietly(handle: Any, value: Any) -> None:
                 handle.max = type(high)(value)
             value = type(handle.value)(value)
         handle.value = value
+
+
+def set_flag_quietly(handle: Any, value: bool) -> None:
+    """Assign a checkbox's ``value`` without sending (:func:`set_quietly` skips booleans)."""
+    if handle.value != value:
+        with quiet():
+            handle.value = value
