@@ -239,11 +239,11 @@ def test_gains_units_applied_and_refused(rig: Rig) -> None:
     page.get_by_text("applied K1 = 80 1/s").first.wait_for(timeout=WAIT * 1000)
     gains = rig.info()["controllers"]["proposed"]
     assert gains["K1"]["value"] == 80.0, gains["K1"]
-    # g1 must be > 1: the input allows 1 (its lower bound), the simulation refuses it.
+    # g1 must be in (1, 10]: the input allows 1 (its lower bound), the simulation refuses it.
     g1 = _number_input(page, "g1 (-)")
     g1.fill("1")
     g1.press("Enter")
-    refusal = page.get_by_text(re.compile(r"refused: .*g1 must be > 1"))
+    refusal = page.get_by_text(re.compile(r"refused: .*g1 must be in \(1\.0, 10\.0\], got 1\.0"))
     refusal.first.wait_for(timeout=WAIT * 1000)
     assert refusal.first.is_visible()
     assert rig.info()["controllers"]["proposed"]["g1"]["value"] == 1.5
@@ -293,7 +293,8 @@ def test_pointer_drag_applies_fh_in_the_sim(rig: Rig) -> None:
     finally:
         drag.release()
     fh = np.asarray(state["fh_cart"])  # N, at the master's end effector
-    stiffness = float(rig.dash.handle.stiffness()) if rig.dash.handle else 200.0
+    assert rig.dash.panel is not None
+    stiffness = float(rig.dash.panel.stiffness.value)  # N/m, the spring the handle sends
     want = stiffness * (ee + PULL - np.asarray(state["ee_m"]))
     cos = float(fh @ want / (np.linalg.norm(fh) * np.linalg.norm(want)))
     print(f"\ndrag: F_h {np.round(fh, 2)} N, spring K (target - p) {np.round(want, 2)} N")
@@ -321,7 +322,7 @@ def _download(rig: Rig, tmp: Path) -> Path:
     button.first.wait_for(timeout=WAIT * 1000)
     rig.page.wait_for_function(
         "() => [...document.querySelectorAll('button')].some((b) =>"
-        " b.textContent.startsWith('download ') && !b.disabled)",
+        " b.textContent.trim().startsWith('download ') && !b.disabled)",
         timeout=WAIT * 1000,
     )
     with rig.page.expect_download(timeout=WAIT * 1000) as got:
@@ -345,8 +346,9 @@ def test_record_and_download_npz_and_mcap(rig: Rig) -> None:
     assert dt == pytest.approx(1e-3), "not every 1 kHz sample was recorded"
     assert qm.shape == (rows, 2)
     assert np.all(np.diff(t) > 0)
-    # 3 s of wall time, recorded as simulated time (equal at RTF 1; a loaded machine slows it)
-    assert 0.6 * RECORD_S <= covered <= span + 0.2 and covered <= RECORD_S + 1.0, (covered, span)
+    # 3 s between the clicks (and the clicks' own latency in a loaded browser), recorded in
+    # simulated time: what the simulation ran between "started" and "saved", at most.
+    assert 0.6 * RECORD_S <= covered <= min(span + 0.2, RECORD_S + 2.0), (covered, span)
     assert rows == pytest.approx(covered / dt + 1, abs=2)
 
     span = _record(rig, "start .mcap", 1.0)
