@@ -20,6 +20,7 @@ use), one browser page shared by the checks below, in the order they run:
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import time
@@ -29,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import psutil
 import pytest
 import zenoh
 from browser_rates import HOOKS, measure
@@ -194,25 +196,60 @@ def test_layout_scene_and_plots_in_first_view(rig: Rig, size: tuple[int, int]) -
 
 
 # --- 2. rates ----------------------------------------------------------------------------
+#: The figures are stated "on 2 cores": when other work (another test suite, a benchmark)
+#: took more than this share of the machine's cores while the rates were measured, a rate
+#: below its figure is reported as an expected failure with the numbers, not judged.
+OTHERS_MAX = 0.25
+
+
+def _stack_cpu() -> float:
+    """CPU seconds used so far by this process and every process under it (Chromium)."""
+    me = psutil.Process()
+    total = 0.0
+    for proc in [me, *me.children(recursive=True)]:
+        try:
+            times = proc.cpu_times()
+        except psutil.Error:
+            continue
+        total += times.user + times.system
+    return total
+
+
+def _machine_busy() -> float:
+    """CPU seconds the whole machine has been busy (all cores)."""
+    times = psutil.cpu_times()
+    return sum(times) - times.idle - getattr(times, "iowait", 0.0)
+
+
 def test_rates_measured_in_the_browser(rig: Rig) -> None:
     """The issue's figures, measured in the page at both sizes with the sim at 1 kHz."""
     assert rig.sim.sim.dt == pytest.approx(1e-3)
     rig.tab("errors")
+    cores = os.cpu_count() or 1
     results = {}
     for w, h in SIZES:
         rig.page.set_viewport_size({"width": w, "height": h})
         rig.page.wait_for_timeout(1000)
         before = rig.plain.state(timeout=WAIT)
+        cpu0, busy0, wall0 = _stack_cpu(), _machine_busy(), time.monotonic()
         rates = measure(rig.page, MEASURE_S)
+        available = (time.monotonic() - wall0) * cores
+        ours = _stack_cpu() - cpu0
+        share, others = ours / available, max(0.0, _machine_busy() - busy0 - ours) / available
         after = rig.plain.state(timeout=WAIT)
         rtf = (after["t"] - before["t"]) / max(1e-9, rates.seconds)
-        results[(w, h)] = rates
-        print(f"\nrates {w}x{h}: {rates.text()}; sim advanced at ~{rtf:.2f}x wall")
+        results[(w, h)] = (rates, others)
+        print(
+            f"\nrates {w}x{h}: {rates.text()}; sim advanced at ~{rtf:.2f}x wall; this "
+            f"test's processes used {share:.0%} of {cores} cores, other work {others:.0%}"
+        )
         assert rates.nodes >= 2, "no master joint frames found in the page"
         assert len(rates.chart_updates) >= 4, rates.chart_updates
-    for (w, h), rates in results.items():
+    for (w, h), (rates, others) in results.items():
+        if rates.slowest_chart < PLOT_HZ and others > OTHERS_MAX:
+            pytest.xfail(f"{w}x{h}, other work took {others:.0%} of the cores: {rates.text()}")
         assert rates.slowest_chart >= PLOT_HZ, f"{w}x{h}: {rates.text()}"
-    slow = {size: r.scene_updates for size, r in results.items() if r.scene_updates < SCENE_HZ}
+    slow = {size: r.scene_updates for size, (r, _) in results.items() if r.scene_updates < SCENE_HZ}
     if slow:
         pytest.xfail(
             f"scene updates below {SCENE_HZ:g} Hz in software-rendered Chromium: "
