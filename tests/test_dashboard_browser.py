@@ -104,7 +104,7 @@ def test_dashboard_in_chromium(rig: tuple[Dashboard, FakeSim], tmp_path: Path) -
             label = other.locator("label", has_text="T_s (s)").first
             row = label.locator("xpath=ancestor::div[.//input][1]")
             value = row.locator("input:not([type=hidden])").last
-            deadline = time.monotonic() + 5.0
+            deadline = time.monotonic() + 30.0  # a second software-rendering page, loaded
             while value.input_value() != "1.25" and time.monotonic() < deadline:
                 time.sleep(0.1)
             assert value.input_value() == "1.25"
