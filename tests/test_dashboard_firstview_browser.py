@@ -330,8 +330,12 @@ def test_pointer_drag_applies_fh_in_the_sim(rig: Rig) -> None:
         assert np.allclose(drag.offset, PULL, atol=1e-6), drag.offset
         since = len(rig.plain.states)
         rig.pause(False)
+        # The first running state with a Cartesian F_h at the end effector (the handle's).
         state = rig.plain.wait(
-            rig.plain.states, lambda s: not s["paused"] and any(s["fh"]), WAIT, since
+            rig.plain.states,
+            lambda s: not s["paused"] and float(np.linalg.norm(s["fh_cart"])) > 1.0,
+            WAIT,
+            since,
         )
     finally:
         drag.release()
