@@ -21,6 +21,21 @@ So: with no jitter and no loss the delivered delay is T_k rounded up to a step (
 still delivers the previous step: the loop is sampled); jitter only ever adds delay and never
 reorders; a lost packet holds the last sample. Samples before t = 0 are the initial state at
 rest.
+
+**One side of a split deployment** (``side`` = 0 master, 1 slave; teleop_live/live/node.py):
+the channel delivers only the direction this side receives, and the other arm's samples are
+not pushed by the loop but arrive over the network, through :meth:`Channel.receive`, each
+stamped with the step index it was taken at (both nodes number steps on one clock grid).
+Delivery is then also capped at the newest sample received, r_k:
+
+    j_k = min(j_k as above, r_k)
+
+so a sample that has not arrived is not delivered: the newest one is held and the age
+reported is that of its data (``stamp``), which so includes the transport delay. A gap in
+the received indices is filled with the newest sample before it (held, with its stamp), a
+sample at or below r_k (a duplicate, or one overtaken) is dropped, so what is delivered
+never goes back. The ring keeps ``lead`` more steps than the delays need, for samples of a
+sender whose clock runs up to ``lead`` steps ahead; later ones are dropped too.
 """
 
 from __future__ import annotations
@@ -103,6 +118,7 @@ def delay_at(spec: DelaySpec, t: float, walk: np.ndarray, walk_t: np.ndarray, d:
 def state_blocks(n: int, capacity: int) -> list[tuple[str, tuple[int, ...]]]:
     return [
         ("ring", (capacity, 2, 3 * n)),  # samples [q, q', q''] of both arms by step
+        ("stamp", (capacity, 2)),  # one side of a split: the step the slot's data was taken at
         ("slewed", (2,)),  # T_k per direction (NaN before the first step)
         ("target", (2,)),  # T(t_k) per direction
         ("walk", (2,)),  # random-walk value per direction
@@ -115,9 +131,12 @@ def state_blocks(n: int, capacity: int) -> list[tuple[str, tuple[int, ...]]]:
 INT_BLOCKS: list[tuple[str, tuple[int, ...]]] = [
     ("last", (2,)),  # last delivered step index per direction
     ("rand", (2,)),  # RandomStream indices
+    ("newest", (2,)),  # one side of a split: the newest step received per direction
 ]
 NEVER = -(10**9)
 """``last`` before anything was delivered."""
+RECEIVED = ("ok", "duplicate", "out_of_order", "stale", "early")
+"""What :meth:`Channel.receive` does with a sample: stored, or why it was dropped."""
 
 
 class Channel:
@@ -129,6 +148,10 @@ class Channel:
 
     The running state lives in ``floats`` and ``ints`` (views of the simulation's state
     arrays, see :mod:`teleop_live.state`; a standalone channel allocates its own).
+
+    ``side`` (0 or 1) makes it one side's channel in a split deployment (see the module's
+    docstring): only the direction into ``side`` is delivered, the other arm's samples come
+    in through :meth:`receive`; ``lead`` is the extra history kept for a sender ahead, steps.
     """
 
     def __init__(
@@ -144,14 +167,24 @@ class Channel:
         max_rate: tuple[float, float] = (0.0, 0.0),
         floats: dict[str, np.ndarray] | None = None,
         ints: dict[str, np.ndarray] | None = None,
+        side: int | None = None,
+        lead: int = 0,
     ) -> None:
         self.n, self.dt = n, dt
         self.max_delay = max_delay
-        self.capacity = capacity(max_delay, dt)
+        self.side = side
+        self.lead = lead if side is not None else 0
+        self.window = capacity(max_delay, dt)
+        """Steps of history the delays may reach back (the capacity without the lead)."""
+        self.capacity = self.window + self.lead
         if floats is None or ints is None:
             f, i = Layout(state_blocks(n, self.capacity)), Layout(INT_BLOCKS)
             floats, ints = f.views(np.zeros(f.size)), i.views(np.zeros(i.size, np.int64))
         self.ring = floats["ring"]
+        self.stamp = floats["stamp"]
+        """Step index of the data in each ring slot, per sender (side mode only)."""
+        self.newest = ints["newest"]
+        """The newest step received per direction (side mode; -1: only the rest so far)."""
         self.slewed = floats["slewed"]
         """T_k per direction: the delay being delivered, s (NaN before the first step)."""
         self.target = floats["target"]
@@ -173,6 +206,8 @@ class Channel:
     def reset(self) -> None:
         self.stream.reset()
         self.last[:] = NEVER
+        self.newest[:] = -1  # history before t = 0 is the rest, as if received
+        self.stamp[:] = -1.0
         self.slewed[:] = np.nan
         self.target[:] = 0.0
         for d, spec in enumerate(self.specs):
@@ -198,27 +233,65 @@ class Channel:
         return T
 
     def push(self, k: int, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> None:
-        """Store step k's sample of both arms ((2, n) each)."""
+        """Store step k's sample of both arms ((2, n) each); in side mode only the own arm's."""
         row = self.ring[k % self.capacity]
         n = self.n
+        if self.side is not None:
+            row = row[self.side : self.side + 1]
+            q, dq, ddq = (x[self.side : self.side + 1] for x in (q, dq, ddq))
         row[:, :n] = q
         row[:, n : 2 * n] = dq
         row[:, 2 * n :] = ddq
+
+    def receive(self, direction: int, j: int, k: int, sample: np.ndarray) -> str:
+        """Side mode: store the other arm's sample [q, q', q''] (3n,) of step ``j``, arrived
+        while the receiver's next step is ``k``. Returns "ok", or why it was dropped:
+        "duplicate" (j was received already), "out_of_order" (a newer one was), "stale"
+        (older than the history kept) or "early" (more than ``lead`` steps ahead of k)."""
+        newest = int(self.newest[direction])
+        if j <= newest:
+            return "duplicate" if j == newest else "out_of_order"
+        if j < k - self.window + 1:
+            return "stale"
+        if j > k + self.lead:
+            return "early"
+        cap, sender = self.capacity, direction
+        first = max(newest + 1, j - cap + 1)
+        if first < j:  # a gap: hold the newest sample (with its stamp) over it
+            if newest >= 0:
+                held, when = self.ring[newest % cap, sender].copy(), float(newest)
+            else:
+                held, when = self.rest[sender], -1.0
+            slots = np.arange(first, j) % cap
+            self.ring[slots, sender] = held
+            self.stamp[slots, sender] = when
+        self.ring[j % cap, sender] = sample
+        self.stamp[j % cap, sender] = float(j)
+        self.newest[direction] = j
+        return "ok"
 
     def deliver(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray]:
         """What each side receives at step k: ((2, 3n) other-side samples, (2,) ages in s).
 
         Row 0 is what the master receives (the slave's sample, direction 1), row 1 what the
-        slave receives (the master's sample, direction 0).
+        slave receives (the master's sample, direction 0). In side mode the other side's row
+        is the own arm's rest and its age 0 (nothing is delivered there).
         """
         self.stream.refill_if_low()
         out = np.empty((2, 3 * self.n))
         ages = np.empty(2)
         for direction, receiver in ((0, 1), (1, 0)):
-            j = self._index(direction, k, t)
             sender = 1 - receiver
+            if self.side is not None and receiver != self.side:
+                out[receiver] = self.rest[sender]
+                ages[receiver] = 0.0
+                continue
+            j = self._index(direction, k, t)
             out[receiver] = self.ring[j % self.capacity, sender] if j >= 0 else self.rest[sender]
-            ages[receiver] = (k - j) * self.dt
+            if self.side is not None and j >= 0:
+                ages[receiver] = (k - self.stamp[j % self.capacity, sender]) * self.dt
+            else:
+                ages[receiver] = (k - j) * self.dt
         return out, ages
 
     def _index(self, direction: int, k: int, t: float) -> int:
@@ -228,7 +301,7 @@ class Channel:
         T = self._slew(direction, min(max(T_cfg, 0.0), self.max_delay))
         # The sample the delay names; a tolerance keeps exact multiples exact.
         nominal = min(k - 1, math.floor((t - T) / self.dt + 1e-9))
-        nominal = max(nominal, k - self.capacity + 1)
+        nominal = max(nominal, k - self.window + 1)
         last = int(self.last[direction])
         if self.loss[direction] > 0.0 and stream.uniform() < self.loss[direction]:
             j = min(last, nominal) if last > NEVER else nominal
@@ -238,7 +311,9 @@ class Channel:
                 extra = self.jitter[direction] * stream.uniform()
                 cand = min(nominal, math.floor((t - T - extra) / self.dt + 1e-9))
             j = min(max(cand, last), nominal)
-        j = max(j, k - self.capacity + 1)
+        j = max(j, k - self.window + 1)
+        if self.side is not None:
+            j = min(j, int(self.newest[direction]))  # what has not arrived is not delivered
         self.last[direction] = j
         return j
 

@@ -27,11 +27,23 @@ the readable reference that calls the equations of :mod:`teleop_live.surface`,
 :mod:`teleop_live.envelope`, :mod:`teleop_live.controllers` etc. one by one, and
 ``"compiled"`` (the default), where one numba kernel does steps 1-5 and 7-8 around the
 pinocchio calls (:mod:`teleop_live.kernel`). Tests hold the two equal.
+
+**One side** (``side="master"`` or ``"slave"``): the half of the loop one node of a split
+deployment runs (teleop_live/live/node.py). The other arm is neither integrated nor
+controlled here: the channel delivers only the direction into this side, from samples that
+arrive over the network (:meth:`Simulation.receive`, capped at the newest one received, see
+:mod:`teleop_live.channel`); the own arm's sample is pushed for the node to send. The other
+side's half of the state stays as it was (its law state too) and its half of the recorded
+row is zero. While :meth:`set_link_safe` is on, the own arm runs the *safe law* instead of
+the controller: tau = G_o(q) - B q' (gravity compensation and the P+d damping B of the
+scenario's ``[gains.p_d]``): no coupling, no delayed feed-forward, no adaptation, no
+envelope recovery. A two-sided Simulation (``side=None``, the default) is unchanged.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -68,6 +80,8 @@ from teleop_live.state import DRAWS_PER_STEP, Layout
 BACKENDS = ("compiled", "numpy")
 DEFAULT_BACKEND = "compiled"
 """The backend of a Simulation made without one."""
+LEAD = 1.0
+"""s: how far ahead of a side's clock the other side's samples may be and still be kept."""
 
 
 class SimulationDiverged(TeleopError):
@@ -78,15 +92,23 @@ class Simulation:
     """The delayed master-slave loop. Not thread safe: drive it from one thread.
 
     ``backend`` is "compiled" (default) or "numpy" (the reference); both step the same
-    state arrays, so a run may even switch between them.
+    state arrays, so a run may even switch between them. ``side`` ("master" or "slave")
+    restricts the loop to one arm (a node of a split deployment; see the module docstring).
     """
 
-    def __init__(self, scenario: Scenario, backend: str | None = None) -> None:
+    def __init__(
+        self, scenario: Scenario, backend: str | None = None, side: str | None = None
+    ) -> None:
         backend = DEFAULT_BACKEND if backend is None else backend
         if backend not in BACKENDS:
             raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}, got '{backend}'")
+        if side is not None and side not in SIDES:
+            raise ConfigError(f"side must be master or slave, got '{side}'")
         self.scenario = scenario
         self.backend = backend
+        self.side: int | None = None if side is None else SIDES.index(side)
+        """The arm this loop runs alone (0 master, 1 slave), or None for both."""
+        self._sides = (0, 1) if self.side is None else (self.side,)
         sc = scenario
         self.dt = sc.sim.dt
         urdfs = (sc.urdf_path("master"), sc.urdf_path("slave"))
@@ -109,8 +131,9 @@ class Simulation:
             [self._initial(sc.initial.dq_m, "dq_m"), self._initial(sc.initial.dq_s, "dq_s")]
         )
         ch = sc.channel
+        lead = 0 if self.side is None else int(math.ceil(LEAD / self.dt))
         # The persistent state: views into F and I (teleop_live/state.py).
-        self._f_layout = Layout(float_blocks(n, capacity(ch.max_delay, self.dt)))
+        self._f_layout = Layout(float_blocks(n, capacity(ch.max_delay, self.dt) + lead))
         self._i_layout = Layout(INT_BLOCKS)
         self.F = np.zeros(self._f_layout.size)
         self.I = np.zeros(self._i_layout.size, dtype=np.int64)
@@ -120,7 +143,17 @@ class Simulation:
             n, self.dt, self.q0, (ch.T_m, ch.T_s), (ch.jitter_m, ch.jitter_s),
             (ch.loss_m, ch.loss_s), ch.max_delay, sc.sim.seed,
             tuple(per_joint(ch.max_delay_rate, 2, "channel.max_delay_rate")), f, i,
+            self.side, lead,
         )  # fmt: skip
+        self._link_safe = i["link_safe"]
+        self._remote_cols = np.zeros(0, dtype=np.int64)
+        """Columns of the other side's half of the row (side mode: kept at zero)."""
+        if self.side is not None:
+            cols = sample_layout(n)
+            remote = [pair[1 - self.side] for pair in BLOCKS if len(pair) == 2]
+            self._remote_cols = np.concatenate(
+                [np.arange(cols[name].start, cols[name].stop) for name in remote]
+            )
         fc = ch.accel_cutoff
         self.accel_alpha = 1.0 if fc <= 0 else self.dt / (self.dt + 1.0 / (2.0 * np.pi * fc))
         self.envelope = sc.envelope
@@ -273,6 +306,7 @@ class Simulation:
         self.in_violation[:] = 0
         self.row[:] = 0.0
         self.recoveries[:] = 0
+        self._link_safe[0] = 0
         self._reset_recovery()
 
     def _reset_recovery(self) -> None:
@@ -311,6 +345,8 @@ class Simulation:
         """The reference: each equation from its own module, in numpy."""
         n, dt, k = self.n, self.dt, self.k
         t = k * dt
+        own = self.side  # one side of a split deployment, or None (both arms)
+        safe = own is not None and bool(self._link_safe[0])
         q, dq = self.q, self.dq
         other, ages = self.channel.deliver(k, t)  # (7)
         q_d, dq_d, ddq_d = other[:, :n], other[:, n : 2 * n], other[:, 2 * n :]
@@ -326,34 +362,51 @@ class Simulation:
             inp.h = np.stack(
                 (nom[0].nonlinear_effects(q[0], dq[0]), nom[1].nonlinear_effects(q[1], dq[1]))
             )
-        if "G" in needs:
+        if "G" in needs or safe:
             inp.G = np.stack((nom[0].gravity(q[0]), nom[1].gravity(q[1])))
         self._started[:] = -1
-        if self.recovering_enabled:
+        if self.recovering_enabled and not safe:
             self._track_delivery(t, ages)
             if self._recover(inp, t, e, kk):
                 kk, dk, ddk = self._envelope_in_force(t)
                 inp = self._control_input(t, e, de, q_d, dq_d, ddq_d, kk, dk, ddk, inp)
         xi = inp.xi
-        tau = self.controller.torque(inp)
+        if safe:
+            assert inp.G is not None
+            tau = inp.G - self.safe_damping * dq  # the safe law: the link is down
+        elif own is not None:
+            tau = self._own_law(inp)
+        else:
+            tau = self.controller.torque(inp)
+        if own is not None:
+            tau[1 - own] = 0.0  # the other arm is not controlled here
         if self.torque_limit > 0.0:
             self._clipped[:] = (np.abs(tau) > self.torque_limit).any(axis=1)
             tau = np.clip(tau, -self.torque_limit, self.torque_limit)
         elif self.effort_limit is not None:
             self._clipped[:] = (np.abs(tau) > self.effort_limit).any(axis=1)
             tau = np.clip(tau, -self.effort_limit, self.effort_limit)
-        F = np.empty((2, n))
-        F[0] = self._human_force(t)
-        F[1] = self._environment_force()
+        F = np.zeros((2, n))
+        if own != 1:
+            F[0] = self._human_force(t)
+        if own != 0:
+            F[1] = self._environment_force()
         B = self.disturbance(t, dq) - self.stops(q, dq)  # the stops enter the plant as -B
         act = self.actual
-        ddq = np.stack((
-            act[0].forward_dynamics(q[0], dq[0], tau[0] + F[0] - B[0]),
-            act[1].forward_dynamics(q[1], dq[1], tau[1] - F[1] - B[1]),
-        ))  # fmt: skip
+        if own is None:
+            ddq = np.stack((
+                act[0].forward_dynamics(q[0], dq[0], tau[0] + F[0] - B[0]),
+                act[1].forward_dynamics(q[1], dq[1], tau[1] - F[1] - B[1]),
+            ))  # fmt: skip
+        else:
+            ddq = np.zeros((2, n))
+            u = tau[own] + F[own] - B[own] if own == 0 else tau[own] - F[own] - B[own]
+            ddq[own] = act[own].forward_dynamics(q[own], dq[own], u)
         if not np.isfinite(ddq).all() or np.abs(ddq).max() > 1e8:
             raise self._diverged(t)
         outside = (np.abs(xi) >= 1.0).any(axis=1)
+        if own is not None:
+            outside = outside & (np.arange(2) == own)  # the other side is not counted here
         self.violation_samples += outside
         self.in_violation[:] = outside
         np.concatenate(
@@ -362,13 +415,36 @@ class Simulation:
              self.recovering),
             out=self.row,
         )  # fmt: skip
-        self.ddq_sent += self.accel_alpha * (ddq - self.ddq_sent)
-        self.channel.push(k, q, dq, self.ddq_sent)
-        self.ddq[:] = ddq
-        dq += dt * ddq  # semi-implicit Euler (in place: q and dq are the state)
-        q += dt * dq
+        if own is None:
+            self.ddq_sent += self.accel_alpha * (ddq - self.ddq_sent)
+            self.channel.push(k, q, dq, self.ddq_sent)
+            self.ddq[:] = ddq
+            dq += dt * ddq  # semi-implicit Euler (in place: q and dq are the state)
+            q += dt * dq
+        else:
+            self.row[self._remote_cols] = 0.0
+            self.ddq_sent[own] += self.accel_alpha * (ddq[own] - self.ddq_sent[own])
+            self.channel.push(k, q, dq, self.ddq_sent)  # the own arm's half only
+            self.ddq[own] = ddq[own]
+            dq[own] += dt * ddq[own]
+            q[own] += dt * dq[own]
         self._k[0] = k + 1
         return self.row
+
+    def _own_law(self, inp: ControlInput) -> np.ndarray:
+        """The law on the own side only: it is vectorised over both, so it runs on both and
+        the other side's law state (network, counters) is put back as it was."""
+        other = 1 - (self.side or 0)
+        ctl = self.controller
+        arrays = [ctl.barrier_clamps, ctl.robust_capped]
+        nn = getattr(ctl, "nn", None)
+        if nn is not None:
+            arrays += [nn.W, nn.psi]
+        held = [a[other].copy() for a in arrays]
+        tau = ctl.torque(inp)
+        for a, value in zip(arrays, held, strict=True):
+            a[other] = value
+        return tau
 
     def _diverged(self, t: float) -> SimulationDiverged:
         return SimulationDiverged(
@@ -407,6 +483,8 @@ class Simulation:
 
         p_layout, self._params = pack(self)
         self._offsets = offsets(self._f_layout, self._i_layout, p_layout)
+        if self.side is not None:
+            return self._make_side_stepper()
         F, I, P, O = self.F, self.I, self._params, self._offsets
         q, dq, u, row = self._f["q"], self._f["dq"], self._f["u"], self.row
         q0, q1, dq0, dq1, u0, u1 = q[0], q[1], dq[0], dq[1], u[0], u[1]
@@ -452,6 +530,59 @@ class Simulation:
 
         return step
 
+    def _make_side_stepper(self) -> Callable[[], np.ndarray]:
+        """The compiled step of one side: pinocchio for the own arm only (the kernel reads
+        nothing of the other arm's slots), G_o instead of C_o q' + G_o under the safe law."""
+        import pinocchio as pin
+
+        from teleop_live.kernel import step as kernel
+
+        assert self.side is not None and self._params is not None and self._offsets is not None
+        own = self.side
+        F, I, P, O = self.F, self.I, self._params, self._offsets
+        q, dq, u, row = self._f["q"][own], self._f["dq"][own], self._f["u"][own], self.row
+        nominal, actual = self.nominal[own], self.actual[own]
+        m, d = nominal.model, nominal.data
+        a, ad = actual.model, actual.data
+        if actual._has_mimic:  # pinocchio's ABA has no mimic joints: such an arm solves with M
+            dynamics = actual.forward_dynamics
+        else:
+            dynamics = lambda q, dq, u: pin.aba(a, ad, q, dq, u)  # noqa: E731
+        crba = pin.crba
+        if not nominal._crba_full:  # old pinocchio: upper triangle only
+            crba = lambda m, d, q: nominal.mass_matrix(q)  # noqa: E731
+        nle, grav = pin.nonLinearEffects, pin.computeGeneralizedGravity
+        control, finish = kernel.control_step, kernel.finish_step
+        uses_m = "M" in self.controller.needs
+        dummy = self._f["Minv"][0]
+        zeros = np.zeros(self.n)
+        ee_p, ee_J = self._f["ee_p"], self._f["ee_J"]
+        handle, wall = self._handle_active, self.scenario.environment.wall
+        safe = self._link_safe
+        stream = self.channel.stream
+        rand = stream.index
+        low_u, low_z = stream.U.size - DRAWS_PER_STEP, stream.Z.size - 2
+
+        def step() -> np.ndarray:
+            if rand[0] > low_u or rand[1] > low_z:
+                stream.refill_if_low()
+            if own == 0 and handle[0]:
+                ee_p[0], ee_J[0] = nominal.ee_position(q), nominal.ee_jacobian(q)
+            if own == 1 and wall:
+                ee_p[1], ee_J[1] = actual.ee_position(q), actual.ee_jacobian(q)
+            if uses_m and not safe[0]:
+                M, h = crba(m, d, q), nle(m, d, q, dq)
+                control(F, I, P, O, M, M, h, h)
+            else:
+                g = grav(m, d, q)
+                control(F, I, P, O, dummy, dummy, g, g)
+            ddq = dynamics(q, dq, u)
+            if finish(F, I, P, O, ddq if own == 0 else zeros, zeros if own == 0 else ddq):
+                raise self._diverged(self.t)
+            return row
+
+        return step
+
     def _envelope_in_force(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """k, k', k'' of (8) of the envelope in force, (2 bounds, 2 sides, n) each."""
         if self.recovering.any():
@@ -489,6 +620,8 @@ class Simulation:
         """Notice changes of the delivered delay (by more than two steps since the last one
         noticed, at once or while slewing), per receiver."""
         moved = ~(np.abs(ages - self._ages) <= 2.0 * self.dt)  # the first call (NaN) too
+        if self.side is not None:
+            moved[1 - self.side] = False  # nothing is delivered to the other side here
         self._age_jump_t[moved & np.isfinite(self._ages)] = t
         self._ages[moved] = ages[moved]
 
@@ -500,7 +633,7 @@ class Simulation:
         at_barrier = D <= self.controller.barrier_floor(inp)
         changed = False
         conf = None
-        for side in range(2):
+        for side in self._sides:
             if at_barrier[side]:
                 k_a, k_b = reseed_bounds(e[side], kk[0, side], kk[1, side], margin)  # (R1)
                 self.k0_force[0, side], self.k0_force[1, side] = k_a, k_b
@@ -548,6 +681,63 @@ class Simulation:
     def run(self, steps: int) -> None:
         for _ in range(steps):
             self.step()
+
+    # --- one side of a split deployment (called from the loop's thread) ---------------------
+    @property
+    def incoming(self) -> int:
+        """The channel direction this side receives (0: master to slave); side mode only."""
+        if self.side is None:
+            raise ConfigError("only a one-sided simulation receives samples")
+        return 1 - self.side
+
+    def receive(self, step: int, sample: np.ndarray) -> str:
+        """The other arm's sample [q, q', q''] (3n,) of step ``step``, from the network.
+        Returns "ok" or why it was dropped (:meth:`teleop_live.channel.Channel.receive`)."""
+        sample = np.asarray(sample, dtype=float)
+        if sample.shape != (3 * self.n,) or not np.isfinite(sample).all():
+            return "malformed"
+        return self.channel.receive(self.incoming, int(step), self.k, sample)
+
+    @property
+    def delivered(self) -> int:
+        """The step index of the other arm's sample delivered at the last step (side mode;
+        negative: the rest before the run)."""
+        return int(self.channel.last[self.incoming])
+
+    @property
+    def newest_received(self) -> int:
+        """The newest step index received from the other arm (-1: none yet)."""
+        return int(self.channel.newest[self.incoming])
+
+    @property
+    def link_safe(self) -> bool:
+        """Whether the safe law acts (the node's link is down)."""
+        return bool(self._link_safe[0])
+
+    def set_link_safe(self, on: bool) -> None:
+        """Run the safe law (on) or the controller (off); side mode only. The law's state is
+        kept, frozen, while the safe law acts."""
+        if self.side is None:
+            raise ConfigError("the safe law is for one side of a split deployment")
+        self._link_safe[0] = int(bool(on))
+
+    @property
+    def safe_damping(self) -> float:
+        """B of the safe law, N m s/rad: the scenario's P+d damping."""
+        return float(self.gains["p_d"].B)
+
+    def restart_envelope(self) -> None:
+        """The configured envelope restarts now (as an ``envelope`` command without
+        changes): what a node does when its link comes back."""
+        self.env_t0 = self.t
+        self._reset_recovery()
+
+    def skip_to(self, k: int) -> None:
+        """Move the clock to step ``k`` without stepping (the arm holds its state): a node
+        joining a running session, or one that fell too far behind the clock grid."""
+        if k < self.k:
+            raise ConfigError(f"cannot skip back from step {self.k} to {k}")
+        self._k[0] = int(k)
 
     # --- live changes (called from the loop's thread) --------------------------------------
     def set_human_force(self, fh: np.ndarray) -> None:

@@ -122,3 +122,67 @@ def test_recording_error_is_rebuilt_from_own_history(tmp_path, T_s):
         assert np.abs(a["Ts"] - T_del).max() <= dt + 1e-9
         if np.abs(T_del - T_cfg).max() > 3 * dt:  # the sine outran the slew somewhere
             assert np.abs(a["Ts"] - T_cfg).max() > 2 * dt
+
+
+# --- one side of a split: samples from the network -----------------------------------------
+def _slave_side(T=0.02, lead=100):
+    """The slave's channel: it receives the master's samples (direction 0), delay T."""
+    return Channel(
+        1, DT, np.array([[5.0], [7.0]]), (DelaySpec("constant", T), DelaySpec("constant", 0.0)),
+        side=1, lead=lead,
+    )  # fmt: skip
+
+
+def _sample(j):
+    return np.array([float(j), 0.0, 0.0])  # q = the step index
+
+
+def test_delivery_is_capped_at_the_newest_sample_received():
+    ch = _slave_side()
+    for j in range(100):
+        assert ch.receive(0, j, j + 1, _sample(j)) == "ok"
+    out, ages = ch.deliver(130, 0.130)
+    assert out[1, 0] == 99  # the sample T ago (110) has not arrived: the newest is held
+    assert ages[1] == pytest.approx(0.031)  # and its age is its data's: 130 - 99 steps
+    assert out[0, 0] == 7.0 and ages[0] == 0.0  # the master's row: nothing delivered here
+    for j in range(100, 130):
+        ch.receive(0, j, 131, _sample(j))
+    out, ages = ch.deliver(131, 0.131)
+    assert out[1, 0] == 111 and ages[1] == pytest.approx(0.020)  # the delay model again
+
+
+def test_bad_samples_are_dropped_or_held_never_applied_out_of_order():
+    ch = _slave_side(T=0.0)
+    assert ch.receive(0, 0, 1, _sample(0)) == "ok"
+    assert ch.receive(0, 5, 6, _sample(5)) == "ok"  # 1-4 lost: 5 arrives first
+    assert ch.receive(0, 3, 6, _sample(3)) == "out_of_order"  # overtaken: dropped
+    assert ch.receive(0, 5, 6, _sample(5)) == "duplicate"
+    assert ch.receive(0, 400, 6, _sample(400)) == "early"  # beyond the lead: a bad clock
+    # the gap holds the newest sample before it, with that sample's stamp
+    expected = [(0, 2), (0, 3), (0, 4), (0, 5), (5, 1)]
+    for k, (value, age) in zip(range(2, 7), expected, strict=True):
+        out, ages = ch.deliver(k, k * DT)
+        assert (out[1, 0], round(ages[1] / DT)) == (value, age)
+    # a late sample (after its delivery time) is held until it arrives, then used
+    delivered = []
+    for k in range(7, 60):
+        if k % 10 == 0:
+            for j in range(6 + (k - 10), k):  # ten at once, as after a stall
+                ch.receive(0, j, k, _sample(j)) if j > 5 else None
+        out, _ = ch.deliver(k, k * DT)
+        delivered.append(out[1, 0])
+    assert delivered == sorted(delivered)  # never back in time
+    assert delivered[-1] == 49
+    far_past = 60 - ch.window - 5
+    assert ch.receive(0, far_past, 60, _sample(far_past)) == "out_of_order"
+    fresh = _slave_side()
+    assert fresh.receive(0, 10, 20 + fresh.window, _sample(10)) == "stale"
+
+
+def test_a_gap_before_the_first_sample_holds_the_rest():
+    ch = _slave_side(T=0.0)
+    assert ch.receive(0, 300, 300, _sample(300)) == "ok"  # joined late: nothing before 300
+    out, ages = ch.deliver(300, 0.300)
+    assert out[1, 0] == 5.0  # the master's rest
+    out, _ = ch.deliver(301, 0.301)
+    assert out[1, 0] == 300

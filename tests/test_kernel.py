@@ -17,6 +17,7 @@ from teleop_live.kernel import step as kernel
 from teleop_live.kernel.layout import SCRATCH
 from teleop_live.metrics import run_metrics
 from teleop_live.runner import simulate
+from teleop_live.samples import BLOCKS
 from teleop_live.scenario import (
     EnvironmentSection,
     HumanSection,
@@ -254,3 +255,79 @@ def test_live_changes_mid_run_equal_the_reference():
                 sim.set_torque_limit(8.0)
             out.append(sim.step().copy())
     np.testing.assert_array_equal(np.array(rows[0]), np.array(rows[1]))
+
+
+# --- one side of a split deployment -----------------------------------------------------------
+def _feed(sims, source, k, rng, pending, side):
+    """Hand the other arm's sample of step k (from a two-sided run) to the one-sided sims, as
+    a network would: late (0-40 steps), some lost, duplicated or overtaken; the same calls
+    in every sim."""
+    other = 1 - side
+    sample = source.channel.ring[k % source.channel.capacity, other].copy()
+    if rng.uniform() > 0.05:  # 5 % lost
+        pending.append((k + int(rng.integers(0, 40)), k, sample))
+        if rng.uniform() < 0.05:  # duplicated
+            pending.append((k + int(rng.integers(0, 60)), k, sample))
+    pending.sort(key=lambda p: p[0])
+    results = []
+    while pending and pending[0][0] <= k:
+        _, j, x = pending.pop(0)
+        results.append([sim.receive(j, x) for sim in sims])
+    return results
+
+
+@pytest.mark.parametrize("controller", ["proposed", "nftsm", "p_d", "pd_d"])
+@pytest.mark.parametrize("side", ["master", "slave"])
+def test_one_side_equals_the_reference(controller, side):
+    """Both backends on one side of a split: the delivery capped at the newest sample
+    received, late, lost, duplicated and reordered samples, the safe law on and off."""
+    sc = _full_scenario(controller).with_duration(1.5)
+    source = Simulation(sc, backend="compiled")
+    a, b = (Simulation(sc, backend=bk, side=side) for bk in ("numpy", "compiled"))
+    rng = np.random.default_rng(7)
+    pending: list = []
+    outcomes = set()
+    rows = [[], []]
+    for k in range(1500):
+        if k in (400, 900):
+            a.set_link_safe(True), b.set_link_safe(True)
+        if k in (600, 1100):
+            a.set_link_safe(False), b.set_link_safe(False)
+            a.restart_envelope(), b.restart_envelope()
+        rows[0].append(a.step().copy())
+        rows[1].append(b.step().copy())
+        source.step()
+        for got in _feed((a, b), source, k, rng, pending, a.side):
+            assert got[0] == got[1]
+            outcomes.add(got[0])
+    assert {"ok", "duplicate", "out_of_order"} <= outcomes
+    np.testing.assert_array_equal(np.array(rows[0]), np.array(rows[1]))
+    assert np.array_equal(a.I, b.I)
+    for name, view in a._f.items():
+        if name not in SCRATCH:
+            assert np.array_equal(view, b._f[name], equal_nan=True), name
+
+
+def test_two_sides_equal_the_single_process_run():
+    """A master and a slave simulation exchanging their samples after each step (a link
+    faster than the delays) give the single-process run bit for bit, in both backends."""
+    sc = load_scenario("sandbox").with_duration(2.0)
+    full = Simulation(sc, backend="compiled")
+    ref = np.array([full.step().copy() for _ in range(2000)])
+    layout = full.layout
+    for backend in ("numpy", "compiled"):
+        m, s = Simulation(sc, backend, side="master"), Simulation(sc, backend, side="slave")
+        cap = m.channel.capacity
+        rows = []
+        for k in range(2000):
+            rows.append((m.step().copy(), s.step().copy()))
+            assert s.receive(k, m.channel.ring[k % cap, 0]) == "ok"
+            assert m.receive(k, s.channel.ring[k % cap, 1]) == "ok"
+        for pair, own in ((0, "m"), (1, "s")):
+            got = np.array([r[pair] for r in rows])
+            names = [b[pair] for b in BLOCKS if len(b) == 2] + ["Ts" if own == "m" else "Tm"]
+            for name in names:
+                np.testing.assert_array_equal(got[:, layout[name]], ref[:, layout[name]], name)
+            other = [b[1 - pair] for b in BLOCKS if len(b) == 2]
+            for name in other:  # the other side's half of a one-sided row is zero
+                assert not got[:, layout[name]].any(), name

@@ -72,6 +72,7 @@ INT_BLOCKS: list[tuple[str, tuple[int, ...]]] = [
     ("recoveries", (2,)), ("recovering", (2,)), ("clipped", (2,)), ("started", (2,)),
     ("barrier_clamps", (2,)), ("robust_capped", (2,)),
     ("handle_active", (1,)), ("script_on", (1,)),
+    ("link_safe", (1,)),  # one side of a split: 1 while its link is down (the safe law acts)
     *CHANNEL_INT_BLOCKS,
 ]  # fmt: skip
 
@@ -80,11 +81,12 @@ F_SLOTS = (
     "fh_cart", "fe_cart", "extra_fh", "handle_target", "handle_stiffness", "W_hat", "psi",
     "ee_p", "ee_J", "u", "ring", "slewed", "target", "walk", "walk_t", "rand_u", "rand_z",
     "other", "e", "de", "kk", "kc", "k_act", "xi", "dxi", "s", "dl", "lam", "v", "w", "tau",
-    "ext", "B", "phi", "X", "Minv", "chol", "vec", "vec2", "side_scalars",
+    "ext", "B", "phi", "X", "Minv", "chol", "vec", "vec2", "side_scalars", "stamp",
 )  # fmt: skip
 I_SLOTS = (
     "k", "violation_samples", "in_violation", "recoveries", "recovering", "clipped",
     "started", "barrier_clamps", "robust_capped", "handle_active", "script_on", "last", "rand",
+    "newest", "link_safe",
 )  # fmt: skip
 
 #: Scalars at the start of P, by name; the kernel reads P[O[P_SCALARS] + index].
@@ -101,6 +103,7 @@ SCALARS = (
     "kind_s", "value_s", "amplitude_s", "frequency_s", "step_s", "lower_s", "upper_s",
     "c_velocity", "c_position", "a_max", "d_tiny", "d_min", "delay_window", "draws",
     "effort_active", "stops_active",
+    "side", "window", "safe_B",  # one side of a split (side -1: both arms, the single process)
 )  # fmt: skip
 LAWS = ("proposed", "nftsm", "p_d", "pd_d")
 HUMAN_KINDS = ("none", "constant", "profile", "sine", "operator")
@@ -187,6 +190,8 @@ def pack(sim: Simulation) -> tuple[Layout, np.ndarray]:
         d_min=D_MIN, delay_window=DELAY_WINDOW, draws=DRAWS_PER_STEP,
         effort_active=float(sim.effort_limit is not None),
         stops_active=float(limited),
+        side=-1.0 if sim.side is None else float(sim.side), window=ch.window,
+        safe_B=sim.safe_damping,
     )  # fmt: skip
     for d, tag in ((0, "m"), (1, "s")):
         spec = ch.specs[d]

@@ -73,6 +73,7 @@ F_CHOL = f_slot("chol")
 F_VEC = f_slot("vec")
 F_VEC2 = f_slot("vec2")
 F_SIDE_SCALARS = f_slot("side_scalars")
+F_STAMP = f_slot("stamp")
 I_K = i_slot("k")
 I_VIOLATION_SAMPLES = i_slot("violation_samples")
 I_IN_VIOLATION = i_slot("in_violation")
@@ -86,6 +87,8 @@ I_HANDLE_ACTIVE = i_slot("handle_active")
 I_SCRIPT_ON = i_slot("script_on")
 I_LAST = i_slot("last")
 I_RAND = i_slot("rand")
+I_NEWEST = i_slot("newest")
+I_LINK_SAFE = i_slot("link_safe")
 P_SCALARS = p_slot("scalars")
 P_K0 = p_slot("k0")
 P_K_INF = p_slot("k_inf")
@@ -180,6 +183,9 @@ S_DELAY_WINDOW = scalar("delay_window")
 S_DRAWS = scalar("draws")
 S_EFFORT_ACTIVE = scalar("effort_active")
 S_STOPS_ACTIVE = scalar("stops_active")
+S_SIDE = scalar("side")
+S_WINDOW = scalar("window")
+S_SAFE_B = scalar("safe_B")
 NN_MAX_SLOT = NN_MAX  # stride of F["phi"] per side
 NEVER = -(10**9)
 JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
@@ -290,11 +296,15 @@ def interp(t, times, values):
 @njit(**JIT)
 def _deliver(F, I, P, O, k, t):
     """The channel (7) at step k: the samples each side receives into F["other"], their ages
-    into the first two side scalars (row 0: the master, receiving the slave's sample)."""
+    into the first two side scalars (row 0: the master, receiving the slave's sample). One
+    side of a split (side >= 0) receives only its own direction, capped at the newest sample
+    received, and reports the age of the delivered data (its stamp)."""
     n = int(P[O[P_SCALARS] + S_N])
     dt = P[O[P_SCALARS] + S_DT]
     sc = O[P_SCALARS]
     cap = int(P[sc + S_CAPACITY])
+    win = int(P[sc + S_WINDOW])
+    side = int(P[sc + S_SIDE])
     max_delay = P[sc + S_MAX_DELAY]
     ring = F[O[F_RING] : O[F_RING] + cap * 2 * 3 * n].reshape((cap, 2, 3 * n))
     rest = P[O[P_REST] : O[P_REST] + 2 * 3 * n].reshape((2, 3 * n))
@@ -303,6 +313,11 @@ def _deliver(F, I, P, O, k, t):
     for d in range(2):
         receiver = 1 - d
         sender = d
+        if side >= 0 and receiver != side:
+            for c in range(3 * n):
+                other[receiver, c] = rest[sender, c]
+            ages[receiver] = 0.0
+            continue
         base = sc + S_KIND_M + 7 * d
         kind = int(P[base])
         value = P[base + 1]
@@ -336,7 +351,7 @@ def _deliver(F, I, P, O, k, t):
             T = prev + min(max(T - prev, -limit), limit)
             F[O[F_SLEWED] + d] = T
         nominal = min(k - 1, math.floor((t - T) / dt + 1e-9))
-        nominal = max(nominal, k - cap + 1)
+        nominal = max(nominal, k - win + 1)
         last = I[O[I_LAST] + d]
         loss = P[sc + S_LOSS_M + d]
         jitter = P[sc + S_JITTER_M + d]
@@ -355,7 +370,9 @@ def _deliver(F, I, P, O, k, t):
                 extra = jitter * F[O[F_RAND_U] + iu]
                 cand = min(nominal, math.floor((t - T - extra) / dt + 1e-9))
             j = min(max(cand, last), nominal)
-        j = max(j, k - cap + 1)
+        j = max(j, k - win + 1)
+        if side >= 0:
+            j = min(j, I[O[I_NEWEST] + d])  # what has not arrived is not delivered
         I[O[I_LAST] + d] = j
         if j >= 0:
             for c in range(3 * n):
@@ -363,7 +380,10 @@ def _deliver(F, I, P, O, k, t):
         else:
             for c in range(3 * n):
                 other[receiver, c] = rest[sender, c]
-        ages[receiver] = (k - j) * dt
+        if side >= 0 and j >= 0:
+            ages[receiver] = (k - F[O[F_STAMP] + (j % cap) * 2 + sender]) * dt
+        else:
+            ages[receiver] = (k - j) * dt
 
 
 @njit(**JIT)
@@ -498,7 +518,10 @@ def _recover(F, I, P, O, t, n):
     changed = False
     root_n = math.sqrt(n)
     limit = 0.5 * (1.0 + margin)
+    own = int(P[sc + S_SIDE])
     for side in range(2):
+        if own >= 0 and side != own:
+            continue
         acc = 0.0
         for j in range(n):
             acc += xi[side, j] * xi[side, j]
@@ -688,9 +711,28 @@ def _damping_torque(F, P, O, G, side, n, law):
 # --- what acts on the arms ----------------------------------------------------------------
 @njit(**JIT)
 def _forces(F, I, P, O, t, n):
-    """F_h (master) and F_e (slave) into F["ext"], B(q', t) into F["B"]."""
+    """F_h (master) and F_e (slave) into F["ext"], B(q', t) into F["B"]; one side of a split
+    computes only its own arm's force (the other's is zero)."""
     sc = O[P_SCALARS]
     ext = F[O[F_EXT] : O[F_EXT] + 2 * n].reshape((2, n))
+    side = int(P[sc + S_SIDE])
+    if side == 1:
+        for j in range(n):
+            ext[0, j] = 0.0
+    else:
+        _human(F, I, P, O, t, n, ext)
+    if side == 0:
+        for j in range(n):
+            ext[1, j] = 0.0
+    else:
+        _environment(F, P, O, n, ext)
+    _disturbance(F, P, O, t, n)
+
+
+@njit(**JIT)
+def _human(F, I, P, O, t, n, ext):
+    """F_h on the master into ext[0]: the scenario's script, the sliders, the handle."""
+    sc = O[P_SCALARS]
     kind = int(P[sc + S_HUMAN_KIND])
     if I[O[I_SCRIPT_ON]] == 0 or I[O[I_HANDLE_ACTIVE]] != 0:
         kind = 0  # the scripted F_h is off, or the handle overrides it
@@ -726,6 +768,12 @@ def _forces(F, I, P, O, t, n):
             for c in range(3):
                 acc += J[c, j] * F[O[F_FH_CART] + c]
             ext[0, j] = ext[0, j] + acc
+
+
+@njit(**JIT)
+def _environment(F, P, O, n, ext):
+    """F_e of the wall at the slave's end effector into ext[1] (as -J^T f)."""
+    sc = O[P_SCALARS]
     if P[sc + S_WALL] != 0.0:
         J = F[O[F_EE_J] + 3 * n : O[F_EE_J] + 6 * n].reshape((3, n))
         acc = 0.0
@@ -751,6 +799,12 @@ def _forces(F, I, P, O, t, n):
     else:
         for j in range(n):
             ext[1, j] = 0.0
+
+
+@njit(**JIT)
+def _disturbance(F, P, O, t, n):
+    """B(q', t) of both arms and the joint stops into F["B"] (scratch)."""
+    sc = O[P_SCALARS]
     B = F[O[F_B] : O[F_B] + 2 * n].reshape((2, n))
     active = P[sc + S_DIST_ACTIVE] != 0.0
     omega = P[sc + S_DIST_OMEGA]
@@ -787,12 +841,18 @@ def _forces(F, I, P, O, t, n):
 @njit(**JIT)
 def control_step(F, I, P, O, M0, M1, h0, h1):
     """Steps 1-5: from the state and pinocchio's M_o, C_o q' + G_o (or G_o) of both arms to
-    the plant's input torque F["u"], and the row (but q'') of this step."""
+    the plant's input torque F["u"], and the row (but q'') of this step.
+
+    One side of a split (scalar ``side`` >= 0) steps its own arm only: the other arm's M and
+    h are not read, its torque and force are zero, its law state is untouched and its half
+    of the row is zero; while ``link_safe`` is set, h is G_o and the safe law acts."""
     sc = O[P_SCALARS]
     n = int(P[sc + S_N])
     dt = P[sc + S_DT]
     k = I[O[I_K]]
     t = k * dt
+    side = int(P[sc + S_SIDE])
+    safe = side >= 0 and I[O[I_LINK_SAFE]] != 0
     I[O[I_STARTED]] = -1
     I[O[I_STARTED] + 1] = -1
     _deliver(F, I, P, O, k, t)  # (7)
@@ -805,8 +865,10 @@ def control_step(F, I, P, O, M0, M1, h0, h1):
     in_force = I[O[I_RECOVERING]] != 0 or I[O[I_RECOVERING] + 1] != 0
     _envelope(F, P, O, t, n, in_force)  # (8)
     _transform(F, O, n)  # (9)-(11)
-    if P[sc + S_RECOVER] != 0.0:
+    if P[sc + S_RECOVER] != 0.0 and not safe:
         for r in range(2):  # notice a moving delivered delay
+            if side >= 0 and r != side:
+                continue
             prev = F[O[F_AGES] + r]
             moved = not (abs(ages[r] - prev) <= 2.0 * dt)
             if moved and math.isfinite(prev):
@@ -818,14 +880,26 @@ def control_step(F, I, P, O, M0, M1, h0, h1):
             _envelope(F, P, O, t, n, in_force)
             _transform(F, O, n)
     law = int(P[sc + S_LAW])
-    if law < 2:
-        _surface(F, P, O, n, law == 1)
-        _sliding_torque(F, I, P, O, M0, h0, 0, n, law == 0)
-        _sliding_torque(F, I, P, O, M1, h1, 1, n, law == 0)
-    else:
-        _damping_torque(F, P, O, h0, 0, n, law)
-        _damping_torque(F, P, O, h1, 1, n, law)
     tau = F[O[F_TAU] : O[F_TAU] + 2 * n].reshape((2, n))
+    if safe:  # the safe law of a node whose link is down: G_o(q) - B q'
+        for j in range(n):
+            tau[side, j] = (h0[j] if side == 0 else h1[j]) - P[sc + S_SAFE_B] * F[
+                O[F_DQ] + side * n + j
+            ]
+    elif law < 2:
+        _surface(F, P, O, n, law == 1)
+        if side != 1:
+            _sliding_torque(F, I, P, O, M0, h0, 0, n, law == 0)
+        if side != 0:
+            _sliding_torque(F, I, P, O, M1, h1, 1, n, law == 0)
+    else:
+        if side != 1:
+            _damping_torque(F, P, O, h0, 0, n, law)
+        if side != 0:
+            _damping_torque(F, P, O, h1, 1, n, law)
+    if side >= 0:
+        for j in range(n):
+            tau[1 - side, j] = 0.0  # the other arm is not controlled here
     limit = P[sc + S_TORQUE_LIMIT]
     if limit > 0.0 or P[sc + S_EFFORT_ACTIVE] != 0.0:  # the scenario's limit, else the URDF's
         for s in range(2):
@@ -866,6 +940,11 @@ def control_step(F, I, P, O, M0, M1, h0, h1):
             F[row + 3 + 10 * m + i] = other[s, j]
     F[row + 3 + 11 * m] = float(I[O[I_RECOVERING]])
     F[row + 3 + 11 * m + 1] = float(I[O[I_RECOVERING] + 1])
+    if side >= 0:  # the other side's half of the row is zero
+        r = 1 - side
+        for b in range(11):
+            for j in range(n):
+                F[row + 3 + b * m + r * n + j] = 0.0
 
 
 @njit(**JIT)
@@ -886,7 +965,10 @@ def finish_step(F, I, P, O, ddq0, ddq1):
     alpha = P[sc + S_ACCEL_ALPHA]
     cap = int(P[sc + S_CAPACITY])
     slot = O[F_RING] + (k % cap) * 2 * 3 * n
+    side = int(P[sc + S_SIDE])
     for s in range(2):
+        if side >= 0 and s != side:
+            continue  # the other arm is not integrated here, its sample comes from the network
         outside = 0
         for j in range(n):
             if abs(F[O[F_XI] + s * n + j]) >= 1.0:
