@@ -68,7 +68,7 @@ STATE_SCALARS = (
     "speed",  # commanded speed factor
 )  # fmt: skip
 
-EVENT_KINDS = ("error", "violation", "recovery", "warning", "info")
+EVENT_KINDS = ("error", "violation", "recovery", "warning", "info", "link")
 
 #: ``[controller] recovery`` methods (teleop_live/recovery.py METHODS, kept equal by a test).
 RECOVERY_METHODS = ("none", "reseed")

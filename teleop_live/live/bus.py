@@ -4,7 +4,8 @@ The embedded default (``web_config/zenoh/embedded.json5``) is a peer listening o
 ``tcp/127.0.0.1:7447`` with multicast and gossip scouting off: the simulation opens it and every
 other local process connects to its listen endpoint (:func:`client_config`). The routed
 deployment (``web_config/zenoh/router.json5``) makes every process a client of a router at
-``tcp/127.0.0.1:7447``. A user-given file is used as is by every process.
+``tcp/127.0.0.1:7447``; ``web_config/zenoh/router_listen.json5`` is that router (``teleop-live
+router``). A user-given file is used as is by every process.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from teleop_live.resources import zenoh_dir
 ZENOH_DIR = zenoh_dir()
 EMBEDDED = ZENOH_DIR / "embedded.json5"
 ROUTER = ZENOH_DIR / "router.json5"
+ROUTER_LISTEN = ZENOH_DIR / "router_listen.json5"
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
@@ -109,3 +111,33 @@ def free_endpoint() -> str:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def router_config(path: str | Path | None = None, listen: str | None = None) -> zenoh.Config:
+    """A router's config: ``path`` as is, else router_listen.json5 (on ``listen``)."""
+    if path is not None:
+        return load_config(path)
+    conf = load_config(ROUTER_LISTEN)
+    if listen is not None:
+        conf.insert_json5("listen/endpoints", json.dumps([check_endpoint(listen)]))
+    return conf
+
+
+def routed_client_config(
+    path: str | Path | None = None, connect: str | None = None
+) -> zenoh.Config:
+    """A client of a router (a node, the dashboard of a split deployment): ``path`` as is,
+    else router.json5 (connecting to ``connect``). Peers do not route through a router with
+    gossip off: every process of a split deployment is a client."""
+    if path is not None:
+        return load_config(path)
+    conf = load_config(ROUTER)
+    if connect is not None:
+        conf.insert_json5("connect/endpoints", json.dumps([check_endpoint(connect)]))
+    return conf
+
+
+def routed_client_json5(connect: str) -> str:
+    """router.json5's text with its endpoint replaced (a file for a child process)."""
+    text = ROUTER.read_text(encoding="utf-8")
+    return text.replace(f'"{DEFAULT_ENDPOINT}"', json.dumps(check_endpoint(connect)), 1)

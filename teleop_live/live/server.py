@@ -71,7 +71,7 @@ class SimServer:
     ) -> None:
         self.config = config if config is not None else ServerConfig()
         sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-        self.sim = Simulation(sc)
+        self.sim = self._make_simulation(sc)
         self.session = session
         self._owns_session = owns_session
         self._n = self.sim.n  # read by the command callback (an int: atomic)
@@ -112,6 +112,10 @@ class SimServer:
         """The only directories a ``scenario`` command may load a path from."""
         self.handlers = self._handlers()
         """Command class -> handler; every class in :data:`schema.COMMAND_TYPES` has one."""
+
+    def _make_simulation(self, scenario: Scenario) -> Simulation:
+        """The simulation this server runs (a node of a split deployment runs one side)."""
+        return Simulation(scenario)
 
     # --- life cycle -----------------------------------------------------------------------
     @classmethod
@@ -215,18 +219,21 @@ class SimServer:
         self._put(schema.INFO, self._info_payload)
 
     def _publish_state(self, now: float) -> None:
+        self._put(schema.STATE, schema.encode(build_state(self.sim, self._loop_status(now))))
+        self.seq += 1
+        self.states_sent += 1
+
+    def _loop_status(self, now: float) -> LoopStatus:
+        """The loop's figures for a state message at wall time ``now``."""
         self._rtf_window.append((now, self._sim_seconds))
         while len(self._rtf_window) > 2 and now - self._rtf_window[1][0] >= 1.0:
             self._rtf_window.popleft()
         w0, s0 = self._rtf_window[0]
         rtf = 0.0 if self.paused or now - w0 < 1e-3 else (self._sim_seconds - s0) / (now - w0)
-        status = LoopStatus(
+        return LoopStatus(
             seq=self.seq, rtf=rtf, lag=self._last_lag, speed=self.pacer.speed,
             paused=self.paused, deadline_misses=self.deadline_misses,
         )  # fmt: skip
-        self._put(schema.STATE, schema.encode(build_state(self.sim, status)))
-        self.seq += 1
-        self.states_sent += 1
 
     # --- the loop (its own thread) --------------------------------------------------------
     def _run(self) -> None:
@@ -297,6 +304,7 @@ class SimServer:
                 return i
             self.steps += 1
             self._sim_seconds += sim.dt
+            self._after_step()
             for side, why in enumerate(sim.recovery_started):
                 if why is not None:
                     self.event(
@@ -317,6 +325,9 @@ class SimServer:
             if self.every_sample:
                 self._publish_state(time.monotonic())
         return count
+
+    def _after_step(self) -> None:
+        """Called after each step (a node sends its sample here)."""
 
     def _rate_limited(self, what: str, kind: str, message: str, **extra: Any) -> None:
         now = time.monotonic()
@@ -342,7 +353,13 @@ class SimServer:
             self.commands_applied += 1
             if info_changed:
                 self._publish_info()
-            self.event("info", f"applied {cmd.type}", cmd.id, command=cmd.type)
+            if self._acknowledges(cmd):
+                self.event("info", f"applied {cmd.type}", cmd.id, command=cmd.type)
+
+    def _acknowledges(self, cmd: schema.Command) -> bool:
+        """Whether this server answers ``cmd`` with an ``applied`` event (in a split
+        deployment one node answers each command)."""
+        return True
 
     def _apply(self, cmd: schema.Command) -> bool:
         """Apply one validated command through the handler registered for its class; True if
@@ -431,7 +448,7 @@ class SimServer:
         else:
             assert cmd.path is not None  # the command's own check: exactly one of the two
             source = allowed_path(cmd.path, self.scenario_dirs)
-        sim = Simulation(load_scenario(source))
+        sim = self._make_simulation(load_scenario(source))
         sim.prepare()  # compile (or load) the kernel before the loop takes it
         self.sim = sim
         self._n = self.sim.n
