@@ -1,0 +1,704 @@
+"""NodeServer: one side of a split deployment (the master or the slave), over a Zenoh router.
+
+Each node runs its own arm (:class:`~teleop_live.sim.Simulation` with ``side=``), paced to its
+own wall clock, and exchanges samples with the other node; it is a
+:class:`~teleop_live.live.server.SimServer` whose loop, publications and command routing are
+those of one side. Keys, under the prefix (README, "Split deployment"):
+
+==============================  ========  ===================================================
+key                             who       what
+==============================  ========  ===================================================
+``channel/m2s``, ``channel/s2m``  master, slave  ``sample`` per step: session, seq (the step
+                                          index), t, sent (the sender's clock), q, dq, ddq
+``node/clock``                  master    ``clock``: session id, epoch, dt (also a queryable)
+``node/master/ping``            master    queryable: the master's clock (offset estimate)
+``node/slave/hello``            slave     ``hello``: the slave is there (session it runs)
+``node/<side>/state``           each      ``node_state``: the side's own state fields + link
+``state``, ``info``             master    the merged view the dashboard reads
+``event``                       each      events, with ``"node"``
+``cmd``                         operator  commands; both nodes take them (:func:`concerns`)
+==============================  ========  ===================================================
+
+**Clock grid.** Both nodes number steps from one epoch on one clock: step k is taken at
+epoch + (k + 1) dt of that clock. The master chooses the epoch (``START_DELAY`` ahead) when
+the slave has said hello (or after ``wait_for_slave``) and on reset; a node joining a session
+already running starts at the current step (late join). On one host the clock is the
+system's monotonic clock (the default); across hosts, ``clock="realtime"`` uses the
+synchronised wall clocks (chrony, PTP): the slave estimates the offset from round trips to
+the master's ping queryable (NTP's formula, the least round trip of a few) and reports it, a
+warning above ``OFFSET_WARNING``. A node that falls more than ``SKIP_AFTER`` behind the grid
+skips ahead (the other side holds the gap).
+
+**The link.** A sample is stored at its step index (:meth:`Simulation.receive`): delivered
+by the delay model on top of the transport (what has not arrived is held), dropped if it is
+a duplicate, overtaken, from another session or outside the history. If no sample arrives
+for ``link_timeout`` the link is *down*: the node runs the safe law (gravity compensation and
+the P+d damping B: no coupling, no delayed feed-forward, no adaptation) and emits a ``link``
+event (the silence is counted while this node runs, not across a stall of its own). When
+samples come again the link is *up* once the delivered sample is one sent after the gap: the
+node leaves the safe law, its envelope restarts (k0 again) and it emits a ``link`` event. A
+node that joins late starts with its link down ("waiting") the same way.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+import uuid
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import msgspec
+import numpy as np
+import zenoh
+
+from teleop_live import commands, schema
+from teleop_live.errors import ConfigError, TeleopError
+from teleop_live.live.config import ServerConfig
+from teleop_live.live.merge import merge as merge_states
+from teleop_live.live.merge import own_fields
+from teleop_live.live.messages import build_state
+from teleop_live.live.server import SimServer, _Pending, percentile
+from teleop_live.scenario import Scenario
+from teleop_live.sim import SIDES, Simulation
+
+SIDE_KEY = {"master": "m", "slave": "s"}
+CHANNEL_OUT = {"master": "channel/m2s", "slave": "channel/s2m"}
+CHANNEL_IN = {"master": "channel/s2m", "slave": "channel/m2s"}
+CLOCK = "node/clock"
+PING = "node/master/ping"
+HELLO = "node/slave/hello"
+NODE_STATE = "node/{side}/state"
+CLOCKS: dict[str, Callable[[], float]] = {"monotonic": time.monotonic, "realtime": time.time}
+
+START_DELAY = 0.3
+"""s between the master choosing an epoch and the session's first step."""
+CLOCK_EVERY = 1.0
+"""s between two announcements of the clock."""
+HELLO_EVERY = 0.25
+"""s between two hellos of the slave."""
+SKIP_AFTER = 0.5
+"""s behind the clock grid beyond which a node skips ahead instead of catching up."""
+SYNC_EVERY = 10.0
+"""s between two clock-offset estimates of the slave."""
+PINGS = 5
+"""Round trips per offset estimate (the least one is kept)."""
+OFFSET_WARNING = 0.002
+"""s: a clock offset above this is warned about (the grid assumes synchronised clocks)."""
+STALL = 0.02
+"""s between two loop iterations that count as this node stalling (its process starved): the
+silence of the link is measured from when the node runs again, not across its own stall."""
+HISTOGRAM_BIN = 1e-5
+"""s: the transport-delay histogram's bin (1 s range: bounded memory for any run length)."""
+DROP_REASONS = ("duplicate", "out_of_order", "stale", "early", "malformed", "other_session")
+LINK_STATES = ("up", "down", "waiting")
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """What makes a node one side of a split deployment."""
+
+    side: str = "master"
+    """"master" or "slave": the arm this node runs."""
+    link_timeout: float = 0.05
+    """s without a sample from the other node after which the link is down (safe law)."""
+    wait_for_slave: float = 30.0
+    """s the master waits for the slave's hello before it starts the session alone."""
+    clock: str = "monotonic"
+    """The clock of the grid: "monotonic" (one host) or "realtime" (synchronised hosts)."""
+    start_delay: float = START_DELAY
+    """s between choosing an epoch and the first step."""
+
+    def __post_init__(self) -> None:
+        if self.side not in SIDES:
+            raise ConfigError(f"node.side must be master or slave, got '{self.side}'")
+        if self.clock not in CLOCKS:
+            raise ConfigError(f"node.clock must be monotonic or realtime, got '{self.clock}'")
+        for name in ("link_timeout", "wait_for_slave", "start_delay"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"node.{name} must be a finite number > 0, got {value!r}")
+
+
+def concerns(cmd: schema.Command) -> tuple[str, ...]:
+    """The nodes a command acts at, the one that acknowledges it first: F_h and the handle
+    at the master; T_m (its jitter, loss) at the slave's receiver, T_s at the master's; the
+    controller, gains, envelope, torque limit, reset and scenario at both."""
+    if isinstance(cmd, (commands.HumanForce, commands.Handle, commands.Demo)):
+        return ("master",)
+    if isinstance(cmd, commands.Delay):
+        given = cmd.changes()
+        at = set()
+        if given.keys() & {"T_m", "jitter_m", "loss_m", "max_delay_rate"}:
+            at.add("slave")
+        if given.keys() & {"T_s", "jitter_s", "loss_s", "max_delay_rate"}:
+            at.add("master")
+        return tuple(side for side in SIDES if side in at)
+    return SIDES
+
+
+class TransportHistogram:
+    """Transport delays in fixed bins (bounded memory for any run length): percentiles, s.
+
+    Bins of ``width`` up to ``span`` (delays beyond it count in the last bin); percentiles
+    are recomputed at most every ``refresh`` s of wall time (they are read at the state rate).
+    """
+
+    def __init__(
+        self, span: float = 0.2, width: float = HISTOGRAM_BIN, refresh: float = 0.5
+    ) -> None:
+        self.width = width
+        self.counts = np.zeros(int(round(span / width)) + 1, dtype=np.int64)
+        self.total = 0
+        self.refresh = refresh
+        self._cache: dict[float, float | None] = {}
+        self._cached_at = -math.inf
+
+    def add(self, delay: float) -> None:
+        i = min(max(int(delay / self.width), 0), self.counts.size - 1)
+        self.counts[i] += 1
+        self.total += 1
+
+    def percentile(self, q: float) -> float | None:
+        """The upper edge of the bin holding the q-th percentile (None if empty)."""
+        now = time.monotonic()
+        if now - self._cached_at > self.refresh:
+            self._cache, self._cached_at = {}, now
+        if q not in self._cache:
+            self._cache[q] = self._percentile(q)
+        return self._cache[q]
+
+    def _percentile(self, q: float) -> float | None:
+        if self.total == 0:
+            return None
+        i = int(np.searchsorted(np.cumsum(self.counts), q / 100.0 * self.total))
+        return (min(i, self.counts.size - 1) + 1) * self.width
+
+
+class NodeServer(SimServer):
+    """One side of a split deployment on a Zenoh session (see the module docstring)."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        scenario: Scenario | str,
+        config: ServerConfig | None = None,
+        node: NodeConfig | None = None,
+        *,
+        owns_session: bool = False,
+    ) -> None:
+        self.node = node if node is not None else NodeConfig()
+        self.side = self.node.side
+        self.own = SIDES.index(self.side)
+        self.key_side = SIDE_KEY[self.side]
+        config = config if config is not None else ServerConfig()
+        if config.speed != 1.0:
+            raise ConfigError("a node runs at its wall clock: speed must be 1")
+        super().__init__(session, scenario, config, owns_session=owns_session)
+        self.clock = CLOCKS[self.node.clock]
+        self.session_id: str | None = None
+        """The session this node steps in (None: waiting for one)."""
+        self.epoch = 0.0  # the session's t = 0 on the grid's clock
+        self._stepping = False
+        self.link = "up"
+        self._resume: int | None = None  # first step received after a gap
+        self._last_rx = time.monotonic()
+        self._woke = self._last_rx  # the last time the loop ran again after a stall
+        self._rx: deque[tuple[float, float, dict[str, Any]]] = deque()
+        self.received = 0
+        self.dropped: dict[str, int] = dict.fromkeys(DROP_REASONS, 0)
+        self.transport = TransportHistogram()
+        self.link_changes = {"down": 0, "up": 0}
+        self.samples_sent = 0
+        self.skipped_steps = 0
+        self._decoder = msgspec.json.Decoder()
+        # master: the slave's hello and node state; slave: the clock
+        self._hello: tuple[float, str | None] | None = None
+        self._slave_state: dict[str, Any] | None = None
+        self._clock_msg: dict[str, Any] | None = None
+        self._clock_payload = b""
+        self._clock_sent = -math.inf
+        self._hello_sent = -math.inf
+        self.clock_offset: float | None = None
+        """The master's clock minus this node's, s (the slave's estimate; None: not yet)."""
+        self.rtt: float | None = None
+        """The round trip of that estimate, s."""
+        self._sync_thread: threading.Thread | None = None
+        self._born = time.monotonic()
+        self.recorder: Any = None
+        """A :class:`~teleop_live.recording.Recorder` of the rows, once :meth:`record` ran."""
+
+    # --- construction hooks ---------------------------------------------------------------
+    def _make_simulation(self, scenario: Scenario) -> Simulation:
+        return Simulation(scenario, side=self.node.side)
+
+    def key(self, name: str) -> str:
+        return schema.key(self.config.prefix, name)
+
+    # --- life cycle -----------------------------------------------------------------------
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        s, key = self.session, self.key
+        self._pubs = {schema.EVENT: s.declare_publisher(key(schema.EVENT))}
+        # A sample the link cannot take is dropped, not waited for (the receiver holds the
+        # last one); DATA_HIGH has its own queue of two batches, REAL_TIME's one batch lost
+        # samples here under load.
+        self._pubs["sample"] = s.declare_publisher(
+            key(CHANNEL_OUT[self.side]), congestion_control=zenoh.CongestionControl.DROP,
+            priority=zenoh.Priority.DATA_HIGH,
+        )  # fmt: skip
+        self._pubs["node_state"] = s.declare_publisher(key(NODE_STATE.format(side=self.side)))
+        self._decls = [
+            s.declare_subscriber(key(schema.CMD), self._on_command),
+            s.declare_subscriber(key(CHANNEL_IN[self.side]), self._on_sample),
+        ]
+        if self.side == "master":
+            for name in (schema.STATE, schema.INFO, CLOCK):
+                self._pubs[name] = s.declare_publisher(key(name))
+            self._decls += [
+                s.declare_queryable(key(schema.INFO), self._on_query),
+                s.declare_queryable(key(CLOCK), self._on_clock_query),
+                s.declare_queryable(key(PING), self._on_ping),
+                s.declare_subscriber(key(HELLO), self._on_hello),
+                s.declare_subscriber(key(NODE_STATE.format(side="slave")), self._on_slave_state),
+            ]
+        else:
+            self._pubs[HELLO] = s.declare_publisher(key(HELLO))
+            self._decls.append(s.declare_subscriber(key(CLOCK), self._on_clock))
+        self.sim.prepare()
+        self._publish_info()
+        import gc
+
+        gc.collect()
+        gc.freeze()
+        self._thread = threading.Thread(target=self._run, name=f"teleop-{self.side}", daemon=True)
+        self._thread.start()
+        if self.side == "slave":
+            self._sync_thread = threading.Thread(
+                target=self._sync, name="teleop-clock-sync", daemon=True
+            )
+            self._sync_thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        if self._sync_thread is not None:
+            self._sync_thread.join(timeout)
+        super().stop(timeout)
+
+    # --- Zenoh callbacks (Zenoh's threads: never touch self.sim) ----------------------------
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        arrived, mono = self.clock(), time.monotonic()
+        try:
+            msg = self._decoder.decode(sample.payload.to_bytes())
+        except msgspec.DecodeError:
+            self.dropped["malformed"] += 1
+            return
+        self._rx.append((arrived, mono, msg))
+
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        if self.side == "master":
+            super()._on_command(sample)
+            return
+        try:  # the slave takes what parses and leaves the answers about bad ones to the master
+            command = schema.parse_command(sample.payload.to_bytes(), self._n)
+        except schema.CommandError:
+            return
+        self._queue.put(_Pending(command, time.monotonic()))
+
+    def _on_hello(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = schema.decode(sample.payload.to_bytes())
+        except schema.CommandError:
+            return
+        self._hello = (time.monotonic(), msg.get("session"))
+
+    def _on_slave_state(self, sample: zenoh.Sample) -> None:
+        try:
+            self._slave_state = schema.decode(sample.payload.to_bytes())
+        except schema.CommandError:
+            return
+
+    def _on_clock(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = schema.decode(sample.payload.to_bytes())
+        except schema.CommandError:
+            return
+        if msg.get("type") == "clock":
+            self._clock_msg = msg
+
+    def _on_clock_query(self, query: zenoh.Query) -> None:
+        if self._clock_payload:
+            query.reply(self.key(CLOCK), self._clock_payload)
+
+    def _on_ping(self, query: zenoh.Query) -> None:
+        query.reply(self.key(PING), schema.encode({"type": "pong", "clock": self.clock()}))
+
+    # --- the slave's clock thread (blocking queries, off the loop) ---------------------------
+    def _sync(self) -> None:
+        """Ask for the clock until one arrives, then estimate the offset every SYNC_EVERY."""
+        next_sync = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                if self._clock_msg is None:
+                    for reply in self.session.get(self.key(CLOCK), timeout=0.5):
+                        if reply.ok is not None:
+                            self._on_clock(reply.ok)
+                if time.monotonic() >= next_sync and self.session_id is not None:
+                    self._estimate_offset()
+                    next_sync = time.monotonic() + SYNC_EVERY
+            except Exception:  # a session closing under us, a router away: try again later
+                pass
+            self._stop.wait(0.2)
+
+    def _estimate_offset(self) -> None:
+        best: tuple[float, float] | None = None
+        for _ in range(PINGS):
+            t0 = self.clock()
+            for reply in self.session.get(self.key(PING), timeout=0.5):
+                t1 = self.clock()
+                if reply.ok is None:
+                    continue
+                master = float(schema.decode(reply.ok.payload.to_bytes())["clock"])
+                rtt = t1 - t0
+                if best is None or rtt < best[1]:
+                    best = (master - 0.5 * (t0 + t1), rtt)
+        if best is None:
+            return
+        self.clock_offset, self.rtt = best
+        if abs(best[0]) > OFFSET_WARNING:
+            self.event(
+                "warning",
+                f"clock offset to the master {best[0] * 1e3:.2f} ms (round trip "
+                f"{best[1] * 1e3:.2f} ms): the clock grid assumes synchronised clocks",
+                clock_offset=best[0],
+            )
+
+    # --- publishing -----------------------------------------------------------------------
+    def event(self, kind: str, message: str, command_id: Any = None, **extra: Any) -> None:
+        super().event(kind, message, command_id, node=self.side, **extra)
+
+    def _publish_info(self) -> None:
+        if self.side == "master":
+            super()._publish_info()
+
+    def _publish_state(self, now: float) -> None:
+        status = self._loop_status(now)
+        sim = self.sim
+        full = build_state(sim, status)
+        other = 1 - self.own
+        if self.side == "master" and self._slave_state is None:
+            full["qs"], full["dqs"] = sim.q[other].tolist(), sim.dq[other].tolist()
+        node = {
+            **own_fields(full, self.key_side),
+            "type": "node_state",
+            "side": self.key_side,
+            "session": self.session_id,
+            "stepping": self._stepping,
+            **self.link_figures(),
+        }
+        self._put("node_state", schema.encode(node))
+        if self.side == "master":
+            merged = merge_states(full, self._slave_state)
+            slave_link = (self._slave_state or {}).get("link")
+            merged["link"] = {"m": self.link, "s": slave_link or "unknown"}
+            self._put(schema.STATE, schema.encode(merged))
+        self.seq += 1
+        self.states_sent += 1
+
+    def link_figures(self) -> dict[str, Any]:
+        """The link as this node sees it, for its node state and summary."""
+        return {
+            "link": self.link,
+            "received": self.received,
+            "dropped": dict(self.dropped),
+            "transport_p50": self.transport.percentile(50),
+            "transport_p99": self.transport.percentile(99),
+            "clock_offset": self.clock_offset,
+            "rtt": self.rtt,
+        }
+
+    def _after_step(self) -> None:
+        sim = self.sim
+        if self.recorder is not None:
+            self.recorder.append(sim.row)
+        k = sim.k - 1
+        x = sim.channel.ring[k % sim.channel.capacity, self.own]
+        n = sim.n
+        msg = {
+            "type": "sample", "session": self.session_id, "seq": k, "t": k * sim.dt,
+            "sent": self.clock(), "q": x[:n].tolist(), "dq": x[n : 2 * n].tolist(),
+            "ddq": x[2 * n :].tolist(),
+        }  # fmt: skip
+        self._put("sample", schema.encode(msg))
+        self.samples_sent += 1
+
+    # --- the session (loop thread) --------------------------------------------------------
+    def _new_session(self) -> None:
+        """Master: a new epoch START_DELAY from now, announced; the simulation restarts."""
+        self.session_id = uuid.uuid4().hex[:12]
+        self._begin(self.clock() + self.node.start_delay, late=False)
+        self._announce()
+
+    def _announce(self) -> None:
+        sim = self.sim
+        msg = {
+            "type": "clock", "session": self.session_id, "epoch": self.epoch, "dt": sim.dt,
+            "clock": self.node.clock, "scenario": sim.scenario.sim.name,
+        }  # fmt: skip
+        self._clock_payload = schema.encode(msg)
+        self._put(CLOCK, self._clock_payload)
+        self._clock_sent = time.monotonic()
+
+    def _join(self, msg: dict[str, Any]) -> None:
+        """Slave: step in the master's session ``msg`` (at its start, or late)."""
+        self.session_id = str(msg["session"])
+        epoch = float(msg["epoch"])
+        if msg.get("scenario") != self.sim.scenario.sim.name:
+            self.event(
+                "warning",
+                f"the master runs scenario {msg.get('scenario')!r}, this slave "
+                f"{self.sim.scenario.sim.name!r}",
+            )
+        self._begin(epoch, late=self.clock() > epoch)
+
+    def _begin(self, epoch: float, *, late: bool) -> None:
+        sim = self.sim
+        sim.reset()
+        self.paused = False
+        self._pending_steps = 0
+        self._prev_violation = np.zeros(2, dtype=bool)
+        self.epoch = epoch
+        mono = time.monotonic()
+        epoch_mono = epoch - (self.clock() - mono)  # the grid's epoch on this monotonic clock
+        self.pacer.rebase(epoch_mono)
+        self._rx.clear()
+        self._resume = None
+        if late:
+            step = int(math.floor((mono - epoch_mono) / sim.dt + 1e-9))
+            sim.skip_to(step)
+            sim.restart_envelope()  # the envelope starts when the node joins
+            sim.set_link_safe(True)
+            self.pacer.done = step
+            self.link = "waiting"
+        else:
+            self.link = "up"  # the history before t = 0 is the rest, on both sides
+        self._last_rx = max(mono, epoch_mono)
+        self._stepping = mono >= epoch_mono
+        self._publish_info()
+
+    def _session_tick(self, now: float) -> None:
+        if self.side == "master":
+            hello = self._hello
+            if self.session_id is None:
+                waited = now - self._born >= self.node.wait_for_slave
+                if hello is not None or waited:
+                    self._new_session()
+            elif now - self._clock_sent >= CLOCK_EVERY or (
+                hello is not None
+                and hello[1] != self.session_id
+                and now - hello[0] < HELLO_EVERY * 2
+                and now - self._clock_sent > 0.1
+            ):
+                self._announce()  # a slave that is not in this session hears it now
+        else:
+            msg = self._clock_msg
+            if msg is not None and msg.get("session") != self.session_id:
+                self._join(msg)
+            if now - self._hello_sent >= HELLO_EVERY:
+                hello = {"type": "hello", "session": self.session_id}
+                self._put(HELLO, schema.encode(hello))
+                self._hello_sent = now
+        if self.session_id is not None and not self._stepping:
+            self._stepping = now >= self.pacer.wall0
+
+    # --- the link (loop thread) -----------------------------------------------------------
+    def _take_samples(self) -> None:
+        sim = self.sim
+        n3 = 3 * sim.n
+        while self._rx:
+            arrived, mono, msg = self._rx.popleft()
+            if not isinstance(msg, dict) or msg.get("session") != self.session_id:
+                self.dropped["other_session"] += 1
+                continue
+            try:
+                step = int(msg["seq"])
+                x = np.array(msg["q"] + msg["dq"] + msg["ddq"], dtype=float)
+                sent = float(msg["sent"])
+            except (KeyError, TypeError, ValueError):
+                self.dropped["malformed"] += 1
+                continue
+            status = sim.receive(step, x) if x.size == n3 else "malformed"
+            if status != "ok":
+                self.dropped[status] += 1
+                continue
+            self.received += 1
+            self.transport.add(arrived - sent)
+            self._last_rx = mono
+            if self.link != "up" and self._resume is None:
+                self._resume = step
+
+    def _watch_link(self, now: float) -> None:
+        other = SIDES[1 - self.own]
+        if self.link == "up":
+            silent = now - max(self._last_rx, self._woke)
+            if silent > self.node.link_timeout:
+                self.sim.set_link_safe(True)
+                self.link = "down"
+                self._resume = None
+                self.link_changes["down"] += 1
+                self.event(
+                    "link",
+                    f"link down: no sample from the {other} for {silent * 1e3:.0f} ms at "
+                    f"t = {self.sim.t:.3f} s; safe law: gravity compensation and damping "
+                    f"B = {self.sim.safe_damping:g} N m s/rad (no coupling, no delayed "
+                    "feed-forward, no adaptation)",
+                    link="down", silent=silent, t=self.sim.t,
+                )  # fmt: skip
+        elif self._resume is not None and self.sim.delivered >= self._resume:
+            was = self.link
+            self.sim.set_link_safe(False)
+            self.sim.restart_envelope()
+            self.link = "up"
+            self._resume = None
+            self.link_changes["up"] += 1
+            self.event(
+                "link",
+                f"link up: the {other}'s samples are delivered again at t = {self.sim.t:.3f} s "
+                f"({'joined' if was == 'waiting' else 'resynchronised'}); the controller "
+                "acts again and the envelope restarts",
+                link="up", t=self.sim.t,
+            )  # fmt: skip
+
+    # --- the loop (its own thread) --------------------------------------------------------
+    def _run(self) -> None:
+        period = 1.0 / self.config.publish_hz
+        next_pub = last = time.monotonic()
+        try:
+            while not self._stop.is_set():
+                self._drain()
+                now = time.monotonic()
+                if now - last > STALL:
+                    self._woke = now  # this node was not running: the link is not to blame
+                self._session_tick(now)
+                self._take_samples()
+                running = self._stepping and not self.paused
+                if running:
+                    self._active_wall += now - last
+                last = now
+                stepped = self._advance(now) if running else 0
+                now = time.monotonic()
+                if running:
+                    self._watch_link(now)
+                if stepped and self.every_sample:
+                    next_pub = now + period
+                elif now >= next_pub:
+                    self._publish_state(now)
+                    next_pub = max(next_pub + period, now + 0.2 * period)
+                if running:
+                    deadline = min(self.pacer.next_deadline(), next_pub, now + 0.05)
+                    self.pacer.sleep_until(deadline)
+                else:
+                    self._wake.wait(min(max(0.0, next_pub - now), 0.005))
+                    self._wake.clear()
+        except Exception as exc:  # keep the message: the CLI reports it
+            self.error = f"{type(exc).__name__}: {exc}"
+            self.event("error", f"{self.side} loop stopped: {self.error}")
+
+    def _advance(self, now: float) -> int:
+        """Take the steps due on the clock grid (bounded catch-up; far behind: skip)."""
+        lag = self.pacer.lag(now)
+        self.lags.append(lag)
+        self._last_lag = lag
+        if lag > self.config.deadline_tolerance:
+            self.deadline_misses += 1
+        due = self.pacer.steps_due(now)
+        if due * self.sim.dt > SKIP_AFTER:
+            skip = due - 1
+            self.sim.skip_to(self.sim.k + skip)
+            self.pacer.done += skip
+            self.skipped_steps += skip
+            self.dropped_steps += skip
+            self._rate_limited(
+                "lag", "warning",
+                f"{self.side} fell {lag * 1e3:.0f} ms behind the clock grid; skipped {skip} "
+                "steps (the other side holds the gap)",
+            )  # fmt: skip
+            due = 1
+        taken = self._steps(min(due, self.config.max_catch_up))
+        self.pacer.done += taken
+        if lag > self.config.lag_warning:
+            message = f"{self.side} lags its clock by {lag * 1e3:.0f} ms"
+            self._rate_limited("lag", "warning", message)
+        return taken
+
+    # --- commands (loop thread) -----------------------------------------------------------
+    def _acknowledges(self, cmd: schema.Command) -> bool:
+        return concerns(cmd)[0] == self.side
+
+    def _handlers(self) -> dict[type[schema.Command], Callable[[Any], bool]]:
+        handlers = super()._handlers()
+        for cls in (commands.Pause, commands.Resume, commands.Step, commands.Speed):
+            handlers[cls] = self._not_split
+        handlers[commands.Reset] = self._on_node_reset
+        handlers[commands.LoadScenario] = self._on_node_scenario
+        return handlers
+
+    def _not_split(self, cmd: schema.Command) -> bool:
+        if self.side == "slave":
+            return False  # the master answers
+        raise TeleopError(
+            f"{cmd.type} is not available in a split deployment: each node runs at its own "
+            "wall clock (use the single-process server for it)"
+        )
+
+    def _on_node_reset(self, cmd: commands.Reset) -> bool:
+        if self.side == "master":
+            self._new_session()  # the slave follows the new clock
+        return True
+
+    def _on_node_scenario(self, cmd: commands.LoadScenario) -> bool:
+        self._on_scenario(cmd)  # the side's simulation of the new scenario
+        if self.side == "master":
+            self._new_session()
+        elif self._clock_msg is not None:
+            self._join(self._clock_msg)  # the session it runs now (a new one follows)
+        else:
+            self.session_id, self._stepping = None, False
+        return True
+
+    # --- recording --------------------------------------------------------------------------
+    def record(self) -> None:
+        """Keep every row this side steps (own half; the other half is zero), from now."""
+        from teleop_live.recording import Recorder
+
+        self.recorder = Recorder(self.sim.n, {**self.sim.meta(), "side": self.side}, 1 << 14)
+
+    def save_recording(self, path: str) -> None:
+        """Write the rows kept since :meth:`record` (call once the loop has stopped)."""
+        if self.recorder is None:
+            raise TeleopError("nothing recorded: call record() first")
+        rec = self.recorder
+        rec.meta.update(session=self.session_id, completed_steps=self.sim.k)
+        rec.meta["barrier_clamps"] = self.sim.barrier_clamps.tolist()
+        rec.meta["recoveries"] = self.sim.recoveries.tolist()
+        rec.save(path)
+
+    # --- figures --------------------------------------------------------------------------
+    def summary(self) -> dict[str, Any]:
+        out = super().summary()
+        out.update(
+            side=self.side,
+            session=self.session_id,
+            samples_sent=self.samples_sent,
+            skipped_steps=self.skipped_steps,
+            link_changes=dict(self.link_changes),
+            **self.link_figures(),
+        )
+        out["transport_p50"] = self.transport.percentile(50)
+        out["transport_p99"] = self.transport.percentile(99)
+        out["lag_p99"] = percentile(self.lags, 99)
+        return out
