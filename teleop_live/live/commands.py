@@ -83,7 +83,8 @@ def scenario_dirs(args: argparse.Namespace) -> tuple[str, ...]:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``serve``, ``sim``, ``dashboard`` and ``listen``."""
+    """Add ``serve``, ``sim``, ``dashboard`` and ``listen`` (and the split deployment's
+    ``router`` and ``node``, :mod:`teleop_live.live.split`)."""
     p = sub.add_parser(
         "serve",
         help="run the live simulation and the web dashboard",
@@ -101,6 +102,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
+    p.add_argument(
+        "--split",
+        action="store_true",
+        help="the split deployment: a Zenoh router (on --zenoh-listen), the master and the "
+        "slave as two nodes, and the dashboard, as processes",
+    )
     _scenario_dir_arg(p)
     p.set_defaults(func=cmd_serve)
 
@@ -130,6 +137,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--summary-file", help=argparse.SUPPRESS)
     p.add_argument("--nice", type=int, default=0, help=argparse.SUPPRESS)
     p.set_defaults(func=cmd_listen)
+
+    from teleop_live.live import split  # noqa: PLC0415 (the split deployment's commands)
+
+    split.register(sub)
 
 
 # --- the single processes -----------------------------------------------------------------
@@ -241,6 +252,10 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 
 def cmd_serve(args: argparse.Namespace) -> int:
     """Start the sim process, then the dashboard (or listener) process; stop both on a signal."""
+    if args.split:
+        from teleop_live.live.split import serve_split  # noqa: PLC0415
+
+        return serve_split(args)
     if args.duration is not None and args.duration <= 0:
         raise TeleopError(f"--duration must be > 0, got {args.duration}")
     if args.headless and args.duration is None:
