@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import signal
+import socket
 import sys
 import tempfile
 import time
@@ -102,7 +103,7 @@ def cmd_router(args: argparse.Namespace) -> int:
     from teleop_live.live.processes import stop_on_signals, write_json
 
     if args.zenoh_config is None:
-        bus.ensure_free(bus.check_endpoint(args.listen or bus.DEFAULT_ENDPOINT))
+        _ensure_listenable(bus.check_endpoint(args.listen or bus.DEFAULT_ENDPOINT))
     conf = bus.router_config(args.zenoh_config, args.listen)
     endpoints = conf.get_json("listen/endpoints")
     try:
@@ -115,6 +116,21 @@ def cmd_router(args: argparse.Namespace) -> int:
         write_json(args.ready_file, {"ready": True})
         stop.wait(args.duration)
     return 0
+
+
+def _ensure_listenable(endpoint: str) -> None:
+    """Fail clearly if another process listens on ``endpoint``'s port. SO_REUSEADDR as a
+    listener sets it: a router restarted on its port while its old connections linger in
+    TIME_WAIT (the clients of the one before) binds."""
+    host, port = bus.split_endpoint(endpoint)
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError:
+            raise TeleopError(
+                f"zenoh port in use: {endpoint} (another router?); pick another with --listen"
+            ) from None
 
 
 def open_client(conf: zenoh.Config, timeout: float = CONNECT_TIMEOUT) -> zenoh.Session:

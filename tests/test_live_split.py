@@ -1,0 +1,156 @@
+"""The split deployment end to end: a router, a master node and a slave node as processes on
+loopback (teleop_live/live/split.py, node.py), against the single-process loop and through
+the faults of a real link: a slave killed and started again, a router killed and restarted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from split_support import SCENARIO, Procs, Watcher, link_event
+
+from teleop_live.live.merge import merge_recordings
+from teleop_live.metrics import run_metrics
+from teleop_live.recording import read_recording
+from teleop_live.runner import simulate
+from teleop_live.scenario import load_scenario
+
+UNTIL = 3.0
+"""s of simulated time of the equivalence runs (paper_sim converges in 0.3 s)."""
+
+
+@pytest.fixture
+def procs(tmp_path: Path) -> Iterator[Procs]:
+    p = Procs(tmp_path)
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+def verdict(m: dict[str, Any], duration: float) -> str:
+    """'held' if neither side left the envelope and both converged before the end."""
+    sides = (m["master"], m["slave"])
+    held = all(s["outside_samples"] == 0 and s["convergence_time"] < duration for s in sides)
+    return "held" if held else "violated"
+
+
+def close(a: float, b: float, rel: float = 0.05) -> bool:
+    return abs(a - b) <= rel * max(abs(a), abs(b)) or abs(a - b) < 1e-9
+
+
+def test_split_run_matches_the_single_process_run(procs: Procs, tmp_path: Path) -> None:
+    procs.router()
+    for side in ("slave", "master"):
+        procs.node(side, "--until", str(UNTIL), "--out", str(tmp_path / f"{side}.npz"))
+    for side in ("master", "slave"):
+        assert procs.wait_exit(side) == 0, procs.logs()
+    (m, meta), (s, _) = (read_recording(tmp_path / f"{side}.npz") for side in ("master", "slave"))
+    split = merge_recordings(m, s, meta["sim"]["dt"])
+    steps = int(split["t"].size)
+    assert steps >= UNTIL / meta["sim"]["dt"]
+    sc = load_scenario(SCENARIO)
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=steps * sc.sim.dt))
+    simulate(sc, out=tmp_path / "single.npz")
+    single_arrays, single_meta = read_recording(tmp_path / "single.npz")
+    got, want = run_metrics(split, meta), run_metrics(single_arrays, single_meta)
+    for side in ("master", "slave"):
+        for name in ("peak_xi", "convergence_time", "outside_samples"):
+            assert close(got[side][name], want[side][name]), (side, name, got, want)
+    assert verdict(got, UNTIL) == verdict(want, UNTIL) == "held"
+    # The transport was measured and is far below the 600 ms delays: the delivered samples
+    # are those of the single-process loop (so here the two runs agree to the bit).
+    for side in ("master", "slave"):
+        summary = json.loads((tmp_path / f"{side}.json").read_text())
+        assert summary["received"] >= steps - 20 and summary["link"] == "up"
+        assert 0 < summary["transport_p50"] <= summary["transport_p99"] < 0.05
+        assert not any(summary["dropped"].values()), summary["dropped"]
+    n = min(single_arrays["t"].size, steps)
+    for name in ("qm", "qs", "Tm", "Ts"):
+        np.testing.assert_allclose(split[name][:n], single_arrays[name][:n], atol=1e-9)
+
+
+def wait_running(watcher: Watcher, since: float, timeout: float = 60) -> None:
+    def both_up(m: dict[str, Any]) -> bool:
+        return m.get("link") == {"m": "up", "s": "up"} and m["t"] > 0.2
+
+    watcher.wait("state", both_up, timeout, since)
+
+
+def inside(m: dict[str, Any]) -> bool:
+    return m["link"] == {"m": "up", "s": "up"} and max(m["xi_norm_m"], m["xi_norm_s"]) < 1.0
+
+
+def test_a_killed_slave_puts_the_master_in_the_safe_law_and_a_new_one_resyncs(
+    procs: Procs,
+) -> None:
+    procs.router()
+    watcher = Watcher(procs.endpoint)
+    try:
+        start = time.monotonic()
+        procs.node("slave")
+        procs.node("master", "--link-timeout", "0.05")
+        wait_running(watcher, start)
+        killed = time.monotonic()
+        procs.kill("slave")
+        heard, event = watcher.wait("event", link_event("master", "down"), 5, killed)
+        detection = heard - killed
+        print(f"link down heard {detection * 1e3:.1f} ms after SIGKILL: {event['message']}")
+        assert detection < 0.1, event
+        assert event["silent"] < 0.1
+        assert "safe law" in event["message"]
+        # the master keeps stepping alone, in the safe law, and says so in the merged state
+        _, state = watcher.wait("state", lambda m: m["link"]["m"] == "down", 5, heard)
+        t_down = state["t"]
+        watcher.wait("state", lambda m: m["t"] > t_down + 0.5, 5, heard)
+        assert procs.procs["master"].poll() is None
+        again = time.monotonic()
+        procs.node("slave", name="slave2")
+        watcher.wait("event", link_event("master", "up"), 60, again)
+        watcher.wait("event", link_event("slave", "up"), 10, again)
+        # both sides resynchronised: the error is back inside the (restarted) envelope
+        when, state = watcher.wait("state", inside, 10, again)
+        watcher.wait("state", lambda m: m["t"] > state["t"] + 1.0, 5, when)
+        with watcher.lock:
+            later = [m for w, m in watcher.states if w > when]
+        assert later and all(inside(m) for m in later), later[-1]
+        assert procs.procs["master"].poll() is None
+    finally:
+        watcher.close()
+
+
+def test_a_router_killed_and_restarted_leaves_both_nodes_running(procs: Procs) -> None:
+    procs.router()
+    watcher = Watcher(procs.endpoint)
+    try:
+        start = time.monotonic()
+        procs.node("slave")
+        procs.node("master")
+        wait_running(watcher, start)
+        killed = time.monotonic()
+        procs.kill("router")
+        time.sleep(1.0)
+        for side in ("master", "slave"):
+            assert procs.procs[side].poll() is None, procs.logs()
+        procs.router(name="router2")
+        back = time.monotonic()
+        for side in ("master", "slave"):
+            watcher.wait("event", link_event(side, "up"), 20, killed)
+        wait_running(watcher, back, timeout=20)
+        watcher.wait("state", inside, 10, back)
+        for side in ("master", "slave"):
+            assert procs.procs[side].poll() is None, procs.logs()
+    finally:
+        watcher.close()
+    procs.close()
+    for side in ("master", "slave"):
+        summary = json.loads((procs.tmp / f"{side}.json").read_text())
+        assert summary["error"] is None
+        assert summary["link_changes"]["down"] >= 1 and summary["link_changes"]["up"] >= 1
