@@ -126,6 +126,9 @@ class Watcher:
             assert time.monotonic() < deadline, f"no {what} as expected in {timeout} s"
             time.sleep(0.01)
 
+    def command(self, msg: dict[str, Any]) -> None:
+        self.session.put(schema.key(schema.DEFAULT_PREFIX, schema.CMD), schema.encode(msg))
+
     def close(self) -> None:
         self.session.close()
 

@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -16,6 +19,8 @@ import numpy as np
 import pytest
 from split_support import SCENARIO, Procs, Watcher, link_event
 
+from teleop_live.commands import Delay, HumanForce
+from teleop_live.live import bus
 from teleop_live.live.merge import merge_recordings
 from teleop_live.metrics import run_metrics
 from teleop_live.recording import read_recording
@@ -98,6 +103,14 @@ def test_a_killed_slave_puts_the_master_in_the_safe_law_and_a_new_one_resyncs(
         procs.node("slave")
         procs.node("master", "--link-timeout", "0.05")
         wait_running(watcher, start)
+        # commands reach the node they concern, which acknowledges them
+        sent = time.monotonic()
+        for i, cmd in enumerate((Delay(T_m=0.5), HumanForce(fh=(0.5, 0.0)), Delay(T_s=0.55))):
+            watcher.command(cmd.to_json() | {"id": i})
+        for i, node in enumerate(("slave", "master", "master")):
+            applied = watcher.wait("event", lambda m, i=i: m["id"] == i, 5, sent)[1]
+            assert applied["kind"] == "info" and applied["node"] == node, applied
+        watcher.wait("state", lambda m: m["Tm_set"] == 0.5 and m["Ts_set"] == 0.55, 5, sent)
         killed = time.monotonic()
         procs.kill("slave")
         heard, event = watcher.wait("event", link_event("master", "down"), 5, killed)
@@ -124,6 +137,21 @@ def test_a_killed_slave_puts_the_master_in_the_safe_law_and_a_new_one_resyncs(
         assert procs.procs["master"].poll() is None
     finally:
         watcher.close()
+
+
+def test_serve_split_runs_the_router_both_nodes_and_a_subscriber() -> None:
+    endpoint = bus.free_endpoint()
+    out = subprocess.run(
+        [sys.executable, "-m", "teleop_live", "serve", "--split", "--headless", "--duration",
+         "3", "--zenoh-listen", endpoint],
+        check=False, capture_output=True, text=True, timeout=90,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stdout + out.stderr
+    for side in ("master", "slave"):
+        line = re.search(rf"{side}: (\d+) steps, .* \(rtf ([\d.]+)\).* (\d+) received", out.stdout)
+        assert line and int(line[1]) > 2500 and float(line[2]) > 0.95, out.stdout
+    sub = re.search(r"subscriber: (\d+) state messages received \(([\d.]+) Hz\)", out.stdout)
+    assert sub and int(sub[1]) > 150 and 50 <= float(sub[2]) <= 70, out.stdout
 
 
 def test_a_router_killed_and_restarted_leaves_both_nodes_running(procs: Procs) -> None:
