@@ -198,6 +198,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from teleop_live.live.benchlive import main as live_main
 
         return live_main(args)
+    if args.what == "split":
+        from teleop_live.live.benchsplit import main as split_main
+
+        return split_main(args)
     if args.what == "encode":
         from teleop_live.live.benchencode import main as encode_main
 
@@ -212,10 +216,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="performance figures (core step cost, or the live server)")
-    p.add_argument("what", nargs="?", choices=("core", "live", "encode"), default="core")
+    p.add_argument("what", nargs="?", choices=("core", "live", "encode", "split"), default="core")
     p.add_argument("--steps", type=int, default=2000, help="steps per measurement (core)")
     p.add_argument("--repeats", type=int, default=3, help="repeats, best kept (core)")
-    p.add_argument("--duration", type=float, default=60.0, help="seconds of live run (live)")
-    p.add_argument("--scenario", default="sandbox", help="scenario of the live run (live)")
+    p.add_argument("--duration", type=float, default=60.0, help="seconds of live run (live, split)")
+    p.add_argument("--scenario", default="sandbox", help="scenario of the live run (live, split)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_bench)
