@@ -42,16 +42,20 @@ class Procs:
         self.procs[name] = proc
         return proc
 
-    def router(self, name: str = "router") -> subprocess.Popen[bytes]:
+    def router(self, name: str = "router", config: Path | None = None) -> subprocess.Popen[bytes]:
         ready = self.tmp / f"{name}.ready"
         ready.unlink(missing_ok=True)
-        proc = self.start(name, ["router", "--listen", self.endpoint, "--ready-file", str(ready)])
+        how = ["--listen", self.endpoint] if config is None else ["--zenoh-config", str(config)]
+        proc = self.start(name, ["router", *how, "--ready-file", str(ready)])
         self.wait_file(ready, proc)
         return proc
 
-    def node(self, side: str, *extra: str, name: str | None = None) -> subprocess.Popen[bytes]:
+    def node(
+        self, side: str, *extra: str, name: str | None = None, config: Path | None = None
+    ) -> subprocess.Popen[bytes]:
         name = name or side
-        argv = ["node", side, SCENARIO, "--zenoh-config", str(self.client), "--quiet"]
+        conf = self.client if config is None else config
+        argv = ["node", side, SCENARIO, "--zenoh-config", str(conf), "--quiet"]
         argv += ["--summary-file", str(self.tmp / f"{name}.json"), *extra]
         return self.start(name, argv)
 
@@ -90,8 +94,8 @@ class Procs:
 class Watcher:
     """A client of the router keeping the merged states and the events it hears."""
 
-    def __init__(self, endpoint: str) -> None:
-        self.session = zenoh.open(bus.routed_client_config(connect=endpoint))
+    def __init__(self, endpoint: str | None, config: Path | None = None) -> None:
+        self.session = zenoh.open(bus.routed_client_config(config, endpoint))
         self.lock = threading.Lock()
         self.states: list[tuple[float, dict[str, Any]]] = []
         self.events: list[tuple[float, dict[str, Any]]] = []

@@ -4,6 +4,8 @@
   (zenoh-python's ``mode: "router"``; no zenohd needed), on loopback by default;
 - ``teleop-live node master|slave [SCENARIO] [--zenoh-connect EP | --zenoh-config FILE]``:
   one side (:class:`~teleop_live.live.node.NodeServer`), a client of the router;
+- ``teleop-live tls DIR``: certificates and configs for mutual TLS and access control
+  (:mod:`teleop_live.live.tls`);
 - ``teleop-live serve --split``: the router, both nodes and the dashboard (or a counting
   subscriber with ``--headless``) as child processes on this machine.
 
@@ -35,7 +37,7 @@ CONNECT_TIMEOUT = 30.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``router`` and ``node``."""
+    """Add ``router``, ``node`` and ``tls``."""
     p = sub.add_parser(
         "router",
         help="run a Zenoh router for a split deployment (loopback by default)",
@@ -97,6 +99,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help=argparse.SUPPRESS)
     p.set_defaults(func=cmd_node)
 
+    p = sub.add_parser(
+        "tls",
+        help="make certificates and Zenoh configs for a split deployment with mutual TLS",
+        description="A self-signed CA, certificates for the router, master, slave and operator "
+        "identities (openssl), the router's config (mutual TLS, access control by identity) and "
+        "one client config per identity, in DIR.",
+    )
+    p.add_argument("dir", help="directory to write into (made if missing)")
+    p.add_argument(
+        "--listen", default="tls/127.0.0.1:7447", metavar="ENDPOINT",
+        help="the router's endpoint (default tls/127.0.0.1:7447)",
+    )  # fmt: skip
+    p.add_argument(
+        "--connect", metavar="ENDPOINT",
+        help="the endpoint the clients connect to (default: --listen)",
+    )  # fmt: skip
+    p.add_argument(
+        "--host", action="append", default=[], metavar="NAME",
+        help="a host name or address of the router for its certificate (repeatable; default "
+        "localhost and 127.0.0.1)",
+    )  # fmt: skip
+    p.set_defaults(func=cmd_tls)
+
 
 # --- the processes ----------------------------------------------------------------------------
 def cmd_router(args: argparse.Namespace) -> int:
@@ -115,6 +140,15 @@ def cmd_router(args: argparse.Namespace) -> int:
             print(f"teleop-live router: listening on {endpoints}", flush=True)
         write_json(args.ready_file, {"ready": True})
         stop.wait(args.duration)
+    return 0
+
+
+def cmd_tls(args: argparse.Namespace) -> int:
+    from teleop_live.live.tls import make_deployment
+
+    hosts = tuple(args.host) or ("localhost", "127.0.0.1")
+    for path in make_deployment(Path(args.dir), args.listen, args.connect, hosts):
+        print(path)
     return 0
 
 
