@@ -17,9 +17,12 @@ from typing import Any
 
 import numpy as np
 import pytest
+import zenoh
 from split_support import SCENARIO, Procs, Watcher, link_event
+from test_dashboard_support import free_port
 
 from teleop_live.commands import Delay, HumanForce
+from teleop_live.dashboard import Dashboard, load_config
 from teleop_live.live import bus
 from teleop_live.live.merge import merge_recordings
 from teleop_live.metrics import run_metrics
@@ -77,6 +80,10 @@ def test_split_run_matches_the_single_process_run(procs: Procs, tmp_path: Path) 
         assert summary["received"] >= steps - 20 and summary["link"] == "up"
         assert 0 < summary["transport_p50"] <= summary["transport_p99"] < 0.05
         assert not any(summary["dropped"].values()), summary["dropped"]
+    # one host, one monotonic clock: the offset the slave estimates from round trips is ~0
+    slave = json.loads((tmp_path / "slave.json").read_text())
+    assert slave["rtt"] is not None and 0 < slave["rtt"] < 0.05
+    assert abs(slave["clock_offset"]) <= max(slave["rtt"], 1e-3)
     n = min(single_arrays["t"].size, steps)
     for name in ("qm", "qs", "Tm", "Ts"):
         np.testing.assert_allclose(split[name][:n], single_arrays[name][:n], atol=1e-9)
@@ -182,3 +189,31 @@ def test_a_router_killed_and_restarted_leaves_both_nodes_running(procs: Procs) -
         summary = json.loads((procs.tmp / f"{side}.json").read_text())
         assert summary["error"] is None
         assert summary["link_changes"]["down"] >= 1 and summary["link_changes"]["up"] >= 1
+
+
+def test_the_dashboard_unchanged_follows_both_arms_of_a_split_deployment(procs: Procs) -> None:
+    procs.router()
+    session = zenoh.open(bus.routed_client_config(connect=procs.endpoint))
+    watcher = Watcher(procs.endpoint)
+    dash = None
+    try:
+        start = time.monotonic()
+        procs.node("slave")
+        procs.node("master")
+        dash = Dashboard(session, "teleop", port=free_port(), config=load_config())
+        assert dash.ready.wait(60), "the dashboard never received the info"
+        wait_running(watcher, start)
+        deadline = time.monotonic() + 10
+        while not dash.connected:
+            assert time.monotonic() < deadline, "the dashboard never showed connected"
+            time.sleep(0.05)
+        # the merged state carries both arms, each from its own node: the slave's moves
+        _, first = watcher.wait("state", lambda m: m["t"] > 0.3, 10, start)
+        _, later = watcher.wait("state", lambda m: m["t"] > first["t"] + 0.5, 10, start)
+        assert later["qs"] != first["qs"] and later["qm"] != first["qm"]
+        assert later["link"] == {"m": "up", "s": "up"}
+    finally:
+        if dash is not None:
+            dash.close()
+        watcher.close()
+        session.close()
