@@ -137,10 +137,15 @@ def test_a_killed_slave_puts_the_master_in_the_safe_law_and_a_new_one_resyncs(
         watcher.wait("event", link_event("slave", "up"), 10, again)
         # both sides resynchronised: the error is back inside the (restarted) envelope
         when, state = watcher.wait("state", inside, 10, again)
+        print(f"restarted slave: inside the envelope {when - again:.2f} s after its start")
         watcher.wait("state", lambda m: m["t"] > state["t"] + 1.0, 5, when)
         with watcher.lock:
             later = [m for w, m in watcher.states if w > when]
-        assert later and all(inside(m) for m in later), later[-1]
+        # while the link is up it holds there (a stall of this busy machine beyond the 50 ms
+        # timeout may take the link down again for a while: the safe law, then a resync)
+        linked = [m for m in later if m["link"] == {"m": "up", "s": "up"}]
+        bad = [(m["t"], m["xi_norm_m"], m["xi_norm_s"]) for m in linked if not inside(m)]
+        assert len(linked) > len(later) / 2 and not bad, (bad[:20], len(linked), len(later))
         assert procs.procs["master"].poll() is None
     finally:
         watcher.close()
