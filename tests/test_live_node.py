@@ -5,6 +5,8 @@ command concerns; the merged view (merge.py) and the transport histogram.
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -170,3 +172,16 @@ def test_the_transport_histogram_gives_bin_edges_in_bounded_memory() -> None:
     assert h.counts.size == 101 and h.total == 5
     assert h.percentile(50) == pytest.approx(2e-4)
     assert h.percentile(99) == pytest.approx(0.0101)
+
+
+def test_the_live_commands_parser_does_not_import_the_simulation() -> None:
+    # the dashboard process builds this parser: it must not import the simulation (nor
+    # pinocchio, numba) for the split deployment's commands
+    code = (
+        "import argparse, sys\n"
+        "from teleop_live.live.commands import register\n"
+        "register(argparse.ArgumentParser().add_subparsers())\n"
+        "print(sorted(m for m in ('teleop_live.sim', 'pinocchio', 'numba') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

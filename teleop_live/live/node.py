@@ -48,7 +48,6 @@ import time
 import uuid
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import msgspec
@@ -61,6 +60,7 @@ from teleop_live.live.config import ServerConfig
 from teleop_live.live.merge import merge as merge_states
 from teleop_live.live.merge import own_fields
 from teleop_live.live.messages import build_state
+from teleop_live.live.nodeconfig import CLOCKS, NodeConfig
 from teleop_live.live.server import SimServer, _Pending, percentile
 from teleop_live.scenario import Scenario
 from teleop_live.sim import SIDES, Simulation
@@ -72,10 +72,7 @@ CLOCK = "node/clock"
 PING = "node/master/ping"
 HELLO = "node/slave/hello"
 NODE_STATE = "node/{side}/state"
-CLOCKS: dict[str, Callable[[], float]] = {"monotonic": time.monotonic, "realtime": time.time}
 
-START_DELAY = 0.3
-"""s between the master choosing an epoch and the session's first step."""
 CLOCK_EVERY = 1.0
 """s between two announcements of the clock."""
 HELLO_EVERY = 0.25
@@ -95,32 +92,6 @@ HISTOGRAM_BIN = 1e-5
 """s: the transport-delay histogram's bin (1 s range: bounded memory for any run length)."""
 DROP_REASONS = ("duplicate", "out_of_order", "stale", "early", "malformed", "other_session")
 LINK_STATES = ("up", "down", "waiting")
-
-
-@dataclass(frozen=True)
-class NodeConfig:
-    """What makes a node one side of a split deployment."""
-
-    side: str = "master"
-    """"master" or "slave": the arm this node runs."""
-    link_timeout: float = 0.05
-    """s without a sample from the other node after which the link is down (safe law)."""
-    wait_for_slave: float = 30.0
-    """s the master waits for the slave's hello before it starts the session alone."""
-    clock: str = "monotonic"
-    """The clock of the grid: "monotonic" (one host) or "realtime" (synchronised hosts)."""
-    start_delay: float = START_DELAY
-    """s between choosing an epoch and the first step."""
-
-    def __post_init__(self) -> None:
-        if self.side not in SIDES:
-            raise ConfigError(f"node.side must be master or slave, got '{self.side}'")
-        if self.clock not in CLOCKS:
-            raise ConfigError(f"node.clock must be monotonic or realtime, got '{self.clock}'")
-        for name in ("link_timeout", "wait_for_slave", "start_delay"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"node.{name} must be a finite number > 0, got {value!r}")
 
 
 def concerns(cmd: schema.Command) -> tuple[str, ...]:

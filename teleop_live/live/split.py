@@ -30,7 +30,7 @@ from teleop_live import schema
 from teleop_live.errors import TeleopError
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
-from teleop_live.live.node import CLOCKS, NodeConfig
+from teleop_live.live.nodeconfig import CLOCKS, NodeConfig
 
 CONNECT_TIMEOUT = 30.0
 """s a node keeps trying to reach its router at start."""
@@ -348,8 +348,11 @@ def serve_split(args: argparse.Namespace) -> int:
                 signal.signal(s, h)
         summaries = {side: _read_json(files[side]) for side in ("master", "slave")}
         sub = _read_json(files["sub"])
+    bad = {name: code for name, code in codes.items() if code not in (0, -signal.SIGINT, 130)}
+    for name, code in bad.items():
+        print(f"teleop-live: the {name} process exited with status {code}", file=sys.stderr)
     if not args.headless:
-        return 0 if all(code in (0, -signal.SIGINT, 130) for code in codes.values()) else 1
+        return 1 if bad else 0
     return _headless_report(summaries, sub)
 
 
