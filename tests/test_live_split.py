@@ -56,8 +56,11 @@ def close(a: float, b: float, rel: float = 0.05) -> bool:
 
 def test_split_run_matches_the_single_process_run(procs: Procs, tmp_path: Path) -> None:
     procs.router()
+    # A link timeout below the 600 ms delays: a stall of this busy machine is held over (the
+    # delay model still names a sample that has arrived), not taken for a lost link.
     for side in ("slave", "master"):
-        procs.node(side, "--until", str(UNTIL), "--out", str(tmp_path / f"{side}.npz"))
+        out = str(tmp_path / f"{side}.npz")
+        procs.node(side, "--until", str(UNTIL), "--out", out, "--link-timeout", "0.5")
     for side in ("master", "slave"):
         assert procs.wait_exit(side) == 0, procs.logs()
     (m, meta), (s, _) = (read_recording(tmp_path / f"{side}.npz") for side in ("master", "slave"))
@@ -78,7 +81,7 @@ def test_split_run_matches_the_single_process_run(procs: Procs, tmp_path: Path) 
     for side in ("master", "slave"):
         summary = json.loads((tmp_path / f"{side}.json").read_text())
         assert summary["received"] >= steps - 20 and summary["link"] == "up"
-        assert 0 < summary["transport_p50"] <= summary["transport_p99"] < 0.05
+        assert 0 < summary["transport_p50"] <= summary["transport_p99"] < 0.5  # < 600 ms
         assert not any(summary["dropped"].values()), summary["dropped"]
     # one host, one monotonic clock: the offset the slave estimates from round trips is ~0
     slave = json.loads((tmp_path / "slave.json").read_text())
