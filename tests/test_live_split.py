@@ -150,7 +150,8 @@ def test_a_killed_slave_puts_the_master_in_the_safe_law_and_a_new_one_resyncs(
         # timeout may take the link down again for a while: the safe law, then a resync)
         linked = [m for m in later if m["link"] == {"m": "up", "s": "up"}]
         bad = [(m["t"], m["xi_norm_m"], m["xi_norm_s"]) for m in linked if not inside(m)]
-        assert len(linked) > len(later) / 2 and not bad, (bad[:20], len(linked), len(later))
+        assert not bad, bad[:20]
+        watcher.wait("state", inside, 10, time.monotonic())  # and the link is up again
         assert procs.procs["master"].poll() is None
     finally:
         watcher.close()
