@@ -70,7 +70,7 @@ STATE_SCALARS = (
     "speed",  # commanded speed factor
 )  # fmt: skip
 
-EVENT_KINDS = ("error", "violation", "recovery", "warning", "info", "recording")
+EVENT_KINDS = ("error", "violation", "recovery", "warning", "info", "recording", "link")
 
 #: ``[controller] recovery`` methods (teleop_live/recovery.py METHODS, kept equal by a test).
 RECOVERY_METHODS = ("none", "reseed")
