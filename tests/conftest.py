@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 
 import pytest
@@ -27,3 +28,8 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     from teleop_live.sim import Simulation
 
     Simulation(load_scenario("paper_sim")).prepare()
+    # A shell without job control starts background commands with SIGINT ignored, and the
+    # ignoring is inherited through exec: the Ctrl-C tests' children would never see their
+    # SIGINT. Handled here, it is back to the default in every child.
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -73,8 +73,13 @@ def split_endpoint(endpoint: str) -> tuple[str, int]:
     return host.strip("[]"), int(port)
 
 
-def ensure_free(endpoint: str) -> None:
-    """Fail clearly if the TCP port of ``endpoint`` is already taken on its host."""
+def ensure_free(
+    endpoint: str,
+    who: str = "another teleop-live sim?",
+    fix: str = "pick another with --zenoh-listen tcp/127.0.0.1:PORT",
+) -> None:
+    """Fail clearly if the TCP port of ``endpoint`` is already taken on its host (the
+    message names ``who`` may hold it and how to ``fix`` it)."""
     host, port = split_endpoint(endpoint)
     with socket.socket() as s:
         # As Zenoh's own listener does: a port whose last connections linger in TIME_WAIT
@@ -84,10 +89,7 @@ def ensure_free(endpoint: str) -> None:
         try:
             s.bind((host, port))
         except OSError:
-            raise TeleopError(
-                f"zenoh port in use: {endpoint} (another teleop-live sim?); "
-                "pick another with --zenoh-listen tcp/127.0.0.1:PORT"
-            ) from None
+            raise TeleopError(f"zenoh port in use: {endpoint} ({who}); {fix}") from None
 
 
 def sim_config(path: str | Path | None = None, listen: str | None = None) -> zenoh.Config:

@@ -262,6 +262,28 @@ def _read_json(path: Path) -> dict[str, Any] | None:
         return None
 
 
+def supervise(
+    children: list[Child], other: Child, args: argparse.Namespace, stopping: dict[str, bool]
+) -> None:
+    """Wait until a signal, the end of ``--duration`` (with a dashboard), the end of the
+    headless subscriber ``other``, or any child exiting (said on stderr)."""
+    deadline = None if args.duration is None else time.monotonic() + args.duration
+    while not stopping["flag"]:
+        if args.headless and not other.alive():
+            return
+        if not args.headless and deadline is not None and time.monotonic() > deadline:
+            return
+        dead = [c for c in children if not c.alive()]
+        if dead:
+            print(
+                f"teleop-live: the {dead[0].name} process exited "
+                f"(status {dead[0].proc.returncode}); stopping",
+                file=sys.stderr,
+            )
+            return
+        time.sleep(0.05)
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     """Start the sim process, then the dashboard (or listener) process; stop both on a signal."""
     if args.split:
@@ -351,21 +373,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
                     flush=True,
                 )
             children.append(other)
-            deadline = None if args.duration is None else time.monotonic() + args.duration
-            while not stopping["flag"]:
-                if args.headless and not other.alive():
-                    break
-                if not args.headless and deadline is not None and time.monotonic() > deadline:
-                    break
-                dead = [c for c in children if not c.alive()]
-                if dead:
-                    print(
-                        f"teleop-live: the {dead[0].name} process exited "
-                        f"(status {dead[0].proc.returncode}); stopping",
-                        file=sys.stderr,
-                    )
-                    break
-                time.sleep(0.05)
+            supervise(children, other, args, stopping)
         finally:
             codes = {c.name: c.stop() for c in reversed(children)}
             for s, h in old.items():

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import signal
-import socket
 import sys
 import tempfile
 import time
@@ -153,18 +152,9 @@ def cmd_tls(args: argparse.Namespace) -> int:
 
 
 def _ensure_listenable(endpoint: str) -> None:
-    """Fail clearly if another process listens on ``endpoint``'s port. SO_REUSEADDR as a
-    listener sets it: a router restarted on its port while its old connections linger in
-    TIME_WAIT (the clients of the one before) binds."""
-    host, port = bus.split_endpoint(endpoint)
-    with socket.socket() as s:
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            s.bind((host, port))
-        except OSError:
-            raise TeleopError(
-                f"zenoh port in use: {endpoint} (another router?); pick another with --listen"
-            ) from None
+    """Fail clearly if another process listens on ``endpoint``'s port (one in TIME_WAIT, a
+    router restarted while its old clients' connections linger, is free: SO_REUSEADDR)."""
+    bus.ensure_free(endpoint, "another router?", "pick another with --listen")
 
 
 def open_client(conf: zenoh.Config, timeout: float = CONNECT_TIMEOUT) -> zenoh.Session:
@@ -265,6 +255,7 @@ def serve_split(args: argparse.Namespace) -> int:
         _wait_ready,
         default_scenario,
         scenario_dirs,
+        supervise,
     )
 
     if args.duration is not None and args.duration <= 0:
@@ -327,21 +318,7 @@ def serve_split(args: argparse.Namespace) -> int:
                     flush=True,
                 )
             children.append(other)
-            deadline = None if args.duration is None else time.monotonic() + args.duration
-            while not stopping["flag"]:
-                if args.headless and not other.alive():
-                    break
-                if not args.headless and deadline is not None and time.monotonic() > deadline:
-                    break
-                dead = [c for c in children if not c.alive()]
-                if dead:
-                    print(
-                        f"teleop-live: the {dead[0].name} process exited "
-                        f"(status {dead[0].proc.returncode}); stopping",
-                        file=sys.stderr,
-                    )
-                    break
-                time.sleep(0.05)
+            supervise(children, other, args, stopping)
         finally:
             codes = {c.name: c.stop() for c in reversed(children)}
             for s, h in old.items():
