@@ -6,6 +6,7 @@ the faults of a real link: a slave killed and started again, a router killed and
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import re
 import subprocess
@@ -222,6 +223,20 @@ def test_the_dashboard_unchanged_follows_both_arms_of_a_split_deployment(procs: 
         _, first = watcher.wait("state", lambda m: m["t"] > 0.3, 10, start)
         _, later = watcher.wait("state", lambda m: m["t"] > first["t"] + 0.5, 10, start)
         assert later["qs"] != first["qs"] and later["qm"] != first["qm"]
+        # The record button: one recording, at the master, fetched by a query as the
+        # dashboard's download does; the master's rows, 1 ms apart.
+        since = time.monotonic()
+        watcher.command({"type": "record", "active": True})
+        watcher.wait("event", lambda m: m.get("state") == "started", 10, since)
+        time.sleep(1.0)
+        watcher.command({"type": "record", "active": False})
+        _, saved = watcher.wait("event", lambda m: m.get("state") == "saved", 10, since)
+        replies = list(session.get(f"teleop/recording?name={saved['name']}", timeout=10))
+        assert len(replies) == 1 and replies[0].ok is not None, "one node answers, the master"
+        with np.load(io.BytesIO(replies[0].ok.payload.to_bytes())) as data:
+            t = data["t"]
+        assert t.size == saved["samples"] and t.size > 500
+        assert np.allclose(np.diff(t), 1e-3)
     finally:
         if dash is not None:
             dash.close()

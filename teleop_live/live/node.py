@@ -619,7 +619,13 @@ class NodeServer(SimServer):
             handlers[cls] = self._not_split
         handlers[commands.Reset] = self._on_node_reset
         handlers[commands.LoadScenario] = self._on_node_scenario
+        if self.side == "slave":  # one session recording, the master's (it answers queries)
+            handlers[commands.Record] = self._not_here
         return handlers
+
+    def _not_here(self, cmd: schema.Command) -> bool:
+        """A command the other node carries out (and acknowledges): nothing changes here."""
+        return False
 
     def _not_split(self, cmd: schema.Command) -> bool:
         if self.side == "slave":

@@ -37,6 +37,8 @@ CONNECT_TIMEOUT = 30.0
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``router``, ``node`` and ``tls``."""
+    from teleop_live.live.commands import _record_dir_arg, _scenario_dir_arg  # noqa: PLC0415
+
     p = sub.add_parser(
         "router",
         help="run a Zenoh router for a split deployment (loopback by default)",
@@ -85,10 +87,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the clock grid: monotonic (one host, default) or realtime (synchronised hosts)",
     )  # fmt: skip
     p.add_argument("--out", metavar="FILE.npz", help="record this side's samples (.npz, .csv)")
-    p.add_argument(
-        "--scenario-dir", action="append", default=[], metavar="DIR",
-        help="a directory whose .toml files a 'scenario' command may load (repeatable)",
-    )  # fmt: skip
+    _scenario_dir_arg(p)
+    _record_dir_arg(p)
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p.add_argument(
         "--until", type=float, metavar="S", help="stop once the session's simulated time is S"
@@ -179,8 +179,9 @@ def cmd_node(args: argparse.Namespace) -> int:
         raise TeleopError(f"--out must end in .npz or .csv, got '{args.out}'")
     conf = bus.routed_client_config(args.zenoh_config, args.zenoh_connect)
     config = ServerConfig(
-        prefix=args.prefix, publish_hz=args.rate_hz, scenario_dirs=scenario_dirs(args)
-    )
+        prefix=args.prefix, publish_hz=args.rate_hz, scenario_dirs=scenario_dirs(args),
+        record_dir=args.record_dir,
+    )  # fmt: skip
     node_config = NodeConfig(
         side=args.side, link_timeout=args.link_timeout, wait_for_slave=args.wait_for_slave,
         clock=args.clock,
@@ -297,6 +298,8 @@ def serve_split(args: argparse.Namespace) -> int:
                     "node", side, scenario, *client, *common, "--rate-hz", str(args.rate_hz),
                     "--ready-file", str(ready[side]), "--summary-file", str(files[side]), *dirs,
                 ]  # fmt: skip
+                if side == "master" and args.record_dir is not None:  # it records (`record`)
+                    argv += ["--record-dir", str(Path(args.record_dir).expanduser().resolve())]
                 children.append(Child(side, [*argv, "--quiet"] if args.headless else argv))
             for child in children[1:]:
                 _wait_ready(child, ready[child.name], stopping)
