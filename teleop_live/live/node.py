@@ -554,6 +554,7 @@ class NodeServer(SimServer):
         try:
             while not self._stop.is_set():
                 self._drain()
+                self._info_if_stale()
                 now = time.monotonic()
                 if now - last > STALL:
                     self._woke = now  # this node was not running: the link is not to blame

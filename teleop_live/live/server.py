@@ -119,6 +119,8 @@ class SimServer:
         )
         """The session's recordings (``record`` commands; ``<prefix>/recording`` queries)."""
         self._info_stale = threading.Event()  # set off the loop: the loop republishes info
+        self._after_info: queue.SimpleQueue[tuple[str, str, dict[str, Any]]] = queue.SimpleQueue()
+        """Events to publish once the info is republished (a saved recording's)."""
 
     def _make_simulation(self, scenario: Scenario) -> Simulation:
         """The simulation this server runs (a node of a split deployment runs one side)."""
@@ -181,6 +183,8 @@ class SimServer:
         if self._thread is not None:
             self._thread.join(timeout)
         self.recorder.close()  # a recording in progress is saved (then its directory goes)
+        if self._info_stale.is_set() and self._pubs:  # the loop has gone: say it here
+            self._info_if_stale()
         for decl in [*self._decls, *self._pubs.values()]:
             try:
                 decl.undeclare()
@@ -266,9 +270,7 @@ class SimServer:
             while not self._stop.is_set():
                 woke = time.monotonic()
                 self._drain()
-                if self._info_stale.is_set():  # a recording was saved meanwhile
-                    self._info_stale.clear()
-                    self._publish_info()
+                self._info_if_stale()
                 now = time.monotonic()
                 if not self.paused:
                     self._active_wall += now - last
@@ -531,20 +533,33 @@ class SimServer:
         self._info_stale.set()
 
     def _on_recording_saved(self, saved: RecordingFile | BaseException, why: str) -> None:
-        """A recording's file is complete (a writer thread): say so; the loop republishes
-        the info with it."""
+        """A recording's file is complete (a writer thread): the loop republishes the info
+        with it, then says so, so that a client hearing "saved" finds the file in the info."""
         if isinstance(saved, BaseException):
-            self.event("error", f"recording failed: {type(saved).__name__}: {saved}")
+            self._after_info.put(
+                ("error", f"recording failed: {type(saved).__name__}: {saved}", {})
+            )
         else:
             mb = saved.bytes / 1e6
-            self.event(
+            self._after_info.put((
                 "recording",
                 f"recording saved: {saved.name}, {saved.samples} samples, {mb:.2f} MB"
                 + (f" ({why})" if why else ""),
-                state="saved", **saved.to_json(),
-            )  # fmt: skip
+                {"state": "saved", **saved.to_json()},
+            ))  # fmt: skip
         self._info_stale.set()
         self._wake.set()
+
+    def _info_if_stale(self) -> None:
+        """Loop thread: republish the info if a recording changed it off the loop, then the
+        events that wait for it."""
+        if not self._info_stale.is_set():
+            return
+        self._info_stale.clear()
+        self._publish_info()
+        while not self._after_info.empty():
+            kind, message, extra = self._after_info.get_nowait()
+            self.event(kind, message, **extra)
 
     def _on_publish(self, cmd: commands.Publish) -> bool:
         self.every_sample = cmd.every_sample
