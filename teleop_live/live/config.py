@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from teleop_live import schema
 from teleop_live.errors import ConfigError
+from teleop_live.live.guard import COMMAND_BURST, COMMAND_RATE, MAX_COMMAND_BYTES
 
 
 def _check(ok: bool, name: str, message: str) -> None:
@@ -52,6 +53,14 @@ class ServerConfig:
     """Longest recording, simulated s: a recording that reaches it stops and is saved (an
     ``.npz`` is held in memory until then: 300 s of a 2-DOF arm at 1 kHz is 120 MB)."""
 
+    command_max_bytes: int = MAX_COMMAND_BYTES
+    """Largest command payload read, bytes; a larger one is refused unparsed."""
+    command_rate: float = COMMAND_RATE
+    """Command budget, commands per second: those over it are dropped unread and counted
+    (a ``warning`` event a second says how many)."""
+    command_burst: int = COMMAND_BURST
+    """Commands the budget accepts at once after a quiet spell."""
+
     def __post_init__(self) -> None:
         _check(bool(self.prefix) and "*" not in self.prefix, "prefix", "must be a plain key")
         for name in (
@@ -71,3 +80,16 @@ class ServerConfig:
             f"must be in [0, deadline_tolerance) s, got {self.wake_period}",
         )
         _check(self.latency_window >= 1, "latency_window", "must be >= 1")
+        _check(
+            isinstance(self.command_max_bytes, int) and 256 <= self.command_max_bytes <= 1 << 24,
+            "command_max_bytes", f"must be an integer in [256, 16777216], got "
+            f"{self.command_max_bytes!r}",
+        )  # fmt: skip
+        _check(
+            isinstance(self.command_rate, (int, float)) and 1.0 <= self.command_rate <= 1e5,
+            "command_rate", f"must be in [1, 100000] commands/s, got {self.command_rate!r}",
+        )  # fmt: skip
+        _check(
+            isinstance(self.command_burst, int) and 1 <= self.command_burst <= 100_000,
+            "command_burst", f"must be an integer in [1, 100000], got {self.command_burst!r}",
+        )  # fmt: skip

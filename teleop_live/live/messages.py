@@ -122,6 +122,10 @@ class LoopStatus:
     """Whether the loop is paused."""
     deadline_misses: int = 0
     """Wakeups that found the loop behind by more than the tolerance, so far."""
+    commands_refused: int = 0
+    """Commands answered with an error so far (bad on arrival or not applicable)."""
+    commands_dropped: int = 0
+    """Commands dropped unread over the command budget so far."""
 
 
 def build_state(sim: Simulation, status: LoopStatus) -> dict[str, Any]:
@@ -153,6 +157,10 @@ def build_state(sim: Simulation, status: LoopStatus) -> dict[str, Any]:
         "paused": bool(status.paused),
         "controller": sim.controller.name,
         "deadline_misses": int(status.deadline_misses),
+        "commands": {
+            "refused": int(status.commands_refused),
+            "dropped": int(status.commands_dropped),
+        },
         "violations": {"m": int(sim.violation_samples[0]), "s": int(sim.violation_samples[1])},
         "barrier_clamps": {"m": int(clamps[0]), "s": int(clamps[1])},
         "recoveries": {"m": int(sim.recoveries[0]), "s": int(sim.recoveries[1])},

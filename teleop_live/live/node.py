@@ -61,7 +61,7 @@ from teleop_live.live.merge import merge as merge_states
 from teleop_live.live.merge import own_fields
 from teleop_live.live.messages import build_state
 from teleop_live.live.nodeconfig import CLOCKS, NodeConfig
-from teleop_live.live.server import SimServer, _Pending, percentile
+from teleop_live.live.server import SimServer, percentile
 from teleop_live.scenario import Scenario
 from teleop_live.sim import SIDES, Simulation
 
@@ -226,7 +226,7 @@ class NodeServer(SimServer):
         )  # fmt: skip
         self._pubs["node_state"] = s.declare_publisher(key(NODE_STATE.format(side=self.side)))
         self._decls = [
-            s.declare_subscriber(key(schema.CMD), self._on_command),
+            self._declare_commands(),
             s.declare_subscriber(key(CHANNEL_IN[self.side]), self._on_sample),
         ]
         if self.side == "master":
@@ -273,15 +273,8 @@ class NodeServer(SimServer):
             return
         self._rx.append((arrived, mono, msg))
 
-    def _on_command(self, sample: zenoh.Sample) -> None:
-        if self.side == "master":
-            super()._on_command(sample)
-            return
-        try:  # the slave takes what parses and leaves the answers about bad ones to the master
-            command = schema.parse_command(sample.payload.to_bytes(), self._n)
-        except schema.CommandError:
-            return
-        self._queue.put(_Pending(command, time.monotonic()))
+    def _answers_refusals(self) -> bool:
+        return self.side == "master"
 
     def _on_hello(self, sample: zenoh.Sample) -> None:
         try:

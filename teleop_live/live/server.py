@@ -32,6 +32,7 @@ from teleop_live import commands, schema
 from teleop_live.errors import TeleopError
 from teleop_live.live.access import allowed_path, preset_path
 from teleop_live.live.config import ServerConfig
+from teleop_live.live.guard import ID_MARKER, CommandGuard, Refusal
 from teleop_live.live.messages import LoopStatus, build_info, build_state
 from teleop_live.live.pacer import Pacer
 from teleop_live.live.session_recording import RecordingFile, SessionRecorder
@@ -77,6 +78,15 @@ class SimServer:
         self.session = session
         self._owns_session = owns_session
         self._n = self.sim.n  # read by the command callback (an int: atomic)
+        self.guard = CommandGuard(
+            self._n,
+            max_bytes=self.config.command_max_bytes,
+            rate=self.config.command_rate,
+            burst=self.config.command_burst,
+            name=type(self).__name__,
+        )
+        """Budget, size and grammar of the commands from the bus (:mod:`.guard`)."""
+        self._drops_reported_at = 0.0
         self._queue: queue.Queue[_Pending] = queue.Queue()
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -164,7 +174,7 @@ class SimServer:
         for name in (schema.STATE, schema.INFO, schema.EVENT):
             self._pubs[name] = self.session.declare_publisher(self.key(name))
         self._decls = [
-            self.session.declare_subscriber(self.key(schema.CMD), self._on_command),
+            self._declare_commands(),
             self.session.declare_queryable(self.key(schema.INFO), self._on_query),
             self.session.declare_queryable(self.key(schema.RECORDING), self._on_recording_query),
         ]
@@ -199,18 +209,47 @@ class SimServer:
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
+    def _declare_commands(self) -> Any:
+        """The command subscriber (:meth:`_on_command`, on Zenoh's thread)."""
+        return self.session.declare_subscriber(self.key(schema.CMD), self._on_command)
+
     # --- Zenoh callbacks (Zenoh's threads: never touch self.sim) ----------------------------
-    def _on_command(self, sample: zenoh.Sample) -> None:
-        received = time.monotonic()
-        payload = sample.payload.to_bytes()
+    def _on_command(self, sample: Any) -> None:
+        """Over the budget: count and return, a few bytecodes (a flood costs the loop nothing
+        more). Within it: read the command here and queue it for the loop.
+
+        Measured under a flood of ~120,000 bad commands a second from one local client
+        (``teleop-live bench flood``): reading the admitted ones here gave the loop a lag p99
+        of 4.3-4.4 ms, reading them in the loop thread (0.5 ms a wakeup at most) 5.2-5.6 ms;
+        3.6 ms quiet. Here it is."""
+        if self.guard.admit():
+            received = time.monotonic()
+            command = self._take_command(sample)
+            if command is not None:
+                self._queue.put(_Pending(command, received))
+                self._wake.set()
+
+    def _take_command(self, sample: Any) -> schema.Command | None:
+        """Read an admitted sample: the command, or None if it was refused (then answered
+        here with an ``error`` event). Never raises: nothing a peer sends becomes a
+        traceback."""
+        guard = self.guard
         try:
-            command = schema.parse_command(payload, self._n)
-        except schema.CommandError as exc:
+            data, size = _payload(sample, guard.max_bytes)
+            result = guard.parse(data, size)
+        except Exception as exc:  # a bug of ours, not the peer's: counted, answered, logged
+            result = guard.internal_error(exc)
+        if isinstance(result, Refusal):
             self.commands_rejected += 1
-            self.event("error", f"bad command: {exc}", _command_id(payload))
-            return
-        self._queue.put(_Pending(command, received))
-        self._wake.set()
+            if self._answers_refusals():
+                self.event("error", result.message, result.id)
+            return None
+        return result
+
+    def _answers_refusals(self) -> bool:
+        """Whether this server answers a refused command (in a split deployment the master
+        does, for both nodes)."""
+        return True
 
     def _on_query(self, query: zenoh.Query) -> None:
         query.reply(self.key(schema.INFO), self._info_payload)
@@ -228,9 +267,18 @@ class SimServer:
 
     # --- publishing -----------------------------------------------------------------------
     def event(self, kind: str, message: str, command_id: Any = None, **extra: Any) -> None:
-        """Publish an event (any thread)."""
+        """Publish an event (any thread). Never fails to encode: an ``id`` or field that
+        cannot be sent as JSON is replaced by a marker, and the message says so."""
         msg = {"type": schema.EVENT, "kind": kind, "message": message, "id": command_id, **extra}
-        self._put(schema.EVENT, schema.encode(msg))
+        try:
+            payload = schema.encode(msg)
+        except (TypeError, ValueError, OverflowError, UnicodeEncodeError):
+            safe = {k: v if isinstance(v, (str, int, bool)) or v is None else repr(v)[:200]
+                    for k, v in extra.items()}  # fmt: skip
+            msg = {"type": schema.EVENT, "kind": kind, "message": f"{message} (its id or a "
+                   "field could not be encoded)", "id": ID_MARKER, **safe}  # fmt: skip
+            payload = schema.encode(msg)
+        self._put(schema.EVENT, payload)
 
     def _put(self, name: str, payload: bytes) -> None:
         with self._pub_lock:
@@ -259,6 +307,7 @@ class SimServer:
         return LoopStatus(
             seq=self.seq, rtf=rtf, lag=self._last_lag, speed=self.pacer.speed,
             paused=self.paused, deadline_misses=self.deadline_misses,
+            commands_refused=self.commands_rejected, commands_dropped=self.guard.dropped,
         )  # fmt: skip
 
     # --- the loop (its own thread) --------------------------------------------------------
@@ -270,6 +319,7 @@ class SimServer:
             while not self._stop.is_set():
                 woke = time.monotonic()
                 self._drain()
+                self._report_drops(woke)
                 self._info_if_stale()
                 now = time.monotonic()
                 if not self.paused:
@@ -284,7 +334,7 @@ class SimServer:
                     next_pub = max(next_pub + period, now + 0.2 * period)
                 if self.paused:
                     if self._pending_steps == 0:
-                        self._wake.wait(max(0.0, next_pub - time.monotonic()))
+                        self._wake.wait(min(max(0.0, next_pub - time.monotonic()), 0.005))
                         self._wake.clear()
                 else:
                     due = max(self.pacer.next_deadline(), woke + self.config.wake_period)
@@ -292,6 +342,21 @@ class SimServer:
         except Exception as exc:  # keep the message: the CLI reports it
             self.error = f"{type(exc).__name__}: {exc}"
             self.event("error", f"simulation loop stopped: {self.error}")
+
+    def _report_drops(self, now: float) -> None:
+        """Once a second at most: a ``warning`` event counting the commands dropped over the
+        budget since the last one (loop thread)."""
+        if now - self._drops_reported_at < 1.0:
+            return
+        self._drops_reported_at = now
+        dropped = self.guard.take_dropped()
+        if dropped:
+            self.event(
+                "warning",
+                f"dropped {dropped} commands over the budget of "
+                f"{self.guard.rate:g} a second",
+                dropped=dropped, dropped_total=self.guard.dropped, budget=self.guard.rate,
+            )  # fmt: skip
 
     def _advance(self, now: float) -> int:
         """Take the steps due (running) or pending single steps (paused); returns how many."""
@@ -376,6 +441,7 @@ class SimServer:
 
     # --- commands (loop thread) -----------------------------------------------------------
     def _drain(self) -> None:
+        self.guard.tick(time.monotonic())  # the command budget's refill
         while not self._queue.empty():
             try:
                 pending = self._queue.get_nowait()
@@ -493,7 +559,7 @@ class SimServer:
         sim.prepare()  # compile (or load) the kernel before the loop takes it
         self._stop_recording("another scenario was loaded")
         self.sim = sim
-        self._n = self.sim.n
+        self._n = self.guard.n = self.sim.n
         self.pacer.dt = self.sim.dt
         self._reset_loop()
         return True
@@ -596,16 +662,19 @@ class SimServer:
             "lag_max": max(lags) if lags else None,
             "commands_applied": self.commands_applied,
             "commands_rejected": self.commands_rejected,
+            **self.guard.figures(),
             "latency_p50": percentile(lat, 50),
             "latency_p95": percentile(lat, 95),
             "error": self.error,
         }
 
 
-def _command_id(payload: bytes) -> Any:
-    """The ``id`` of a rejected command if it is a JSON object that has one."""
+def _payload(sample: Any, limit: int) -> tuple[bytes, int]:
+    """A sample's bytes and size; an oversized payload is not copied out (empty bytes)."""
+    payload = sample.payload
     try:
-        obj = schema.decode(payload)
-    except schema.CommandError:
-        return None
-    return obj.get("id")
+        size = len(payload)
+    except TypeError:  # a payload without a length: read it to know
+        data = payload.to_bytes()
+        return data, len(data)
+    return (b"" if size > limit else payload.to_bytes()), size
