@@ -212,6 +212,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from teleop_live.live.benchsplit import main as split_main
 
         return split_main(args)
+    if args.what == "flood":
+        from teleop_live.live.benchflood import main as flood_main
+
+        return flood_main(args)
     if args.what == "encode":
         from teleop_live.live.benchencode import main as encode_main
 
@@ -226,11 +230,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="performance figures (core step cost, or the live server)")
-    p.add_argument("what", nargs="?", choices=("core", "live", "encode", "split"), default="core")
+    p.add_argument(
+        "what", nargs="?", choices=("core", "live", "encode", "split", "flood"), default="core"
+    )
     p.add_argument("--steps", type=int, default=2000, help="steps per measurement (core)")
     p.add_argument("--repeats", type=int, default=3, help="repeats, best kept (core)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds of live run (live, split)")
     p.add_argument("--scenario", default="sandbox", help="scenario of the live run (live, split)")
     p.add_argument("--speed", type=float, default=1.0, help="speed factor of the live run (live)")
+    p.add_argument("--split", action="store_true", help="flood: the split deployment's command key")
+    p.add_argument(
+        "--quiet-s", type=float, default=10.0, help="flood: seconds of the quiet phase before"
+    )
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_bench)

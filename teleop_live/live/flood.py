@@ -182,8 +182,9 @@ def hostile(rng: random.Random, i: int, n: int) -> tuple[bytes, str | None]:
         depth = rng.choice([50, 1000, 5000])
         if rng.random() < 0.5:
             return b"[" * depth + b"]" * depth, None
-        return b'{"type":"pause","id":"' + cid.encode() + b'","x":' + b"[" * depth + b"]" * depth \
-            + b"}", cid  # fmt: skip
+        body = b'{"type":"pause","id":"' + cid.encode() + b'","x":'
+        nested = body + b"[" * depth + b"]" * depth + b"}"
+        return nested, (cid if depth < 500 else None)  # deeper: no parser reads the id
     if pick < 83:  # oversized
         count = rng.choice([2_000, 5_000, 20_000])
         return _dumps({"type": "human_force", "fh": [rng.random() for _ in range(count)],

@@ -193,7 +193,7 @@ class CommandGuard:
         held = max(0, self._allowed - self.admitted) + self._tokens
         held = min(float(self.burst), held + (now - self._ticked) * self.rate)
         self._ticked = now
-        whole = int(held)
+        whole = int(held + 1e-9)  # 10 ticks of 0.1 token make one, not 0.999...
         self._tokens = held - whole
         self._allowed = self.admitted + whole
         if self.dropped != self._logged_dropped:
