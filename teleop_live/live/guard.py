@@ -130,6 +130,55 @@ def _grammar_message(loose: dict[str, Any], exc: msgspec.ValidationError) -> str
     return f"outside {limits} ({exc})"
 
 
+class Budget:
+    """A token bucket split for speed: :meth:`admit` on the receiving thread is a few bytecodes
+    (no clock, no lock); :meth:`tick` refills it (``rate`` tokens a second, ``burst`` at most
+    held) from a thread that keeps time, or :meth:`admit_now` ticks first (where a clock
+    call per message is cheap enough). Two threads racing in :meth:`admit` can let one
+    message too many through, never a flood."""
+
+    def __init__(self, rate: float, burst: int) -> None:
+        self.rate = float(rate)
+        """Tokens a second."""
+        self.burst = int(burst)
+        """Tokens held at most (what a quiet spell saves up)."""
+        self.received = 0
+        """Messages offered, dropped ones included."""
+        self.admitted = 0
+        """Messages within the budget."""
+        self.dropped = 0
+        """Messages over the budget."""
+        self._allowed = self.burst  # admitted may grow to this before the next tick
+        self._tokens = 0.0  # the fraction of a token carried from tick to tick
+        self._ticked: float | None = None
+
+    def admit(self) -> bool:
+        """Count a message; False: over the budget (counted as dropped)."""
+        self.received += 1
+        if self.admitted < self._allowed:
+            self.admitted += 1
+            return True
+        self.dropped += 1
+        return False
+
+    def admit_now(self) -> bool:
+        """:meth:`tick` with the monotonic clock, then :meth:`admit`."""
+        self.tick(time.monotonic())
+        return self.admit()
+
+    def tick(self, now: float) -> None:
+        """Refill: ``rate`` tokens a second since the last tick, ``burst`` at most held."""
+        if self._ticked is None:
+            self._ticked = now
+            return
+        held = max(0, self._allowed - self.admitted) + self._tokens
+        held = min(float(self.burst), held + (now - self._ticked) * self.rate)
+        self._ticked = now
+        whole = int(held + 1e-9)  # 10 ticks of 0.1 token make one, not 0.999...
+        self._tokens = held - whole
+        self._allowed = self.admitted + whole
+
+
 class CommandGuard:
     """The checks of this module for one command key, with their counts (any thread)."""
 
@@ -146,23 +195,12 @@ class CommandGuard:
         self.n = n
         """Joints of the arm (an int: the loop may change it on a scenario switch)."""
         self.max_bytes = max_bytes
-        self.rate = float(rate)
-        """The budget, commands per second."""
-        self.burst = int(burst)
-        """Commands the budget holds after a quiet spell."""
+        self.budget = Budget(rate, burst)
+        """Commands a second (``rate``) and at once (``burst``)."""
         self.log_interval = log_interval
         self.name = name
-        self.received = 0
-        """Commands that arrived, dropped ones included."""
-        self.dropped = 0
-        """Commands over the budget, dropped unread."""
         self.refused = 0
         """Commands refused here (size, grammar, fields)."""
-        self.admitted = 0
-        """Commands within the budget, read or to be read."""
-        self._allowed = self.burst  # admitted may grow to this before the next tick
-        self._tokens = 0.0  # the fraction of a token carried from tick to tick
-        self._ticked: float | None = None
         self._reported_dropped = 0
         self._log_lock = threading.Lock()
         self._logged_at = time.monotonic()
@@ -170,33 +208,35 @@ class CommandGuard:
         self._logged_dropped = 0
         self._last_refusal = ""
 
-    def admit(self) -> bool:
-        """Count an arrival; False: over the budget, drop it unread (counted).
+    @property
+    def rate(self) -> float:
+        """The budget, commands per second."""
+        return self.budget.rate
 
-        Called on Zenoh's thread for every sample, so it is a few bytecodes: no clock, no
-        lock. The budget is a token bucket whose refill :meth:`tick` does (the loop, at each
-        wakeup); between two ticks at most the tokens held are admitted. Two threads racing
-        here can admit one command too many, never a flood."""
-        self.received += 1
-        if self.admitted < self._allowed:
-            self.admitted += 1
-            return True
-        self.dropped += 1
-        return False
+    @property
+    def received(self) -> int:
+        """Commands that arrived, dropped ones included."""
+        return self.budget.received
+
+    @property
+    def admitted(self) -> int:
+        """Commands within the budget, read or to be read."""
+        return self.budget.admitted
+
+    @property
+    def dropped(self) -> int:
+        """Commands over the budget, dropped unread."""
+        return self.budget.dropped
+
+    def admit(self) -> bool:
+        """Count an arrival; False: over the budget, drop it unread (counted). On Zenoh's
+        thread for every sample: a few bytecodes (:class:`Budget`)."""
+        return self.budget.admit()
 
     def tick(self, now: float) -> None:
-        """Refill the budget: ``rate`` tokens a second since the last tick, ``burst`` at most
-        held (the loop thread, at each wakeup)."""
-        if self._ticked is None:
-            self._ticked = now
-            return
-        held = max(0, self._allowed - self.admitted) + self._tokens
-        held = min(float(self.burst), held + (now - self._ticked) * self.rate)
-        self._ticked = now
-        whole = int(held + 1e-9)  # 10 ticks of 0.1 token make one, not 0.999...
-        self._tokens = held - whole
-        self._allowed = self.admitted + whole
-        if self.dropped != self._logged_dropped:
+        """Refill the budget (the loop, at each wakeup)."""
+        self.budget.tick(now)
+        if self.budget.dropped != self._logged_dropped:
             self._maybe_log()
 
     def parse(self, payload: bytes, size: int | None = None) -> Command | Refusal:
