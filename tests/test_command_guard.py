@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import random
+from pathlib import Path
 
 import msgspec
 import pytest
@@ -177,3 +178,21 @@ def test_any_json_object_is_answered_not_raised(kind, body):
     out = CommandGuard(2).parse(payload)
     if isinstance(out, Refusal):
         msgspec.json.encode({"id": out.id, "message": out.message})
+
+
+def test_the_readme_states_the_limits_in_force():
+    from teleop_live.live import guard
+    from teleop_live.live.config import ServerConfig
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    section = text[text.index("**Limits and budget**") :]
+    config = ServerConfig()
+    assert f"{config.command_rate:.0f} commands a second, bursts of {config.command_burst}" in (
+        section
+    )
+    assert f"limit of {config.command_max_bytes}" in section
+    assert f"at most {guard.MAX_FIELDS} fields" in section
+    assert f"at most {guard.MAX_LIST} scalars" in section
+    assert f"{guard.MAX_STRING:,} characters" in section
+    assert f"over {guard.MAX_ID_BYTES} bytes" in section
+    assert f'"id": "{guard.ID_MARKER}"' in section
