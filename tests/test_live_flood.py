@@ -15,7 +15,7 @@ import zenoh
 from test_live_support import PlainClient, plain_peer
 
 from teleop_live.live import bus
-from teleop_live.live.benchflood import report, run_flood_bench, verdict
+from teleop_live.live.benchflood import expected_answers, report, run_flood_bench, verdict
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.flood import hostile
 from teleop_live.live.guard import ID_MARKER
@@ -86,7 +86,7 @@ def test_a_flood_cannot_slow_the_loop():
     assert sim["commands_received"] - sim["commands_dropped"] == (
         sim["commands_rejected"] + sim["commands_applied"]
     )
-    assert r["answered"] == sim["commands_rejected"]
+    assert r["answered"] == expected_answers(r) == sim["commands_rejected"]
     assert r["dropped_reported"] == sim["commands_dropped"]
     assert r["valid_acknowledged"] and r["settings_unchanged"] and r["info_unchanged"]
     assert not any(r["tracebacks"].values())

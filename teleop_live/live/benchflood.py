@@ -274,6 +274,19 @@ def run_flood_bench(
     }
 
 
+def expected_answers(r: dict[str, Any]) -> int | None:
+    """Error events the refusals should have made: every refusal of the sim; in a split
+    deployment every refusal of the master (which answers for the guard of both nodes) and
+    those of the slave's loop (a command it could not apply)."""
+    loops = r["loops"]
+    if r["mode"] == "sim":
+        return None if loops["sim"] is None else loops["sim"]["commands_rejected"]
+    master, slave = loops["master"], loops["slave"]
+    if master is None or slave is None:
+        return None
+    return master["commands_rejected"] + slave["commands_rejected"] - slave["commands_refused"]
+
+
 def verdict(r: dict[str, Any]) -> tuple[bool, list[str]]:
     """The issue's bar, and what missed it."""
     why: list[str] = []
@@ -296,9 +309,8 @@ def verdict(r: dict[str, Any]) -> tuple[bool, list[str]]:
                 f"{name}: {kept} commands kept, {s['commands_rejected']} refused, "
                 f"{s['commands_applied']} applied"
             )
-    answering = r["loops"]["master" if r["mode"] == "split" else "sim"]
-    if answering is not None and r["answered"] != answering["commands_rejected"]:
-        why.append(f"{r['answered']} answers for {answering['commands_rejected']} refusals")
+    if r["answered"] != expected_answers(r):
+        why.append(f"{r['answered']} answers for {expected_answers(r)} refusals")
     if any(r["tracebacks"].values()):
         why.append(f"tracebacks in the output: {r['tracebacks']}")
     if not r["settings_unchanged"] or not r["info_unchanged"]:

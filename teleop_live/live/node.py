@@ -549,6 +549,8 @@ class NodeServer(SimServer):
                 self._drain()
                 self._info_if_stale()
                 now = time.monotonic()
+                if self._answers_refusals():
+                    self._report_drops(now)
                 if now - last > STALL:
                     self._woke = now  # this node was not running: the link is not to blame
                 self._session_tick(now)
