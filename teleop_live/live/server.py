@@ -32,7 +32,7 @@ from teleop_live import commands, schema
 from teleop_live.errors import TeleopError
 from teleop_live.live.access import allowed_path, preset_path
 from teleop_live.live.config import ServerConfig
-from teleop_live.live.guard import ID_MARKER, CommandGuard, Refusal
+from teleop_live.live.guard import ID_MARKER, Budget, CommandGuard, Refusal
 from teleop_live.live.messages import LoopStatus, build_info, build_state
 from teleop_live.live.pacer import Pacer
 from teleop_live.live.session_recording import RecordingFile, SessionRecorder
@@ -42,6 +42,9 @@ from teleop_live.sim import Simulation, SimulationDiverged
 SIDE_KEYS = ("m", "s")
 SIDE_NAMES = ("master", "slave")
 _STEP_CHUNK = 1000  # most single steps taken per loop iteration while paused
+QUERY_RATES = {"info": (50.0, 50), "recording": (4.0, 8)}
+"""Queries a second and burst per queryable: an info reply is a cached payload (some 10 kB
+with the URDFs), a recording reply reads a file of up to ~100 MB."""
 _LAG_WINDOW = 120_000  # wakeup lags kept for the summary (2 min at 1 kHz)
 
 
@@ -87,6 +90,8 @@ class SimServer:
         )
         """Budget, size and grammar of the commands from the bus (:mod:`.guard`)."""
         self._drops_reported_at = 0.0
+        self._query_budgets = {name: Budget(*rate) for name, rate in QUERY_RATES.items()}
+        """The queryables' budgets (a query over it is answered with an error, unread)."""
         self._queue: queue.Queue[_Pending] = queue.Queue()
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -252,11 +257,19 @@ class SimServer:
         return True
 
     def _on_query(self, query: zenoh.Query) -> None:
+        if not self._query_budgets["info"].admit_now():
+            query.reply_err(f"busy: over the budget of {QUERY_RATES['info'][0]:g} info "
+                            "queries a second".encode())  # fmt: skip
+            return
         query.reply(self.key(schema.INFO), self._info_payload)
 
     def _on_recording_query(self, query: zenoh.Query) -> None:
         """``<prefix>/recording?name=<file>``: the file's bytes (the newest without a name),
         or an error reply naming the problem; only files this server wrote."""
+        if not self._query_budgets["recording"].admit_now():
+            query.reply_err(f"busy: over the budget of {QUERY_RATES['recording'][0]:g} "
+                            "recording queries a second".encode())  # fmt: skip
+            return
         name = query.parameters.get("name")
         try:
             payload = self.recorder.path_of(name or None).read_bytes()
