@@ -196,3 +196,22 @@ def test_the_readme_states_the_limits_in_force():
     assert f"{guard.MAX_STRING:,} characters" in section
     assert f"over {guard.MAX_ID_BYTES} bytes" in section
     assert f'"id": "{guard.ID_MARKER}"' in section
+
+
+def test_heavy_commands_have_a_budget_of_their_own():
+    guard = CommandGuard(2)
+    load = json.dumps({"type": "scenario", "name": "sandbox", "id": "s"}).encode()
+    outs = [guard.parse(load) for _ in range(10)]
+    taken = [o for o in outs if not isinstance(o, Refusal)]
+    assert len(taken) == guard_heavy_burst("scenario")
+    refusal = next(o for o in outs if isinstance(o, Refusal))
+    assert refusal.message.startswith("too many scenario commands: at most 2 a second")
+    assert refusal.id == "s"
+    # light commands are not held back by it
+    assert not isinstance(guard.parse(b'{"type": "pause"}'), Refusal)
+
+
+def guard_heavy_burst(kind: str) -> int:
+    from teleop_live.live.guard import HEAVY_RATES
+
+    return HEAVY_RATES[kind][1]

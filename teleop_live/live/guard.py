@@ -16,6 +16,8 @@ goes through one :class:`CommandGuard`, in this order, each step cheaper than th
    :data:`MAX_STRING` characters. That bounds the nesting at 3 levels. ``NaN``, ``Infinity``
    and numbers that overflow a double are not JSON and are refused here.
 4. **Fields**: :func:`teleop_live.commands.parse_command` (types, lengths, bounds, rules).
+5. **Heavy commands**: a budget of their own per type (:data:`HEAVY_RATES`: a scenario load a
+   second, ...); over it the command is refused and answered.
 
 Every command that is not dropped is answered: applied, or an ``error`` event naming the
 problem. The answer echoes the command's ``id`` when it can: an ``id`` that is not finite JSON,
@@ -64,6 +66,17 @@ COMMAND_RATE = 200.0
 slider or the handle moves)."""
 COMMAND_BURST = 50
 """Default burst of the budget: commands accepted at once after a quiet second."""
+
+HEAVY_RATES: dict[str, tuple[float, int]] = {
+    "scenario": (2.0, 5),
+    "reset": (10.0, 10),
+    "controller": (10.0, 10),
+    "record": (5.0, 5),
+    "envelope": (50.0, 20),
+}
+"""Commands a second and burst per type for the commands that cost the loop far more than a
+step (a scenario load builds two models; a reset, a law switch and an envelope restart rebuild
+state), within the overall budget. Over it: refused, answered ("too many ...")."""
 
 _Key = Annotated[str, msgspec.Meta(max_length=64)]
 _Scalar = Union[None, bool, int, float, Annotated[str, msgspec.Meta(max_length=MAX_STRING)]]  # noqa: UP007 (runtime aliases: msgspec reads them)
@@ -201,6 +214,7 @@ class CommandGuard:
         self.name = name
         self.refused = 0
         """Commands refused here (size, grammar, fields)."""
+        self._heavy = {kind: Budget(*rate) for kind, rate in HEAVY_RATES.items()}
         self._reported_dropped = 0
         self._log_lock = threading.Lock()
         self._logged_at = time.monotonic()
@@ -268,9 +282,16 @@ class CommandGuard:
         if why is not None:
             return self._refuse(f"bad command: {why}", cid)
         try:
-            return parse_command(obj, self.n)
+            command = parse_command(obj, self.n)
         except CommandError as exc:
             return self._refuse(f"bad command: {exc}", cid)
+        heavy = self._heavy.get(command.type)
+        if heavy is not None and not heavy.admit_now():
+            return self._refuse(
+                f"too many {command.type} commands: at most {heavy.rate:g} a second "
+                f"(bursts of {heavy.burst}); not applied", cid
+            )  # fmt: skip
+        return command
 
     def internal_error(self, exc: BaseException) -> Refusal:
         """A refusal for a command that broke the guard itself (a bug: logged, rate-limited)."""
