@@ -53,6 +53,13 @@ def _with_raw(obj: dict[str, Any], field: str, raw: str) -> bytes:
     return _dumps(body).replace(b'"__RAW__"', raw.encode())
 
 
+def _length(spec_length: int | str | None, n: int) -> int:
+    """A list field's length: n for "n", else the declared one (3 if none)."""
+    if spec_length == "n":
+        return n
+    return spec_length if isinstance(spec_length, int) else 3
+
+
 def _valid_value(spec_length: Any, hint: Any, n: int) -> Any:
     """A value of the right type (used beside a broken field, so that the break decides)."""
     args = [a for a in typing.get_args(hint) if a is not type(None)] or [hint]
@@ -66,7 +73,7 @@ def _valid_value(spec_length: Any, hint: Any, n: int) -> Any:
     if inner is str:
         return "no_such_preset"  # a scenario name the server refuses (no preset of that name)
     if typing.get_origin(inner) is tuple:
-        return [0.0] * (n if spec_length == "n" else (spec_length or 3))
+        return [0.0] * _length(spec_length, n)
     if typing.get_origin(inner) is dict or inner is dict:
         return {}
     return None
@@ -96,11 +103,11 @@ def _broken_field(rng: random.Random, kind: str, n: int) -> tuple[dict[str, Any]
         if spec.hi is None:
             value = lo - 1.0
         if typing.get_origin(hint) is tuple or "tuple" in str(hint):
-            value = [value] * (n if spec.length == "n" else (spec.length or 3))
+            value = [value] * _length(spec.length, n)
         body[f.name] = value
         return body, f"{f.name} out of bounds"
     if choice == 1 and spec.length is not None:
-        want = n if spec.length == "n" else int(spec.length)
+        want = _length(spec.length, n)
         body[f.name] = [0.0] * rng.choice([0, max(0, want - 1), want + 1, 200])
         return body, f"{f.name} of the wrong length"
     if choice == 2 and spec.choices:
