@@ -59,7 +59,10 @@ def test_the_size_given_by_the_caller_decides_without_the_bytes():
 
 # --- grammar: nesting, lengths, non-finite numbers --------------------------------------------
 def test_deep_nesting_is_refused_without_recursion_error():
-    assert "nested too deeply" in refused(b"[" * 5000 + b"]" * 5000).message
+    assert "nested too deeply" in refused(b'{"a":' + b"[" * 1500 + b"]" * 1500 + b"}").message
+    long = refused(b'{"a":' + b"[" * 5000 + b"]" * 5000 + b"}")  # over LENIENT_BYTES
+    assert long.message.startswith("bad command: outside the command grammar")
+    assert long.message.endswith("over 4096 to name the field")
     r = refused('{"type": "pause", "x": ' + "[" * 40 + "]" * 40 + ', "id": "d"}')
     assert r.message.startswith("bad command: x is outside the grammar")
     assert r.id == "d"
@@ -199,19 +202,17 @@ def test_the_readme_states_the_limits_in_force():
 
 
 def test_heavy_commands_have_a_budget_of_their_own():
-    guard = CommandGuard(2)
-    load = json.dumps({"type": "scenario", "name": "sandbox", "id": "s"}).encode()
-    outs = [guard.parse(load) for _ in range(10)]
-    taken = [o for o in outs if not isinstance(o, Refusal)]
-    assert len(taken) == guard_heavy_burst("scenario")
-    refusal = next(o for o in outs if isinstance(o, Refusal))
-    assert refusal.message.startswith("too many scenario commands: at most 2 a second")
-    assert refusal.id == "s"
-    # light commands are not held back by it
-    assert not isinstance(guard.parse(b'{"type": "pause"}'), Refusal)
-
-
-def guard_heavy_burst(kind: str) -> int:
     from teleop_live.live.guard import HEAVY_RATES
 
-    return HEAVY_RATES[kind][1]
+    guard = CommandGuard(2)
+    load = guard.parse(json.dumps({"type": "scenario", "name": "sandbox", "id": "s"}).encode())
+    assert isinstance(load, commands.LoadScenario)
+    burst = HEAVY_RATES["scenario"][1]
+    for _ in range(burst):  # refused ones (not applied) spend nothing
+        assert guard.heavy_refusal(load) is None
+    for _ in range(burst):
+        assert guard.heavy_refusal(load) is None
+        guard.heavy_applied(load)
+    why = guard.heavy_refusal(load)
+    assert why is not None and why.startswith("too many scenario commands: at most 2 a second")
+    assert guard.heavy_refusal(commands.Pause()) is None  # light commands: no such budget

@@ -16,8 +16,9 @@ goes through one :class:`CommandGuard`, in this order, each step cheaper than th
    :data:`MAX_STRING` characters. That bounds the nesting at 3 levels. ``NaN``, ``Infinity``
    and numbers that overflow a double are not JSON and are refused here.
 4. **Fields**: :func:`teleop_live.commands.parse_command` (types, lengths, bounds, rules).
-5. **Heavy commands**: a budget of their own per type (:data:`HEAVY_RATES`: a scenario load a
-   second, ...); over it the command is refused and answered.
+5. **Heavy commands**: a budget of their own per type (:data:`HEAVY_RATES`: two scenario
+   loads a second, ...), spent by the commands applied; over it the command is refused and
+   answered (by the loop, before applying it).
 
 Every command that is not dropped is answered: applied, or an ``error`` event naming the
 problem. The answer echoes the command's ``id`` when it can: an ``id`` that is not finite JSON,
@@ -51,6 +52,9 @@ log = logging.getLogger("teleop_live.live")
 
 MAX_COMMAND_BYTES = 65536
 """Largest command payload read, bytes (the longest real command is well under 2 kB)."""
+LENIENT_BYTES = 4096
+"""Longest refused payload read a second time, leniently, to name the field at fault and
+echo its id (a real command is well under this; reading 40 kB again costs ~2 ms)."""
 MAX_FIELDS = 32
 """Most fields in a command object (or in its ``gains``)."""
 MAX_LIST = 256
@@ -174,6 +178,10 @@ class Budget:
         self.dropped += 1
         return False
 
+    def has_token(self) -> bool:
+        """Whether :meth:`admit` would let a message through now."""
+        return self.admitted < self._allowed
+
     def admit_now(self) -> bool:
         """:meth:`tick` with the monotonic clock, then :meth:`admit`."""
         self.tick(time.monotonic())
@@ -265,9 +273,20 @@ class CommandGuard:
             )
         try:
             obj = _DECODER.decode(payload)  # strict JSON, checked against WIRE as it is read
-        except (msgspec.DecodeError, RecursionError):  # ValidationError is a DecodeError
+        except (msgspec.DecodeError, RecursionError) as exc:  # ValidationError is one
+            if size > LENIENT_BYTES:  # too long to read again: the strict reader's words
+                if isinstance(exc, RecursionError):
+                    what = "payload is not UTF-8 JSON: nested too deeply"
+                elif isinstance(exc, msgspec.ValidationError):
+                    what = f"outside the command grammar ({exc})"
+                else:
+                    what = f"payload is not UTF-8 JSON: {exc}"
+                return self._refuse(
+                    f"bad command: {what}; {size} bytes, over {LENIENT_BYTES} to name the field",
+                    None,
+                )
             # refused: read it again leniently (NaN, Infinity, 1e999 become floats), to answer
-            # with the field at fault and the id (bounded by max_bytes and the budget)
+            # with the field at fault and the id
             try:
                 loose = decode(payload)
             except CommandError as exc:
@@ -285,13 +304,28 @@ class CommandGuard:
             command = parse_command(obj, self.n)
         except CommandError as exc:
             return self._refuse(f"bad command: {exc}", cid)
-        heavy = self._heavy.get(command.type)
-        if heavy is not None and not heavy.admit_now():
-            return self._refuse(
-                f"too many {command.type} commands: at most {heavy.rate:g} a second "
-                f"(bursts of {heavy.burst}); not applied", cid
-            )  # fmt: skip
         return command
+
+    def heavy_refusal(self, command: Command) -> str | None:
+        """Why a heavy command cannot be applied now (its type's budget is spent), or None.
+        Only applied commands spend it (:meth:`heavy_applied`): a refused one costs the loop
+        little (loop thread)."""
+        heavy = self._heavy.get(command.type)
+        if heavy is None:
+            return None
+        heavy.tick(time.monotonic())
+        if heavy.has_token():
+            return None
+        return (
+            f"too many {command.type} commands: at most {heavy.rate:g} a second (bursts of "
+            f"{heavy.burst}); not applied"
+        )
+
+    def heavy_applied(self, command: Command) -> None:
+        """Spend a token of a heavy command's budget (loop thread, after applying it)."""
+        heavy = self._heavy.get(command.type)
+        if heavy is not None:
+            heavy.admit()
 
     def internal_error(self, exc: BaseException) -> Refusal:
         """A refusal for a command that broke the guard itself (a bug: logged, rate-limited)."""

@@ -461,12 +461,18 @@ class SimServer:
             except queue.Empty:
                 return
             cmd = pending.command
+            heavy = self.guard.heavy_refusal(cmd)
+            if heavy is not None:
+                self.commands_rejected += 1
+                self.event("error", f"{cmd.type} not applied: {heavy}", cmd.id, command=cmd.type)
+                continue
             try:
                 info_changed = self._apply(cmd)
             except (TeleopError, ValueError) as exc:
                 self.commands_rejected += 1
                 self.event("error", f"{cmd.type} not applied: {exc}", cmd.id, command=cmd.type)
                 continue
+            self.guard.heavy_applied(cmd)
             self.latencies.append(time.monotonic() - pending.received)
             self.commands_applied += 1
             if info_changed:
