@@ -199,6 +199,7 @@ def test_the_readme_states_the_limits_in_force():
     assert f"{guard.MAX_STRING:,} characters" in section
     assert f"over {guard.MAX_ID_BYTES} bytes" in section
     assert f'"id": "{guard.ID_MARKER}"' in section
+    assert f"over {guard.LENIENT_BYTES:,} bytes is not read again" in section
 
 
 def test_heavy_commands_have_a_budget_of_their_own():
