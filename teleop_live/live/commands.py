@@ -24,6 +24,7 @@ from teleop_live import schema
 from teleop_live.errors import TeleopError
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
+from teleop_live.ros2 import cli as ros2_cli
 
 DEFAULT_SCENARIO = "sandbox"
 READY_TIMEOUT = 60.0  # s for the sim process to import, load and listen
@@ -119,6 +120,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     _scenario_dir_arg(p)
     _record_dir_arg(p)
+    ros2_cli.add_args(p)
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("sim", help="run only the live simulation server (Zenoh)")
@@ -132,6 +134,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--summary-file", help=argparse.SUPPRESS)
     p.add_argument("--ready-file", help=argparse.SUPPRESS)
     p.add_argument("--quiet", action="store_true", help=argparse.SUPPRESS)
+    ros2_cli.add_args(p)
     p.set_defaults(func=cmd_sim)
 
     p = sub.add_parser("dashboard", help="run only the web dashboard (connects over Zenoh)")
@@ -167,6 +170,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
         speed=args.speed,
         scenario_dirs=scenario_dirs(args),
         record_dir=args.record_dir,
+        ros2=ros2_cli.config(args),
     )
     summary = run_sim(
         conf, args.scenario or default_scenario(), config, duration=args.duration,
@@ -324,6 +328,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             "--summary-file",
             str(sim_sum),
             *dirs,
+            *ros2_cli.argv(args),
         ]
         children: list[Child] = []
         stopping = {"flag": False}

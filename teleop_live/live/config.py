@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from teleop_live import schema
 from teleop_live.errors import ConfigError
+from teleop_live.ros2.config import Ros2Config
 
 
 def _check(ok: bool, name: str, message: str) -> None:
@@ -51,6 +52,9 @@ class ServerConfig:
     record_max_s: float = 300.0
     """Longest recording, simulated s: a recording that reaches it stops and is saved (an
     ``.npz`` is held in memory until then: 300 s of a 2-DOF arm at 1 kHz is 120 MB)."""
+    ros2: Ros2Config | None = None
+    """``--ros2``: also a ROS 2 node on the same session, in rmw_zenoh's format
+    (:mod:`teleop_live.ros2.bridge`, docs/ros2.md); None: not on ROS 2."""
 
     def __post_init__(self) -> None:
         _check(bool(self.prefix) and "*" not in self.prefix, "prefix", "must be a plain key")

@@ -245,6 +245,7 @@ class NodeServer(SimServer):
             self._decls.append(s.declare_subscriber(key(CLOCK), self._on_clock))
         self.sim.prepare()
         self._publish_info()
+        self._start_ros2()
         import gc
 
         gc.collect()

@@ -48,6 +48,7 @@ _LAG_WINDOW = 120_000  # wakeup lags kept for the summary (2 min at 1 kHz)
 class _Pending:
     command: schema.Command
     received: float  # monotonic time of the Zenoh callback
+    quiet: bool = False  # no "applied" event (a ROS 2 input stream)
 
 
 def percentile(values: Any, q: float) -> float | None:
@@ -121,6 +122,8 @@ class SimServer:
         self._info_stale = threading.Event()  # set off the loop: the loop republishes info
         self._after_info: queue.SimpleQueue[tuple[str, str, dict[str, Any]]] = queue.SimpleQueue()
         """Events to publish once the info is republished (a saved recording's)."""
+        self.ros2: Any = None
+        """The :class:`~teleop_live.ros2.bridge.Ros2Bridge` once started (``config.ros2``)."""
 
     def _make_simulation(self, scenario: Scenario) -> Simulation:
         """The simulation this server runs (a node of a split deployment runs one side)."""
@@ -171,6 +174,7 @@ class SimServer:
         self.sim.prepare()  # compile (or load) the kernel before the clock starts
         self._started = time.monotonic()
         self._publish_info()
+        self._start_ros2()
         gc.collect()
         gc.freeze()  # the long-lived objects built so far are never scanned again: shorter pauses
         self._thread = threading.Thread(target=self._run, name="teleop-sim", daemon=True)
@@ -183,6 +187,8 @@ class SimServer:
         if self._thread is not None:
             self._thread.join(timeout)
         self.recorder.close()  # a recording in progress is saved (then its directory goes)
+        if self.ros2 is not None:
+            self.ros2.stop()
         if self._info_stale.is_set() and self._pubs:  # the loop has gone: say it here
             self._info_if_stale()
         for decl in [*self._decls, *self._pubs.values()]:
@@ -194,6 +200,19 @@ class SimServer:
         if self._owns_session:
             self.session.close()
             self._owns_session = False
+
+    def _start_ros2(self) -> None:
+        """Join the ROS 2 graph on this session if ``config.ros2`` (before the loop runs)."""
+        if self.config.ros2 is not None and self.ros2 is None:
+            from teleop_live.ros2.bridge import Ros2Bridge  # noqa: PLC0415 (rosbags when asked)
+
+            self.ros2 = Ros2Bridge(self, self.config.ros2)
+            self.ros2.start()
+
+    def submit(self, command: schema.Command, *, quiet: bool = False) -> None:
+        """Queue a validated command for the loop (any thread; the ROS 2 inputs' path)."""
+        self._queue.put(_Pending(command, time.monotonic(), quiet))
+        self._wake.set()
 
     @property
     def running(self) -> bool:
@@ -325,7 +344,7 @@ class SimServer:
     def _steps(self, count: int) -> int:
         sim = self.sim
         step, started, outside, prev = sim.step, sim.started, sim.in_violation, self._prev_out
-        recorder = self.recorder
+        recorder, ros2 = self.recorder, self.ros2
         for i in range(count):
             try:
                 row = step()
@@ -339,6 +358,8 @@ class SimServer:
             if recorder.active is not None and not recorder.append(row):
                 self._stop_recording(f"reached its limit of {self.config.record_max_s:g} s")
             self._after_step()
+            if ros2 is not None:
+                ros2.after_step()
             if started[0] >= 0 or started[1] >= 0:  # a recovery started (rare)
                 self._recovery_events(sim)
             for side in (0, 1):  # per-step checks on plain ints: the loop's hot path
@@ -392,7 +413,7 @@ class SimServer:
             self.commands_applied += 1
             if info_changed:
                 self._publish_info()
-            if self._acknowledges(cmd):
+            if self._acknowledges(cmd) and not pending.quiet:
                 self.event("info", f"applied {cmd.type}", cmd.id, command=cmd.type)
 
     def _acknowledges(self, cmd: schema.Command) -> bool:
@@ -599,6 +620,7 @@ class SimServer:
             "latency_p50": percentile(lat, 50),
             "latency_p95": percentile(lat, 95),
             "error": self.error,
+            **({"ros2": self.ros2.summary()} if self.ros2 is not None else {}),
         }
 
 

@@ -30,6 +30,7 @@ from teleop_live.errors import TeleopError
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.nodeconfig import CLOCKS, NodeConfig
+from teleop_live.ros2 import cli as ros2_cli
 
 CONNECT_TIMEOUT = 30.0
 """s a node keeps trying to reach its router at start."""
@@ -87,6 +88,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the clock grid: monotonic (one host, default) or realtime (synchronised hosts)",
     )  # fmt: skip
     p.add_argument("--out", metavar="FILE.npz", help="record this side's samples (.npz, .csv)")
+    ros2_cli.add_args(p)
     _scenario_dir_arg(p)
     _record_dir_arg(p)
     p.add_argument("--duration", type=float, help="stop after this many seconds")
@@ -180,7 +182,7 @@ def cmd_node(args: argparse.Namespace) -> int:
     conf = bus.routed_client_config(args.zenoh_config, args.zenoh_connect)
     config = ServerConfig(
         prefix=args.prefix, publish_hz=args.rate_hz, scenario_dirs=scenario_dirs(args),
-        record_dir=args.record_dir,
+        record_dir=args.record_dir, ros2=ros2_cli.config(args, args.side),
     )  # fmt: skip
     node_config = NodeConfig(
         side=args.side, link_timeout=args.link_timeout, wait_for_slave=args.wait_for_slave,
@@ -297,6 +299,7 @@ def serve_split(args: argparse.Namespace) -> int:
                 argv = [
                     "node", side, scenario, *client, *common, "--rate-hz", str(args.rate_hz),
                     "--ready-file", str(ready[side]), "--summary-file", str(files[side]), *dirs,
+                    *ros2_cli.argv(args),
                 ]  # fmt: skip
                 if side == "master" and args.record_dir is not None:  # it records (`record`)
                     argv += ["--record-dir", str(Path(args.record_dir).expanduser().resolve())]
