@@ -45,20 +45,26 @@ def simulate(
     out: str | Path | None = None,
     progress: bool = False,
     label: str = "",
+    ros2: bool = False,
 ) -> tuple[Simulation, Recorder, str | None]:
     """Run ``scenario`` for its duration. Returns (sim, recorder, error or None).
 
     If ``out`` is given the recording is checkpointed every 2 s of wall time and written at
     the end, also when the run is interrupted (KeyboardInterrupt is re-raised after saving).
     An ``.mcap`` is streamed instead (:class:`~teleop_live.mcap_recording.McapRecorder`): a
-    chunk a second, closed with its index at the end.
+    chunk a second, closed with its index at the end. With ``ros2`` the ``.mcap`` is a
+    rosbag2 recording of the ROS 2 topics (:mod:`teleop_live.ros2.bag`).
     """
     sim = Simulation(scenario)
     steps = int(math.floor(scenario.sim.duration / scenario.sim.dt + 1e-9))
     every = scenario.sim.record_every
     rec = Recorder(sim.n, sim.meta(), capacity=steps // every + 1)
-    stream: McapRecorder | None = None
-    if out is not None and Path(out).suffix.lower() == ".mcap":
+    stream: Any = None
+    if ros2 and out is not None:
+        from teleop_live.ros2.bag import Ros2BagRecorder
+
+        stream = Ros2BagRecorder(out, sim)
+    elif out is not None and Path(out).suffix.lower() == ".mcap":
         urdfs = {side: sim.scenario.urdf_path(side).read_text(encoding="utf-8") for side in SIDES}
         stream = McapRecorder(out, sim.n, rec.meta, urdfs=urdfs)
     ckpt = Checkpointer(rec, None if stream is not None else out)
@@ -118,9 +124,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         from teleop_live.errors import ConfigError
 
         raise ConfigError(f"--out must end in .npz, .csv or .mcap, got '{args.out}'")
+    if args.ros2 and (args.out is None or Path(args.out).suffix.lower() != ".mcap"):
+        from teleop_live.errors import ConfigError
+
+        raise ConfigError("--ros2 writes a rosbag2 recording: it needs --out FILE.mcap")
     try:
         sim, rec, error = simulate(
-            scenario, args.out, progress=sys.stderr.isatty() and not args.json
+            scenario, args.out, progress=sys.stderr.isatty() and not args.json, ros2=args.ros2
         )
     except KeyboardInterrupt:
         if args.out:
@@ -165,6 +175,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", help="override the scenario's controller")
     p.add_argument("--duration", type=float, help="override the duration, s")
     p.add_argument("--out", help="write the recording here (.npz, .csv or .mcap)")
+    p.add_argument(
+        "--ros2",
+        action="store_true",
+        help="with --out FILE.mcap: a rosbag2 recording (CDR, ros2msg schemas; the live "
+        "--ros2 topics; ros2 bag info/play take it; docs/ros2.md)",
+    )
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--figures", metavar="DIR", help="write the run's figures (PNG) into DIR")
     p.set_defaults(func=cmd_run)

@@ -31,12 +31,11 @@ import zenoh.ext as zext
 
 from teleop_live import commands
 from teleop_live.commands import Command, CommandError
-from teleop_live.ros2 import cdr
 from teleop_live.ros2 import format as fmt
 from teleop_live.ros2 import types as rt
-from teleop_live.ros2.config import SIDES, Ros2Config
-from teleop_live.ros2.tf import ArmFrames
-from teleop_live.samples import sample_layout
+from teleop_live.ros2.config import Ros2Config
+from teleop_live.ros2.messages import LabMessages, lab_topics
+from teleop_live.ros2.topics import IN_DELAYS, IN_EFFORT, IN_PAUSE, IN_WRENCH
 
 if TYPE_CHECKING:
     from teleop_live.live.server import SimServer
@@ -44,32 +43,6 @@ if TYPE_CHECKING:
 
 MAX_FORCE = 1000.0  # N: the largest wrench force component taken (as human_force's bound)
 REPORT_INTERVAL = 1.0  # s between two refusal events of one topic
-
-# topic names: relative ones go under the node's namespace
-JOINT_STATES = "teleop/{side}/joint_states"
-CONSTRAINT = "teleop/{side}/constraint"
-ROBOT_DESCRIPTION = "teleop/{side}/robot_description"
-WRENCH_OUT = {"master": "teleop/master/f_h", "slave": "teleop/slave/f_e"}
-DELAYS = "teleop/delays"
-CLOCK = "/clock"
-TF, TF_STATIC = "/tf", "/tf_static"
-DESCRIPTION = "robot_description"
-IN_WRENCH = "teleop/cmd/human_wrench"
-IN_EFFORT = "teleop/cmd/human_effort"
-IN_DELAYS = "teleop/cmd/delays"
-IN_PAUSE = "teleop/cmd/pause"
-
-
-def constraint_labels(n: int) -> list[str]:
-    """The order of a constraint message's values (also its dimension's label)."""
-    return [
-        *(f"e{j}" for j in range(n)), *(f"k_a{j}" for j in range(n)),
-        *(f"k_b{j}" for j in range(n)), *(f"xi{j}" for j in range(n)),
-        "xi_norm", "recovering",
-    ]  # fmt: skip
-
-
-DELAY_LABELS = ["T_m", "T_s", "T_m_set", "T_s_set"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -156,18 +129,8 @@ class Ros2Bridge:
         self._declare_token(
             fmt.node_token(c.domain_id, self.session_id, self.node_id, c.namespace, c.node_name)
         )
-        for side in c.sides:
-            self._publisher(JOINT_STATES.format(side=side), rt.JOINT_STATE)
-            self._publisher(CONSTRAINT.format(side=side), rt.FLOAT64_MULTI_ARRAY)
-            self._publisher(WRENCH_OUT[side], rt.WRENCH_STAMPED)
-            self._publisher(ROBOT_DESCRIPTION.format(side=side), rt.STRING, fmt.LATCHED_QOS)
-        if "master" in c.sides:
-            self._publisher(DESCRIPTION, rt.STRING, fmt.LATCHED_QOS)
-        if c.clock:
-            self._publisher(CLOCK, rt.CLOCK)
-            self._publisher(DELAYS, rt.FLOAT64_MULTI_ARRAY)
-        self._publisher(TF, rt.TF_MESSAGE)
-        self._publisher(TF_STATIC, rt.TF_MESSAGE, fmt.LATCHED_QOS)
+        for topic, type_name, qos in lab_topics(c.sides, c.clock):
+            self._publisher(topic, type_name, qos)
         self.server.handlers[Ros2Input] = self._apply_input
         self._bind(self.server.sim)
         if c.inputs:
@@ -231,62 +194,17 @@ class Ros2Bridge:
 
     def _bind(self, sim: Simulation) -> None:
         """Encoders for ``sim`` (at start and when a scenario is loaded); the latched
-        messages (descriptions, /tf_static) again."""
+        messages (descriptions, /tf_static) again, and the initial state."""
         self._sim = sim
-        n = sim.n
-        names = list(sim.nominal[0].joint_names)
-        self._layout = sample_layout(n)
-        self._js = cdr.joint_state(names)
-        self._clock = cdr.clock()
-        self._constraint = cdr.float64_multi_array(",".join(constraint_labels(n)), (n, n, n, n, 2))
-        self._delays = cdr.float64_multi_array(",".join(DELAY_LABELS), (4,))
-        lay = self._layout
-        self._tm, self._ts = lay["Tm"].start, lay["Ts"].start
-        self._side_slices = [
-            (
-                i, (
-                    JOINT_STATES.format(side=side), CONSTRAINT.format(side=side),
-                    lay[f"q{s}"], lay[f"dq{s}"], lay[f"tau{s}"], lay[f"e{s}"],
-                    lay[f"ka{s}"], lay[f"kb{s}"], lay[f"xi{s}"], lay[f"rec{s}"].start,
-                ),
-            )
-            for i, (side, s) in enumerate((("master", "m"), ("slave", "s")))
-            if side in self.config.sides
-        ]  # fmt: skip
-        self._tf_sides = [(i, side) for i, side in enumerate(SIDES) if side in self.config.sides]
-        half = sim.scenario.robot.spacing / 2.0
-        offsets = {"master": (0.0, -half, 0.0), "slave": (0.0, half, 0.0)}
-        self._frames: dict[str, ArmFrames] = {}
-        self._models: dict[str, tuple[Any, Any, int]] = {}
-        self._wrench: dict[str, cdr.FixedEncoder] = {}
-        pairs: list[tuple[str, str]] = []
-        for i, side in enumerate(("master", "slave")):
-            robot = sim.nominal[i]
-            assert robot.tree is not None
-            frames = ArmFrames(side, robot.tree, tuple(robot.joint_names), offsets[side])
-            self._frames[side] = frames
-            self._models[side] = (robot.model, robot.model.createData(), robot.ee_frame_id)
-            self._wrench[side] = cdr.wrench_stamped(frames.ee_frame)
-            if side in self.config.sides:
-                pairs += frames.moving_pairs
-        self._tf = cdr.tf_message(pairs)
-        statics = [s for side in self.config.sides for s in self._frames[side].static()]
-        self._tf_static = cdr.tf_message([(p, c) for p, c, _ in statics])
-        self._static_values = [v for _, _, v in statics]
+        self.messages = LabMessages(sim, self.config.sides, self.config.clock)
+        self._frames = self.messages.frames
         self._speed = -1.0
-        self._publish_latched()
-        self._publish_state()  # the initial configuration, before any step
-        self._publish_tf()
-
-    def _publish_latched(self) -> None:
-        sim = self._sim
-        assert sim is not None
-        for side in self.config.sides:
-            text = sim.scenario.urdf_path(side).read_text(encoding="utf-8")
-            self._put(ROBOT_DESCRIPTION.format(side=side), cdr.string(text))
-            if side == "master":
-                self._put(DESCRIPTION, cdr.string(text))
-        self._put(TF_STATIC, self._tf_static.encode((0, 0), *self._static_values))
+        for topic, payload in (
+            *self.messages.latched(),
+            *self.messages.state(),
+            *self.messages.tf(),
+        ):
+            self._put(topic, payload)
 
     def after_step(self) -> None:
         """Once per simulated step (the loop thread): apply the ROS input, publish what is
@@ -305,53 +223,16 @@ class Ros2Bridge:
         if self._count >= self._every:
             self._count = 0
             t0 = time.perf_counter_ns()
-            self._publish_state()
+            put = self._put
+            for topic, payload in self.messages.state():
+                put(topic, payload)
             if len(self.encode_ns) < 10_000:
                 self.encode_ns.append(time.perf_counter_ns() - t0)
         self._tf_count += 1
         if self._tf_count >= self._tf_every:
             self._tf_count = 0
-            self._publish_tf()
-
-    def _publish_state(self) -> None:
-        sim = self._sim
-        assert sim is not None
-        row = sim.row
-        initial = sim.k == 0  # nothing stepped yet: the initial configuration
-        t = 0.0 if initial else float(row[0])
-        q0, dq0 = sim.q, sim.dq
-        stamp = cdr.stamp_of(t)
-        put, js, con = self._put, self._js.encode, self._constraint.encode
-        for i, (js_topic, con_topic, sl_q, sl_dq, sl_tau, sl_e, sl_ka, sl_kb, sl_xi, rec) in (
-            self._side_slices
-        ):  # fmt: skip
-            if initial:
-                put(js_topic, js(stamp, q0[i], dq0[i], row[sl_tau]))
-            else:
-                put(js_topic, js(stamp, row[sl_q], row[sl_dq], row[sl_tau]))
-            xi = row[sl_xi]
-            tail = (math.sqrt(float(xi @ xi)), row[rec])
-            put(con_topic, con(stamp, row[sl_e], row[sl_ka], row[sl_kb], xi, tail))
-        if self.config.clock:
-            put(CLOCK, self._clock.encode(stamp))
-            target = sim.channel.target
-            put(DELAYS, self._delays.encode(stamp, (row[self._tm], row[self._ts], *target)))
-
-    def _publish_tf(self) -> None:
-        sim = self._sim
-        assert sim is not None
-        stamp = cdr.stamp_of(max(0.0, sim.t - sim.dt))
-        values: list[np.ndarray] = []
-        qs = sim.q
-        for i, side in self._tf_sides:
-            q = qs[i]
-            values.extend(self._frames[side].moving(q))
-            model, data, ee = self._models[side]
-            pin.framesForwardKinematics(model, data, q)
-            force = sim.fh_cart if i == 0 else sim.fe_cart
-            wrench = (data.oMf[ee].rotation.T @ force, (0.0, 0.0, 0.0))  # end effector's frame
-            self._put(WRENCH_OUT[side], self._wrench[side].encode(stamp, *wrench))
-        self._put(TF, self._tf.encode(stamp, *values))
+            for topic, payload in self.messages.tf():
+                self._put(topic, payload)
 
     # --- inputs (loop thread) --------------------------------------------------------------
     def _apply_input(self, cmd: Ros2Input) -> bool:
@@ -380,7 +261,7 @@ class Ros2Bridge:
             sim.set_human_force(np.asarray(cmd.effort, dtype=float))
             return
         assert cmd.force is not None
-        model, data, ee = self._models["master"]
+        model, data, ee = self.messages.model("master")
         q = sim.q[0]
         J = pin.computeFrameJacobian(model, data, q, ee, pin.LOCAL_WORLD_ALIGNED)[:3, :]
         force = np.asarray(cmd.force, dtype=float)

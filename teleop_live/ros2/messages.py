@@ -1,0 +1,166 @@
+"""The lab's ROS 2 messages of a simulation's latest step, CDR-encoded: live and in bags.
+
+:class:`LabMessages` builds the encoders once per simulation (joint names, frames) and then
+turns the last step into ``(topic, payload)`` pairs: :meth:`~LabMessages.state` (joint
+states, constraint signals, /clock, delays), :meth:`~LabMessages.tf` (/tf and the F_h / F_e
+wrenches) and :meth:`~LabMessages.latched` (the descriptions and /tf_static). The live bridge
+puts them on Zenoh, the rosbag2 writer into an MCAP file: the same bytes both ways.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from teleop_live.ros2 import cdr
+from teleop_live.ros2 import format as fmt
+from teleop_live.ros2 import types as rt
+from teleop_live.ros2.config import SIDES
+from teleop_live.ros2.tf import ArmFrames
+from teleop_live.ros2.topics import (
+    CLOCK,
+    CONSTRAINT,
+    DELAY_LABELS,
+    DELAYS,
+    DESCRIPTION,
+    JOINT_STATES,
+    ROBOT_DESCRIPTION,
+    TF,
+    TF_STATIC,
+    WRENCH_OUT,
+    constraint_labels,
+)  # fmt: skip
+from teleop_live.samples import sample_layout
+
+if TYPE_CHECKING:
+    from teleop_live.sim import Simulation
+
+
+def lab_topics(sides: tuple[str, ...], clock: bool) -> list[tuple[str, str, fmt.QoS]]:
+    """(topic, type, QoS) of everything published for ``sides`` (and /clock, the delays)."""
+    out: list[tuple[str, str, fmt.QoS]] = []
+    for side in sides:
+        out += [
+            (JOINT_STATES.format(side=side), rt.JOINT_STATE, fmt.STATE_QOS),
+            (CONSTRAINT.format(side=side), rt.FLOAT64_MULTI_ARRAY, fmt.STATE_QOS),
+            (WRENCH_OUT[side], rt.WRENCH_STAMPED, fmt.STATE_QOS),
+            (ROBOT_DESCRIPTION.format(side=side), rt.STRING, fmt.LATCHED_QOS),
+        ]
+    if "master" in sides:
+        out.append((DESCRIPTION, rt.STRING, fmt.LATCHED_QOS))
+    if clock:
+        out += [(CLOCK, rt.CLOCK, fmt.STATE_QOS), (DELAYS, rt.FLOAT64_MULTI_ARRAY, fmt.STATE_QOS)]
+    out += [(TF, rt.TF_MESSAGE, fmt.STATE_QOS), (TF_STATIC, rt.TF_MESSAGE, fmt.LATCHED_QOS)]
+    return out
+
+
+class LabMessages:
+    """Encoders of one simulation's messages (see the module docstring)."""
+
+    def __init__(self, sim: Simulation, sides: tuple[str, ...] = SIDES, clock: bool = True):
+        self.sim = sim
+        self.sides = sides
+        self.clock = clock
+        n = sim.n
+        names = list(sim.nominal[0].joint_names)
+        lay = self.layout = sample_layout(n)
+        self._js = cdr.joint_state(names)
+        self._clock = cdr.clock()
+        self._constraint = cdr.float64_multi_array(",".join(constraint_labels(n)), (n, n, n, n, 2))
+        self._delays = cdr.float64_multi_array(",".join(DELAY_LABELS), (4,))
+        self._tm, self._ts = lay["Tm"].start, lay["Ts"].start
+        self._sides = [
+            (
+                i, JOINT_STATES.format(side=side), CONSTRAINT.format(side=side), lay[f"q{s}"],
+                lay[f"dq{s}"], lay[f"tau{s}"], lay[f"e{s}"], lay[f"ka{s}"], lay[f"kb{s}"],
+                lay[f"xi{s}"], lay[f"rec{s}"].start,
+            )
+            for i, (side, s) in enumerate((("master", "m"), ("slave", "s")))
+            if side in sides
+        ]  # fmt: skip
+        half = sim.scenario.robot.spacing / 2.0
+        offsets = {"master": (0.0, -half, 0.0), "slave": (0.0, half, 0.0)}
+        self.frames: dict[str, ArmFrames] = {}
+        self._models: dict[str, tuple[Any, Any, int]] = {}
+        self._wrench: dict[str, cdr.FixedEncoder] = {}
+        pairs: list[tuple[str, str]] = []
+        for i, side in enumerate(SIDES):
+            robot = sim.nominal[i]
+            assert robot.tree is not None
+            frames = ArmFrames(side, robot.tree, tuple(robot.joint_names), offsets[side])
+            self.frames[side] = frames
+            self._models[side] = (robot.model, robot.model.createData(), robot.ee_frame_id)
+            self._wrench[side] = cdr.wrench_stamped(frames.ee_frame)
+            if side in sides:
+                pairs += frames.moving_pairs
+        self._tf_sides = [(i, side, lay[f"q{side[0]}"]) for i, side in enumerate(SIDES)]
+        self._tf_sides = [x for x in self._tf_sides if x[1] in sides]
+        self._tf = cdr.tf_message(pairs)
+        statics = [s for side in sides for s in self.frames[side].static()]
+        self._tf_static = cdr.tf_message([(p, c) for p, c, _ in statics])
+        self._static_values = [v for _, _, v in statics]
+
+    def model(self, side: str) -> tuple[Any, Any, int]:
+        """(pinocchio model, a Data of this object's own, end-effector frame id)."""
+        return self._models[side]
+
+    def _q(self, i: int, sl: slice) -> np.ndarray:
+        sim = self.sim
+        return sim.q[i] if sim.k == 0 else sim.row[sl]  # before any step: the initial q
+
+    def state(self) -> list[tuple[str, bytes]]:
+        """Joint states and constraint signals of each side, /clock and the delays."""
+        sim = self.sim
+        row = sim.row
+        initial = sim.k == 0  # nothing stepped yet: the initial configuration
+        stamp = cdr.stamp_of(0.0 if initial else float(row[0]))
+        js, con = self._js.encode, self._constraint.encode
+        out = []
+        for i, js_topic, con_topic, sl_q, sl_dq, sl_tau, sl_e, sl_ka, sl_kb, sl_xi, rec in (
+            self._sides
+        ):  # fmt: skip
+            if initial:
+                out.append((js_topic, js(stamp, sim.q[i], sim.dq[i], row[sl_tau])))
+            else:
+                out.append((js_topic, js(stamp, row[sl_q], row[sl_dq], row[sl_tau])))
+            xi = row[sl_xi]
+            tail = (math.sqrt(float(xi @ xi)), row[rec])
+            out.append((con_topic, con(stamp, row[sl_e], row[sl_ka], row[sl_kb], xi, tail)))
+        if self.clock:
+            out.append((CLOCK, self._clock.encode(stamp)))
+            target = sim.channel.target
+            delays = (row[self._tm], row[self._ts], *target)
+            out.append((DELAYS, self._delays.encode(stamp, delays)))
+        return out
+
+    def tf(self) -> list[tuple[str, bytes]]:
+        """/tf (both arms' moving joints) and the F_h / F_e wrenches in the end effectors'
+        frames."""
+        sim = self.sim
+        stamp = cdr.stamp_of(0.0 if sim.k == 0 else float(sim.row[0]))
+        values: list[np.ndarray] = []
+        out = []
+        for i, side, sl in self._tf_sides:
+            q = self._q(i, sl)
+            values.extend(self.frames[side].moving(q))
+            model, data, ee = self._models[side]
+            pin.framesForwardKinematics(model, data, q)
+            force = sim.fh_cart if i == 0 else sim.fe_cart
+            wrench = (data.oMf[ee].rotation.T @ force, (0.0, 0.0, 0.0))
+            out.append((WRENCH_OUT[side], self._wrench[side].encode(stamp, *wrench)))
+        out.append((TF, self._tf.encode(stamp, *values)))
+        return out
+
+    def latched(self) -> list[tuple[str, bytes]]:
+        """The robot descriptions (URDF text) and /tf_static."""
+        out = []
+        for side in self.sides:
+            text = cdr.string(self.sim.scenario.urdf_path(side).read_text(encoding="utf-8"))
+            out.append((ROBOT_DESCRIPTION.format(side=side), text))
+            if side == "master":
+                out.append((DESCRIPTION, text))
+        out.append((TF_STATIC, self._tf_static.encode((0, 0), *self._static_values)))
+        return out
