@@ -232,5 +232,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=60.0, help="seconds of live run (live, split)")
     p.add_argument("--scenario", default="sandbox", help="scenario of the live run (live, split)")
     p.add_argument("--speed", type=float, default=1.0, help="speed factor of the live run (live)")
+    p.add_argument(
+        "--ros2", action="store_true",
+        help="the live run with --ros2, measured by a ROS 2 subscriber too (live)",
+    )  # fmt: skip
+    p.add_argument(
+        "--ros2-rate", type=float, default=100.0, help="the --ros2 rate, Hz (live; default 100)"
+    )
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_bench)

@@ -129,12 +129,15 @@ def run_live_bench(
     *,
     with_dashboard: bool = True,
     speed: float = 1.0,
+    ros2_rate: float | None = None,
 ) -> dict[str, Any]:
     """Run the live processes for ``duration`` s and measure; returns the figures (s, Hz).
 
     ``speed`` is the sim's speed factor (simulated seconds per wall second); the sim
     process's CPU share is its CPU time over the command phase divided by that phase's wall
-    time (so 0.10 is 10 % of one core)."""
+    time (so 0.10 is 10 % of one core). ``ros2_rate``: the sim runs with ``--ros2`` at that
+    rate and this process also subscribes to its ROS 2 joint states and /clock
+    (:class:`~teleop_live.ros2.probe.Ros2Probe`)."""
     if scenario not in list_presets() and not Path(scenario).is_file():
         scenario = "paper_sim"
     endpoint = bus.free_endpoint()
@@ -158,6 +161,7 @@ def run_live_bench(
                     str(sim_sum),
                     "--speed",
                     str(speed),
+                    *([] if ros2_rate is None else ["--ros2", "--ros2-rate", str(ros2_rate)]),
                 ],
             )
             children.append(sim)
@@ -195,6 +199,11 @@ def run_live_bench(
             children.append(listener)
             with zenoh.open(bus.peer_config(connect=[endpoint])) as session:
                 client = _Client(session, prefix)
+                probe = None
+                if ros2_rate is not None:
+                    from teleop_live.ros2.probe import Ros2Probe
+
+                    probe = Ros2Probe(session)
                 time.sleep(WARMUP)  # past the start: the figures are the steady state
                 cpu0, t0 = cpu_seconds(sim.proc.pid), time.monotonic()
                 i = 0
@@ -205,6 +214,9 @@ def run_live_bench(
                 cpu1, t1 = cpu_seconds(sim.proc.pid), time.monotonic()
                 time.sleep(0.3)  # the last acks
                 client.close()
+                ros2 = None if probe is None else probe.figures()
+                if probe is not None:
+                    probe.close()
             listener.proc.wait(timeout=30)
         finally:
             for child in reversed(children):
@@ -243,6 +255,10 @@ def run_live_bench(
         "states_received": sub_s["received"],
         "states_sent": sim_s["states_sent"],
         "seq_gaps": sub_s["seq_gaps"],
+        "ros2_rate": ros2_rate,
+        "ros2": ros2,
+        "ros2_publish_us_p50": (sim_s.get("ros2") or {}).get("publish_us_p50"),
+        "ros2_publish_us_p99": (sim_s.get("ros2") or {}).get("publish_us_p99"),
     }
 
 
@@ -267,6 +283,7 @@ def report(r: dict[str, Any]) -> str:
     lines = [
         f"bench live: {r['duration']:.0f} s of {r['scenario']} at speed {r['speed']:g}, "
         "sim + subscriber"
+        + (f" + ROS 2 at {r['ros2_rate']:g} Hz" if r.get("ros2_rate") else "")
         + (" + dashboard" if r["dashboard"] else "")
         + " + command client (20 Hz)",
         "",
@@ -291,12 +308,25 @@ def report(r: dict[str, Any]) -> str:
         f"state: {r['states_sent']} sent, {r['states_received']} received by the subscriber "
         f"({r['seq_gaps']} gaps); the dashboard's redraw rates are bounded by this rate",
     ]
+    if r.get("ros2") is not None:
+        from teleop_live.ros2.probe import report as ros2_report
+
+        lines += ros2_report(r["ros2"])
+        if r.get("ros2_publish_us_p50") is not None:
+            lines.append(
+                f"ros2 state group (joint states, signals, /clock, delays) built and put in "
+                f"the loop: p50 {r['ros2_publish_us_p50']:.0f} us, "
+                f"p99 {r['ros2_publish_us_p99']:.0f} us"
+            )
     return "\n".join(lines)
 
 
 def main(args: argparse.Namespace) -> int:
     """``teleop-live bench live`` (registered by :mod:`teleop_live.bench`)."""
-    results = run_live_bench(args.duration, args.scenario, speed=getattr(args, "speed", 1.0))
+    results = run_live_bench(
+        args.duration, args.scenario, speed=getattr(args, "speed", 1.0),
+        ros2_rate=getattr(args, "ros2_rate", None) if getattr(args, "ros2", False) else None,
+    )  # fmt: skip
     if getattr(args, "json", False):
         print(json.dumps(results, indent=2))
     else:

@@ -218,20 +218,20 @@ class Ros2Bridge:
         if speed != self._speed:
             self._speed = speed
             self._every = _round_every(self.config.rate, speed, sim.dt)
-            self._tf_every = _round_every(self.config.tf_rate, speed, sim.dt)
+            self._tf_every = _round_every(self.config.signal_rate, speed, sim.dt)
         self._count += 1
         if self._count >= self._every:
             self._count = 0
             t0 = time.perf_counter_ns()
             put = self._put
-            for topic, payload in self.messages.state():
+            for topic, payload in self.messages.joints():
                 put(topic, payload)
             if len(self.encode_ns) < 10_000:
                 self.encode_ns.append(time.perf_counter_ns() - t0)
         self._tf_count += 1
         if self._tf_count >= self._tf_every:
             self._tf_count = 0
-            for topic, payload in self.messages.tf():
+            for topic, payload in (*self.messages.signals(), *self.messages.tf()):
                 self._put(topic, payload)
 
     # --- inputs (loop thread) --------------------------------------------------------------

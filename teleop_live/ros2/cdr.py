@@ -83,16 +83,17 @@ class FixedEncoder:
         self.stamps = tuple(layout.stamps)
         self.floats = tuple(layout.floats)
         self.size = len(self.template)
+        self._runs = tuple((off, struct.Struct(f"<{count}d")) for off, count in self.floats)
 
     def encode(self, stamp: tuple[int, int], *values: Any) -> bytes:
         """The message with every stamp set to ``stamp`` and the float runs to ``values``
-        (one array per run, in layout order, each of the run's length)."""
+        (one sequence per run, in layout order, each of the run's length)."""
         buf = bytearray(self.template)
+        pack = _STAMP.pack_into
         for off in self.stamps:
-            _STAMP.pack_into(buf, off, *stamp)
-        for (off, count), v in zip(self.floats, values, strict=True):
-            if count:
-                np.frombuffer(buf, "<f8", count, off)[:] = v
+            pack(buf, off, *stamp)
+        for (off, run), v in zip(self._runs, values, strict=True):
+            run.pack_into(buf, off, *(v.tolist() if isinstance(v, np.ndarray) else v))
         return bytes(buf)
 
 

@@ -31,15 +31,16 @@ def add_args(p: argparse.ArgumentParser) -> None:
         type=float,
         default=Ros2Config.rate,
         metavar="HZ",
-        help="joint states, /clock and the signals per wall second (default 100; at most "
+        help="joint states and /clock per wall second (default 100; at most "
         "one per step: 1000 at speed 1)",
     )
     g.add_argument(
-        "--ros2-tf-rate",
+        "--ros2-signal-rate",
         type=float,
-        default=Ros2Config.tf_rate,
+        default=Ros2Config.signal_rate,
         metavar="HZ",
-        help="/tf and the F_h, F_e wrenches per wall second (default 50)",
+        help="/tf, the F_h and F_e wrenches, the constraint signals and the delays per "
+        "wall second (default 50)",
     )
     g.add_argument(
         "--ros2-input-timeout",
@@ -60,7 +61,7 @@ def config(args: argparse.Namespace, side: str | None = None) -> Ros2Config | No
         "domain_id": default_domain_id() if args.ros_domain_id is None else args.ros_domain_id,
         "namespace": args.ros_namespace,
         "rate": args.ros2_rate,
-        "tf_rate": args.ros2_tf_rate,
+        "signal_rate": args.ros2_signal_rate,
         "input_timeout": args.ros2_input_timeout,
     }
     if side is None:
@@ -77,7 +78,7 @@ def argv(args: argparse.Namespace) -> list[str]:
         return []
     out = [
         "--ros2", "--ros-namespace", args.ros_namespace, "--ros2-rate", str(args.ros2_rate),
-        "--ros2-tf-rate", str(args.ros2_tf_rate),
+        "--ros2-signal-rate", str(args.ros2_signal_rate),
         "--ros2-input-timeout", str(args.ros2_input_timeout),
     ]  # fmt: skip
     if args.ros_domain_id is not None:

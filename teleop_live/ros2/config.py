@@ -35,10 +35,11 @@ class Ros2Config:
     node_name: str = "teleop_live"
     """The node ``ros2 node list`` shows."""
     rate: float = 100.0
-    """Joint states, /clock, the constraint signals and the delays: messages per wall second
-    (at most one per simulated step: the loop's 1 kHz at speed 1)."""
-    tf_rate: float = 50.0
-    """/tf and the F_h / F_e wrenches: messages per wall second."""
+    """Joint states and /clock: messages per wall second (at most one per simulated step:
+    the loop's 1 kHz at speed 1)."""
+    signal_rate: float = 50.0
+    """/tf, the F_h / F_e wrenches, the constraint signals and the delays: messages per wall
+    second."""
     input_timeout: float = 0.5
     """A human wrench (or effort) that stops arriving falls back to zero force after this, s."""
     max_age: float = 1.0
@@ -65,11 +66,11 @@ class Ros2Config:
             check_node_name(self.node_name)
         except FormatError as exc:
             raise ConfigError(f"ros2: {exc}") from None
-        for name in ("rate", "tf_rate", "input_timeout", "max_age"):
+        for name in ("rate", "signal_rate", "input_timeout", "max_age"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"ros2.{name} must be a finite number > 0, got {value!r}")
-        if self.rate > 1000.0 or self.tf_rate > 1000.0:
-            raise ConfigError("ros2.rate and ros2.tf_rate must be <= 1000 Hz")
+        if self.rate > 1000.0 or self.signal_rate > 1000.0:
+            raise ConfigError("ros2.rate and ros2.signal_rate must be <= 1000 Hz")
         if not self.sides or any(s not in SIDES for s in self.sides):
             raise ConfigError(f"ros2.sides must be some of {SIDES}, got {self.sides!r}")

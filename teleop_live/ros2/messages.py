@@ -65,9 +65,9 @@ class LabMessages:
         self.sides = sides
         self.clock = clock
         n = sim.n
-        names = list(sim.nominal[0].joint_names)
         lay = self.layout = sample_layout(n)
-        self._js = cdr.joint_state(names)
+        # each arm's own URDF joint names (the slave's URDF may name its joints differently)
+        self._js = [cdr.joint_state(list(robot.joint_names)) for robot in sim.nominal]
         self._clock = cdr.clock()
         self._constraint = cdr.float64_multi_array(",".join(constraint_labels(n)), (n, n, n, n, 2))
         self._delays = cdr.float64_multi_array(",".join(DELAY_LABELS), (4,))
@@ -111,37 +111,54 @@ class LabMessages:
         sim = self.sim
         return sim.q[i] if sim.k == 0 else sim.row[sl]  # before any step: the initial q
 
-    def state(self) -> list[tuple[str, bytes]]:
-        """Joint states and constraint signals of each side, /clock and the delays."""
+    def _stamp(self) -> tuple[int, int]:
+        sim = self.sim
+        return cdr.stamp_of(0.0 if sim.k == 0 else float(sim.row[0]))
+
+    def joints(self) -> list[tuple[str, bytes]]:
+        """Each side's joint states, and /clock."""
         sim = self.sim
         row = sim.row
         initial = sim.k == 0  # nothing stepped yet: the initial configuration
-        stamp = cdr.stamp_of(0.0 if initial else float(row[0]))
-        js, con = self._js.encode, self._constraint.encode
+        stamp = self._stamp()
+        js = self._js
         out = []
-        for i, js_topic, con_topic, sl_q, sl_dq, sl_tau, sl_e, sl_ka, sl_kb, sl_xi, rec in (
-            self._sides
-        ):  # fmt: skip
+        for i, js_topic, _, sl_q, sl_dq, sl_tau, *_ in self._sides:
             if initial:
-                out.append((js_topic, js(stamp, sim.q[i], sim.dq[i], row[sl_tau])))
+                out.append((js_topic, js[i].encode(stamp, sim.q[i], sim.dq[i], row[sl_tau])))
             else:
-                out.append((js_topic, js(stamp, row[sl_q], row[sl_dq], row[sl_tau])))
+                out.append((js_topic, js[i].encode(stamp, row[sl_q], row[sl_dq], row[sl_tau])))
+        if self.clock:
+            out.append((CLOCK, self._clock.encode(stamp)))
+        return out
+
+    def signals(self) -> list[tuple[str, bytes]]:
+        """Each side's constraint signals, and the delays."""
+        sim = self.sim
+        row = sim.row
+        stamp = self._stamp()
+        con = self._constraint.encode
+        out = []
+        for _, _, con_topic, _, _, _, sl_e, sl_ka, sl_kb, sl_xi, rec in self._sides:
             xi = row[sl_xi]
             tail = (math.sqrt(float(xi @ xi)), row[rec])
             out.append((con_topic, con(stamp, row[sl_e], row[sl_ka], row[sl_kb], xi, tail)))
         if self.clock:
-            out.append((CLOCK, self._clock.encode(stamp)))
             target = sim.channel.target
             delays = (row[self._tm], row[self._ts], *target)
             out.append((DELAYS, self._delays.encode(stamp, delays)))
         return out
 
+    def state(self) -> list[tuple[str, bytes]]:
+        """:meth:`joints` then :meth:`signals`."""
+        return [*self.joints(), *self.signals()]
+
     def tf(self) -> list[tuple[str, bytes]]:
         """/tf (both arms' moving joints) and the F_h / F_e wrenches in the end effectors'
         frames."""
         sim = self.sim
-        stamp = cdr.stamp_of(0.0 if sim.k == 0 else float(sim.row[0]))
-        values: list[np.ndarray] = []
+        stamp = self._stamp()
+        values: list[list[float]] = []
         out = []
         for i, side, sl in self._tf_sides:
             q = self._q(i, sl)

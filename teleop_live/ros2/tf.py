@@ -97,7 +97,8 @@ class ArmFrames:
 
     def angles(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
         """Angle of each moving joint (in :attr:`moving_joints` order) for joint values q."""
-        qq = np.append(np.asarray(q, dtype=float), 0.0)  # index -1: a joint the arm lacks
+        qq = self._qbuf  # type: ignore[attr-defined]
+        qq[:-1] = q  # the last entry stays 0: a joint the arm lacks
         return qq[self._index] * self._mult + self._off  # type: ignore[attr-defined]
 
     def __post_init__(self) -> None:
@@ -121,6 +122,7 @@ class ArmFrames:
             "_q0": np.array([quat_rpy(j.rpy) for j in joints]).reshape(-1, 4),
             "_axis": np.array([j.axis for j in joints], dtype=float).reshape(-1, 3),
         }
+        values["_qbuf"] = np.zeros(len(self.joint_names) + 1)
         for name, value in values.items():
             object.__setattr__(self, name, value)
         # the transform's quaternion is q0 * (axis sin(a/2), cos(a/2)): bilinear in
@@ -129,11 +131,11 @@ class ArmFrames:
         axis4 = np.concatenate([values["_axis"], np.zeros((len(joints), 1))], axis=1)
         object.__setattr__(self, "_qs", quat_mul(q0, axis4))
 
-    def moving(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
-        """(m, 7): [x y z qx qy qz qw] of each moving joint's transform at joint values q."""
+    def moving(self, q: Sequence[float] | np.ndarray) -> list[list[float]]:
+        """[x y z qx qy qz qw] of each moving joint's transform at joint values q."""
         half = 0.5 * self.angles(q)
         quat = self._qs * np.sin(half)[:, None] + self._q0 * np.cos(half)[:, None]  # type: ignore[attr-defined]
-        return np.concatenate([self._xyz, quat], axis=1)  # type: ignore[attr-defined]
+        return np.concatenate([self._xyz, quat], axis=1).tolist()  # type: ignore[attr-defined]
 
     def ee_rotation(self, q: Sequence[float]) -> np.ndarray:
         """The end effector's rotation in the base (root link) frame, 3x3."""
