@@ -257,3 +257,24 @@ def test_a_mimic_joint_follows_its_master():
         <mimic joint="j" multiplier="-2" offset="0.1"/></joint></robot>"""
     frames = ArmFrames("x", parse_urdf(urdf, "g.urdf", "b"), ("j",))
     np.testing.assert_allclose(frames.angles([0.3]), [0.3, -0.5])
+
+
+def test_the_rviz_config_shows_both_arms_from_the_published_topics():
+    from ruamel.yaml import YAML
+
+    from teleop_live import resources
+    from teleop_live.ros2 import topics
+    from teleop_live.ros2.tf import WORLD
+
+    config = YAML(typ="safe").load(
+        (resources.web_config_dir() / "ros2" / "teleop.rviz").read_text()
+    )
+    manager = config["Visualization Manager"]
+    assert manager["Global Options"]["Fixed Frame"] == WORLD
+    models = [d for d in manager["Displays"] if d["Class"] == "rviz_default_plugins/RobotModel"]
+    assert [(m["TF Prefix"], m["Description Topic"]["Value"]) for m in models] == [
+        (side, "/" + topics.ROBOT_DESCRIPTION.format(side=side)) for side in ("master", "slave")
+    ]
+    assert all(m["Description Topic"]["Durability Policy"] == "Transient Local" for m in models)
+    wrenches = {d["Topic"]["Value"] for d in manager["Displays"] if d["Class"].endswith("/Wrench")}
+    assert wrenches == {"/" + t for t in topics.WRENCH_OUT.values()}

@@ -31,6 +31,7 @@ import zenoh.ext as zext
 
 from teleop_live import commands
 from teleop_live.commands import Command, CommandError
+from teleop_live.errors import TeleopError
 from teleop_live.ros2 import format as fmt
 from teleop_live.ros2 import types as rt
 from teleop_live.ros2.config import Ros2Config
@@ -196,6 +197,7 @@ class Ros2Bridge:
         """Encoders for ``sim`` (at start and when a scenario is loaded); the latched
         messages (descriptions, /tf_static) again, and the initial state."""
         self._sim = sim
+        self._input = None  # a new arm may have another number of joints: inputs start over
         self.messages = LabMessages(sim, self.config.sides, self.config.clock)
         self._frames = self.messages.frames
         self._speed = -1.0
@@ -237,6 +239,9 @@ class Ros2Bridge:
     # --- inputs (loop thread) --------------------------------------------------------------
     def _apply_input(self, cmd: Ros2Input) -> bool:
         """The handler of :class:`Ros2Input` (the server's dispatch)."""
+        n = self.server.sim.n
+        if cmd.effort is not None and len(cmd.effort) != n:  # the arm changed since receipt
+            raise TeleopError(f"effort needs {n} values, got {len(cmd.effort)}")
         self._input = cmd
         self._input_at = time.monotonic()
         self._apply_input_now(self.server.sim)
