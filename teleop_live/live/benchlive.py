@@ -314,8 +314,8 @@ def report(r: dict[str, Any]) -> str:
         lines += ros2_report(r["ros2"])
         if r.get("ros2_publish_us_p50") is not None:
             lines.append(
-                f"ros2 state group (joint states, signals, /clock, delays) built and put in "
-                f"the loop: p50 {r['ros2_publish_us_p50']:.0f} us, "
+                f"ros2 joint-state group (both JointStates and /clock) built and put in the "
+                f"loop: p50 {r['ros2_publish_us_p50']:.0f} us, "
                 f"p99 {r['ros2_publish_us_p99']:.0f} us"
             )
     return "\n".join(lines)

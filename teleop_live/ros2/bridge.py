@@ -96,6 +96,8 @@ class Ros2Bridge:
         """(topic: reason) -> samples refused."""
         self.accepted: Counter[str] = Counter()
         self.sent: Counter[str] = Counter()
+        self.other_hash: Counter[str] = Counter()
+        """Samples taken whose key had the right type name but another type hash."""
         self._reported: dict[str, float] = {}
         self._last_seq: dict[bytes, int] = {}
         self._lock = threading.Lock()
@@ -287,11 +289,14 @@ class Ros2Bridge:
     ) -> None:
         try:
             chunks = str(sample.key_expr).split("/")
-            if chunks[-2:] != [mtype.dds, mtype.hash]:
+            if chunks[-2] != mtype.dds:
                 raise Refused(
                     f"wrong type {fmt.ros_type_name(chunks[-2])} ({chunks[-1][:14]}...), "
                     f"expected {mtype.name}"
                 )
+            if chunks[-1] != mtype.hash:  # same type name, another hash (another definition,
+                # or a publisher that cannot compute RIHS01): taken if it decodes as ours
+                self.other_hash[topic] += 1
             attachment = self._check_attachment(sample)
             try:
                 msg = rt.deserialize(sample.payload.to_bytes(), mtype.name)
@@ -387,6 +392,7 @@ class Ros2Bridge:
             "sent": dict(self.sent),
             "accepted": dict(self.accepted),
             "refused": dict(self.refused),
+            "other_type_hash": dict(self.other_hash),
             "publish_us_p50": float(np.percentile(enc, 50)) / 1e3 if enc.size else None,
             "publish_us_p99": float(np.percentile(enc, 99)) / 1e3 if enc.size else None,
         }
