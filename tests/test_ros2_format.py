@@ -278,3 +278,28 @@ def test_the_rviz_config_shows_both_arms_from_the_published_topics():
     assert all(m["Description Topic"]["Durability Policy"] == "Transient Local" for m in models)
     wrenches = {d["Topic"]["Value"] for d in manager["Displays"] if d["Class"].endswith("/Wrench")}
     assert wrenches == {"/" + t for t in topics.WRENCH_OUT.values()}
+
+
+def test_the_options_and_their_checks(monkeypatch):
+    import argparse
+
+    from teleop_live.errors import ConfigError
+    from teleop_live.ros2 import cli
+    from teleop_live.ros2.config import Ros2Config
+
+    p = argparse.ArgumentParser()
+    cli.add_args(p)
+    monkeypatch.setenv("ROS_DOMAIN_ID", "7")
+    args = p.parse_args(["--ros2", "--ros-namespace", "lab", "--ros2-rate", "1000"])
+    c = cli.config(args)
+    assert c is not None and (c.domain_id, c.namespace, c.rate) == (7, "/lab", 1000.0)
+    node = cli.config(args, "slave")
+    assert node is not None and node.node_name == "teleop_slave" and node.sides == ("slave",)
+    assert not (node.clock or node.inputs or node.pause)
+    assert cli.config(p.parse_args([])) is None
+    again = p.parse_args(cli.argv(args))
+    assert cli.config(again) == c  # serve hands the same options to its children
+    for bad in ({"domain_id": 233}, {"namespace": "a b"}, {"rate": 0.0}, {"rate": 2000.0},
+                {"sides": ("left",)}, {"node_name": "x/y"}):  # fmt: skip
+        with pytest.raises(ConfigError):
+            Ros2Config(**bad)

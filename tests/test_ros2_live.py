@@ -56,11 +56,16 @@ class Ros2Client:
         self.session = session
         self.got: dict[str, list[tuple[float, bytes, Any]]] = defaultdict(list)
         self._subs: list[Any] = []
+        self._topics: set[str] = set()
         self._seq = 0
         self.gid = bytes(range(100, 116))
         self.lock = threading.Lock()
 
     def subscribe(self, topic: str, ros_type: str) -> None:
+        if topic in self._topics:
+            return  # one subscription per topic (the module's tests share the client)
+        self._topics.add(topic)
+
         def callback(sample: zenoh.Sample) -> None:
             arrived = time.time_ns()
             att = sample.attachment.to_bytes() if sample.attachment is not None else b""
@@ -295,3 +300,57 @@ def test_delays_and_pause_from_ros2(lab):
                 bytes(TS.serialize_cdr(Bool(False), "std_msgs/msg/Bool")))  # fmt: skip
     client.state(lambda s: not s["paused"], timeout=3.0)
     assert server.ros2.summary()["accepted"]["teleop/cmd/pause"] == 2
+
+
+def test_clock_follows_the_simulation_at_speed_10(lab):
+    _, client, ros = lab
+    ros.subscribe("/clock", "rosgraph_msgs/msg/Clock")
+    start = len(client.events)
+    client.send({"type": "speed", "factor": 10, "id": "fast"})
+    client.event(lambda e: e.get("id") == "fast", start=start)
+    time.sleep(0.3)
+    with ros.lock:
+        ros.got["/clock"].clear()
+    time.sleep(1.0)
+    with ros.lock:
+        samples = list(ros.got["/clock"])
+    client.send({"type": "speed", "factor": 1, "id": "slow"})
+    client.event(lambda e: e.get("id") == "slow", start=start)
+    wall = (samples[-1][0] - samples[0][0]) * 1e-9
+    sim = [m.clock.sec + 1e-9 * m.clock.nanosec for _, _, m in samples]
+    rate = (len(samples) - 1) / wall
+    assert 0.7 * RATE < rate < 1.3 * RATE, f"{rate:.1f} Hz of /clock at speed 10"
+    assert 7.0 < (sim[-1] - sim[0]) / wall < 11.0, "simulated seconds per wall second"
+
+
+def test_an_effort_stream_and_another_hash(lab):
+    server, client, ros = lab
+    MA, Layout = T["std_msgs/msg/Float64MultiArray"], T["std_msgs/msg/MultiArrayLayout"]
+    effort = bytes(
+        TS.serialize_cdr(MA(Layout([], 0), np.array([1.5, -0.5])), "std_msgs/msg/Float64MultiArray")
+    )
+    for _ in range(10):
+        ros.publish("/lab/teleop/cmd/human_effort", "std_msgs/msg/Float64MultiArray", effort)
+        time.sleep(0.01)
+    state = _state_after(client, client.state()["t"])
+    np.testing.assert_allclose(state["fh"], [1.5, -0.5])
+    # the right type name under another hash (a publisher without RIHS01): taken, counted
+    hashless = f"{DOMAIN}/lab/teleop/cmd/human_effort/{dds('std_msgs/msg/Float64MultiArray')}/"
+    att = struct.pack("<qqB16s", 1, time.time_ns(), 16, bytes(16))
+    ros.session.put(hashless + "TypeHashNotSupported", effort, attachment=att)
+    deadline = time.monotonic() + 2.0
+    while not server.ros2.other_hash and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert server.ros2.summary()["other_type_hash"] == {"teleop/cmd/human_effort": 1}
+    wrong = bytes(
+        TS.serialize_cdr(MA(Layout([], 0), np.array([1.0])), "std_msgs/msg/Float64MultiArray")
+    )
+    refused0 = sum(server.ros2.refused.values())
+    ros.publish("/lab/teleop/cmd/human_effort", "std_msgs/msg/Float64MultiArray", wrong)
+    deadline = time.monotonic() + 2.0
+    while sum(server.ros2.refused.values()) == refused0 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert any("effort needs 2 values" in k for k in server.ros2.refused)
+    time.sleep(0.6)  # the stream stopped: back to zero after the timeout
+    state = _state_after(client, client.state()["t"])
+    np.testing.assert_allclose(state["fh"], 0.0, atol=1e-12)
