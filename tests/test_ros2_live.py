@@ -210,7 +210,13 @@ def test_a_late_transient_local_subscriber_gets_the_description(lab):
         time.sleep(0.05)
     sub.undeclare()
     urdf = (resources.urdf_dir() / "planar_2dof.urdf").read_text(encoding="utf-8")
-    assert got and got[0] == urdf
+    assert got == [urdf]  # once: the cache answers, nothing else does
+    # a querying subscriber (the older rmw_zenoh) asks the key itself: answered too
+    replies = [r.ok for r in ros.session.get(key("/lab/teleop/slave/robot_description",
+                                                  "std_msgs/msg/String"), timeout=2.0)]  # fmt: skip
+    assert len(replies) == 1 and replies[0] is not None
+    assert TS.deserialize_cdr(replies[0].payload.to_bytes(), "std_msgs/msg/String").data == urdf
+    assert replies[0].attachment is not None and len(replies[0].attachment.to_bytes()) == 33
 
 
 def test_tf_carries_both_arms(lab):

@@ -92,6 +92,8 @@ class Ros2Bridge:
         self._tokens: list[Any] = []
         self._subs: list[Any] = []
         self._pubs: dict[str, _Pub] = {}
+        self._latched: dict[str, tuple[bytes, bytes] | None] = {}
+        """Transient local topics: their last sample (payload, attachment) for queries."""
         self.refused: Counter[str] = Counter()
         """(topic: reason) -> samples refused."""
         self.accepted: Counter[str] = Counter()
@@ -163,6 +165,9 @@ class Ros2Bridge:
                 cache=zext.CacheConfig(qos.depth), publisher_detection=True,
                 sample_miss_detection=zext.MissDetectionConfig(sporadic_heartbeat=0.5),
             )  # fmt: skip
+            # and a queryable on the key itself, answering with the last sample: what a
+            # querying subscriber (rmw_zenoh before the advanced subscriber) asks
+            self._subs.append(self.session.declare_queryable(key, self._latched_query(topic)))
         else:
             pub = self.session.declare_publisher(
                 key, reliability=zenoh.Reliability.RELIABLE,
@@ -190,10 +195,21 @@ class Ros2Bridge:
     def _put(self, topic: str, payload: bytes) -> None:
         pub = self._pubs[topic]
         pub.seq += 1
-        pub.publisher.put(
-            payload, attachment=fmt.encode_attachment(pub.seq, time.time_ns(), pub.gid)
-        )
+        attachment = fmt.encode_attachment(pub.seq, time.time_ns(), pub.gid)
+        pub.publisher.put(payload, attachment=attachment)
+        if topic in self._latched:
+            self._latched[topic] = (payload, attachment)
         self.sent[topic] += 1
+
+    def _latched_query(self, topic: str) -> Callable[[zenoh.Query], None]:
+        self._latched[topic] = None
+
+        def reply(query: zenoh.Query) -> None:
+            last = self._latched.get(topic)
+            if last is not None:
+                query.reply(self._pubs[topic].key, last[0], attachment=last[1])
+
+        return reply
 
     def _bind(self, sim: Simulation) -> None:
         """Encoders for ``sim`` (at start and when a scenario is loaded); the latched
