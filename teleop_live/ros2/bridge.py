@@ -36,6 +36,7 @@ from teleop_live.ros2 import format as fmt
 from teleop_live.ros2 import types as rt
 from teleop_live.ros2.config import Ros2Config
 from teleop_live.ros2.messages import LabMessages, lab_topics
+from teleop_live.ros2.tf import WORLD
 from teleop_live.ros2.topics import IN_DELAYS, IN_EFFORT, IN_PAUSE, IN_WRENCH
 
 if TYPE_CHECKING:
@@ -101,7 +102,7 @@ class Ros2Bridge:
         self.other_hash: Counter[str] = Counter()
         """Samples taken whose key had the right type name but another type hash."""
         self._reported: dict[str, float] = {}
-        self._last_seq: dict[bytes, int] = {}
+        self._last_seq: dict[bytes, tuple[int, int]] = {}
         self._lock = threading.Lock()
         self._sim: Simulation | None = None
         self._input: Ros2Input | None = None
@@ -337,11 +338,15 @@ class Ros2Bridge:
         age = (time.time_ns() - att.source_timestamp) * 1e-9
         if abs(age) > self.config.max_age:
             raise Refused(f"stale: source timestamp {age:+.3f} s from this host's clock")
-        with self._lock:
+        with self._lock:  # an older sample of the same publisher than one already taken
             last = self._last_seq.get(att.gid)
-            if last is not None and att.sequence_number <= last:
-                raise Refused(f"stale: sequence number {att.sequence_number} after {last}")
-            self._last_seq[att.gid] = att.sequence_number
+            now = (att.sequence_number, att.source_timestamp)
+            if last is not None and now[0] <= last[0] and now[1] < last[1]:
+                raise Refused(
+                    f"stale: sequence number {now[0]} from before {last[0]} of the same GID"
+                )
+            if last is None or now[1] >= last[1]:
+                self._last_seq[att.gid] = now
         return att
 
     def _refuse(self, topic: str, why: str) -> None:
@@ -370,12 +375,13 @@ class Ros2Bridge:
             raise Refused(f"force must be finite and within +-{MAX_FORCE:g} N, got {force}")
         frame = msg.header.frame_id
         master = self._frames["master"]
-        base = {"", master.root_frame}
-        ee = {master.ee_frame}
+        # world and the master's base differ by a translation only: the same force axes
+        base = {"", WORLD, master.root_frame, master.tree.root}
+        ee = {master.ee_frame, master.tree.ee}
         if frame not in base and frame not in ee:
             raise Refused(
-                f"frame_id {frame!r}: the force must be in {master.root_frame!r} (or an "
-                f"empty frame_id) or {master.ee_frame!r}"
+                f"frame_id {frame!r}: the force must be in {master.root_frame!r} (or world, "
+                f"or an empty frame_id) or {master.ee_frame!r}"
             )
         self._submit(Ros2Input(force=force, in_ee=frame in ee), quiet=True)
 
