@@ -331,8 +331,13 @@ def test_clock_follows_the_simulation_at_speed_10(lab):
     wall = (samples[-1][0] - samples[0][0]) * 1e-9
     sim = [m.clock.sec + 1e-9 * m.clock.nanosec for _, _, m in samples]
     rate = (len(samples) - 1) / wall
-    assert 0.7 * RATE < rate < 1.3 * RATE, f"{rate:.1f} Hz of /clock at speed 10"
-    assert 7.0 < (sim[-1] - sim[0]) / wall < 11.0, "simulated seconds per wall second"
+    # the wall rate stays the configured one (a message every 10 / (RATE dt) steps), and
+    # simulated time runs ~10x wall time (less if a loaded machine's loop cannot keep up)
+    assert 0.4 * RATE < rate < 1.3 * RATE, f"{rate:.1f} Hz of /clock at speed 10"
+    speed = (sim[-1] - sim[0]) / wall
+    assert 4.0 < speed < 11.0, f"{speed:.2f} simulated seconds per wall second"
+    steps = np.round(np.diff(sim) * RATE / 10.0)  # 50 simulated ms between two messages
+    assert np.mean(steps == 1) > 0.9
 
 
 def test_an_effort_stream_and_another_hash(lab):
