@@ -242,5 +242,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--quiet-s", type=float, default=10.0, help="flood: seconds of the quiet phase before"
     )
+    p.add_argument(
+        "--ros2", action="store_true",
+        help="the live run with --ros2, measured by a ROS 2 subscriber too (live)",
+    )  # fmt: skip
+    p.add_argument(
+        "--ros2-rate", type=float, default=100.0, help="the --ros2 rate, Hz (live; default 100)"
+    )
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_bench)
