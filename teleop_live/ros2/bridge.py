@@ -9,7 +9,9 @@ Threads, as for the Zenoh commands: the loop thread publishes (:meth:`after_step
 simulated step; a message goes out every k-th step, k chosen so that the wall rate is the
 configured one at the current speed) and applies inputs; Zenoh's callback threads only decode
 and check a received sample, then put a command on the server's queue (:meth:`SimServer.submit`).
-A sample that cannot be decoded, has the wrong type, fails a check or is stale is refused:
+A sample over the input budget (:data:`INPUT_RATE`) is dropped unread and counted; one over
+:data:`INPUT_MAX_BYTES` is refused unread. A sample that cannot be decoded, has the wrong type,
+fails a check or is stale is refused:
 counted (:meth:`summary`, the server's ``commands_rejected``) and reported by an ``error``
 event (at most one a second per topic), and nothing changes.
 """
@@ -32,6 +34,7 @@ import zenoh.ext as zext
 from teleop_live import commands
 from teleop_live.commands import Command, CommandError
 from teleop_live.errors import TeleopError
+from teleop_live.live.guard import Budget
 from teleop_live.ros2 import format as fmt
 from teleop_live.ros2 import types as rt
 from teleop_live.ros2.config import Ros2Config
@@ -75,6 +78,13 @@ class _Pub:
     seq: int = 0
 
 
+INPUT_RATE = (2000.0, 500)
+"""Samples a second and burst per input topic (a haptic device streams at 1 kHz): over it a
+sample is dropped unread and counted, as the Zenoh commands are (:mod:`teleop_live.live.guard`)."""
+INPUT_MAX_BYTES = 65536
+"""Largest input sample read, bytes (a WrenchStamped is ~90 bytes)."""
+
+
 def _round_every(rate: float, speed: float, dt: float) -> int:
     """Steps between two messages for ``rate`` wall Hz at ``speed`` (at least 1)."""
     return max(1, round(speed / (rate * dt)))
@@ -95,6 +105,8 @@ class Ros2Bridge:
         self._pubs: dict[str, _Pub] = {}
         self._latched: dict[str, tuple[bytes, bytes] | None] = {}
         """Transient local topics: their last sample (payload, attachment) for queries."""
+        self.dropped: Counter[str] = Counter()
+        """topic -> samples dropped unread over the input budget (:data:`INPUT_RATE`)."""
         self.refused: Counter[str] = Counter()
         """(topic: reason) -> samples refused."""
         self.accepted: Counter[str] = Counter()
@@ -186,7 +198,16 @@ class Ros2Bridge:
         # every type on this topic: a sample of another type is refused and counted
         key = f"{self.config.domain_id}/{fq.strip('/')}/*/*"
 
+        budget = Budget(*INPUT_RATE)
+
         def callback(sample: zenoh.Sample) -> None:
+            if not budget.admit_now():  # over the budget: dropped unread, counted
+                self.dropped[topic] += 1
+                return
+            size = len(sample.payload)
+            if size > INPUT_MAX_BYTES:
+                self._refuse(topic, f"too large: {size} bytes, over {INPUT_MAX_BYTES}; not read")
+                return
             self._receive(topic, mtype, sample, handler)
 
         self._subs.append(self.session.declare_subscriber(key, callback))
@@ -414,6 +435,7 @@ class Ros2Bridge:
             "sent": dict(self.sent),
             "accepted": dict(self.accepted),
             "refused": dict(self.refused),
+            "dropped": dict(self.dropped),
             "other_type_hash": dict(self.other_hash),
             "publish_us_p50": float(np.percentile(enc, 50)) / 1e3 if enc.size else None,
             "publish_us_p99": float(np.percentile(enc, 99)) / 1e3 if enc.size else None,
