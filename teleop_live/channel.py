@@ -270,6 +270,28 @@ class Channel:
         self.newest[direction] = j
         return "ok"
 
+    def receive_rows(self, direction: int, j0: int, k: int, rows: np.ndarray) -> int:
+        """Side mode: :meth:`receive` of ``rows[i]`` as step ``j0 + i``, in order, with the
+        same result; the usual case (the steps right after the newest, all kept, no wrap of
+        the ring) is stored in one slice. Returns how many were stored; any other outcome
+        is left to the row-by-row path, whose reasons the caller then needs: so this
+        returns -1 without storing anything unless the fast case applies."""
+        count = rows.shape[0]
+        newest, cap = int(self.newest[direction]), self.capacity
+        last = j0 + count - 1
+        start = j0 % cap
+        if (
+            j0 != newest + 1
+            or j0 < k - self.window + 1
+            or last > k + self.lead
+            or start + count > cap
+        ):
+            return -1
+        self.ring[start : start + count, direction] = rows
+        self.stamp[start : start + count, direction] = np.arange(j0, last + 1, dtype=float)
+        self.newest[direction] = last
+        return count
+
     def deliver(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray]:
         """What each side receives at step k: ((2, 3n) other-side samples, (2,) ages in s).
 

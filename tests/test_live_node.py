@@ -29,6 +29,7 @@ from teleop_live.live.node import (
     TransportHistogram,
     concerns,
 )
+from teleop_live.live.wire import KIND_SAMPLES, encode, session_code
 from teleop_live.samples import sample_layout
 
 CODE = 1e-4
@@ -72,6 +73,11 @@ def test_late_out_of_order_and_duplicated_samples_are_dropped_or_held(router: st
 
         key = master.key
         fake.declare_subscriber(key(CLOCK), on_clock)
+        warnings: list[str] = []
+        fake.declare_subscriber(
+            key(schema.EVENT),
+            lambda s: warnings.append(schema.decode(s.payload.to_bytes())["message"]),
+        )
         out = fake.declare_publisher(key(CHANNEL_IN["master"]))
         with master:
             for _ in range(100):  # hello until the master announces its session
@@ -82,17 +88,19 @@ def test_late_out_of_order_and_duplicated_samples_are_dropped_or_held(router: st
             session, epoch, dt = clock["session"], clock["epoch"], clock["dt"]
             n = master.sim.n
 
-            def sample(j: int, sess: str = session) -> bytes:
-                q = [j * CODE, 0.3]
-                msg = {
-                    "type": "sample", "session": sess, "seq": j, "t": j * dt,
-                    "sent": time.monotonic(), "q": q, "dq": [0.0] * n, "ddq": [0.0] * n,
-                }  # fmt: skip
-                return schema.encode(msg)
+            def sample(j: int, sess: str = session, side: int = 1, width: int = 3 * n) -> bytes:
+                row = np.zeros((1, width))
+                row[0, :2] = j * CODE, 0.3  # q
+                return encode(KIND_SAMPLES, side, n, session_code(sess), j, time.monotonic(), row)
+
+            old_json = {  # a sample of layout 1 (teleop-live before the binary frames)
+                "type": "sample", "session": session, "seq": 0, "t": 0.0, "sent": 0.0,
+                "q": [0.0] * n, "dq": [0.0] * n, "ddq": [0.0] * n,
+            }  # fmt: skip
 
             sent = -1
-            injected = dict.fromkeys(("duplicate", "out_of_order", "early"), 0)
-            injected.update(other_session=0, malformed=0)
+            injected: dict[str, int] = dict.fromkeys(("duplicate", "out_of_order", "early"), 0)
+            injected.update(other_session=0, malformed=0, version=0, size=0, side=0)
             end = epoch + 1.5  # 1.5 s of the session: the 600 ms delay delivers 0.9 s of it
             burst = 0
             while time.monotonic() < end:
@@ -114,18 +122,32 @@ def test_late_out_of_order_and_duplicated_samples_are_dropped_or_held(router: st
                             injected["duplicate"] += 1
                     if burst % 11 == 0:
                         out.put(sample(now_step + 5000))  # beyond the lead: early
-                        out.put(sample(now_step + 1, "another"))
-                        out.put(b"{not json")
+                        out.put(sample(now_step + 1, "abcdef"))  # another session
+                        nan = bytearray(sample(now_step + 1))
+                        nan[-8:] = np.array([np.nan]).tobytes()  # a non-finite value
+                        out.put(bytes(nan))
+                        out.put(schema.encode(old_json))  # layout 1: another version
+                        out.put(b"TLCH\x03" + sample(now_step + 1)[5:])  # layout 3
+                        out.put(sample(now_step + 1)[:-8])  # a value short
+                        out.put(sample(now_step + 1, width=3 * n + 1))  # rows too wide
+                        out.put(sample(now_step + 1, side=0))  # from the master itself
                         injected["early"] += 1
                         injected["other_session"] += 1
                         injected["malformed"] += 1
+                        injected["version"] += 2
+                        injected["size"] += 2
+                        injected["side"] += 1
                     sent = now_step
                 time.sleep(0.004)
             time.sleep(0.1)
         dropped = master.dropped
         applied = np.array(master.applied)
+        layout_warnings = [m for m in warnings if "layout 1" in m]
     for reason, count in injected.items():
         assert count > 0 and dropped[reason] == count, (reason, count, dropped)
+    # the old layout is refused by name (and the master's clock says which layout it speaks)
+    assert layout_warnings and "this node reads sample layout 2" in layout_warnings[0]
+    assert clock["layout"] == 2
     assert dropped["stale"] == 0
     # never applied out of order: the index applied never goes back; it is the rest (q_1 =
     # the initial q_s) before the delay has passed, then the delayed one held through gaps

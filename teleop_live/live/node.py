@@ -46,11 +46,9 @@ import math
 import threading
 import time
 import uuid
-from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-import msgspec
 import numpy as np
 import zenoh
 
@@ -62,6 +60,15 @@ from teleop_live.live.merge import own_fields
 from teleop_live.live.messages import build_state
 from teleop_live.live.nodeconfig import CLOCKS, NodeConfig
 from teleop_live.live.server import SimServer, _Pending, percentile
+from teleop_live.live.wire import (
+    KIND_SAMPLES,
+    VERSION,
+    FrameError,
+    FrameWriter,
+    decode,
+    describe,
+    session_code,
+)
 from teleop_live.scenario import Scenario
 from teleop_live.sim import SIDES, Simulation
 
@@ -72,6 +79,14 @@ CLOCK = "node/clock"
 PING = "node/master/ping"
 HELLO = "node/slave/hello"
 NODE_STATE = "node/{side}/state"
+ALIVE = "node/{side}/alive"
+LIFE_PROOF = 0.1
+"""s of the other node's samples that bring the link back after its liveliness token was
+dropped, without the token coming back (a restarted router does not replay it): frames
+still in flight from a killed node are not taken for it."""
+SILENCE_BINS = (0.025, 0.05, 0.1, 0.2, 0.4, 0.8)
+"""s: the silences of the link (while up, this node's own stalls excluded) are counted by the
+longest of these they reached (the measurements behind ``link_timeout``)."""
 
 CLOCK_EVERY = 1.0
 """s between two announcements of the clock."""
@@ -90,7 +105,18 @@ STALL = 0.02
 silence of the link is measured from when the node runs again, not across its own stall."""
 HISTOGRAM_BIN = 1e-5
 """s: the transport-delay histogram's bin (1 s range: bounded memory for any run length)."""
-DROP_REASONS = ("duplicate", "out_of_order", "stale", "early", "malformed", "other_session")
+DROP_REASONS = (
+    "duplicate", "out_of_order", "stale", "early", "malformed", "other_session", "version",
+    "size", "side",
+)  # fmt: skip
+"""Why a received sample was dropped: the channel's (duplicate ... early), non-finite values
+(malformed), another session's, and frames refused by their header (:mod:`wire`): another
+layout version (a JSON sample of layout 1 among them), another size or joint count, the
+wrong sender side."""
+TX_MAX = 64
+"""Most samples in one frame (a catch-up after a stall sends its steps in frames this big)."""
+RX_CAPACITY = 4096
+"""Frames the channel subscriber's ring holds for the loop (the oldest are dropped beyond)."""
 LINK_STATES = ("up", "down", "waiting")
 
 
@@ -180,14 +206,26 @@ class NodeServer(SimServer):
         self._resume: int | None = None  # first step received after a gap
         self._last_rx = time.monotonic()
         self._woke = self._last_rx  # the last time the loop ran again after a stall
-        self._rx: deque[tuple[float, float, dict[str, Any]]] = deque()
+        self._rx_sub: Any = None  # the channel's subscriber (a ring the loop drains)
+        self._session_code = 0  # the session id as frames carry it
+        self._tx: FrameWriter | None = None
+        self._tx_first = 0  # the first step not sent yet
+        self._tx_count = 0  # steps taken and not sent yet (consecutive from _tx_first)
         self.received = 0
         self.dropped: dict[str, int] = dict.fromkeys(DROP_REASONS, 0)
         self.transport = TransportHistogram()
         self.link_changes = {"down": 0, "up": 0}
+        self.peer_alive: bool | None = None
+        """The other node's liveliness token: True there, False dropped, None not heard."""
+        self._peer_dropped_at: float | None = None
+        self._token_sub: Any = None
+        self.silence_max = 0.0
+        """The longest silence of the link while up, s (own stalls excluded)."""
+        self.silences = dict.fromkeys(SILENCE_BINS, 0)
+        """Silences by the longest of SILENCE_BINS they reached."""
+        self._silence_peak = 0.0  # of the silence going on
         self.samples_sent = 0
         self.skipped_steps = 0
-        self._decoder = msgspec.json.Decoder()
         # master: the slave's hello and node state; slave: the clock
         self._hello: tuple[float, str | None] | None = None
         self._slave_state: dict[str, Any] | None = None
@@ -223,12 +261,19 @@ class NodeServer(SimServer):
         self._pubs["sample"] = s.declare_publisher(
             key(CHANNEL_OUT[self.side]), congestion_control=zenoh.CongestionControl.DROP,
             priority=zenoh.Priority.DATA_HIGH,
+            encoding=zenoh.Encoding.APPLICATION_OCTET_STREAM.with_schema(f"teleop/frame/{VERSION}"),
         )  # fmt: skip
         self._pubs["node_state"] = s.declare_publisher(key(NODE_STATE.format(side=self.side)))
-        self._decls = [
-            s.declare_subscriber(key(schema.CMD), self._on_command),
-            s.declare_subscriber(key(CHANNEL_IN[self.side]), self._on_sample),
-        ]
+        # Frames wait in Zenoh's ring for the loop, which takes them between steps: no Python
+        # callback (and no hand-over of the interpreter) per frame on Zenoh's threads.
+        self._rx_sub = s.declare_subscriber(
+            key(CHANNEL_IN[self.side]), zenoh.handlers.RingChannel(RX_CAPACITY)
+        )
+        self._decls = [s.declare_subscriber(key(schema.CMD), self._on_command), self._rx_sub]
+        # Liveliness: this node's token, and the other's, whose drop (its process or its
+        # session gone: the router sees the TCP session close) takes the link down at once.
+        self._decls.append(s.liveliness().declare_token(key(ALIVE.format(side=self.side))))
+        self._watch_token()
         if self.side == "master":
             for name in (schema.STATE, schema.INFO, CLOCK):
                 self._pubs[name] = s.declare_publisher(key(name))
@@ -264,14 +309,28 @@ class NodeServer(SimServer):
         super().stop(timeout)
 
     # --- Zenoh callbacks (Zenoh's threads: never touch self.sim) ----------------------------
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        arrived, mono = self.clock(), time.monotonic()
-        try:
-            msg = self._decoder.decode(sample.payload.to_bytes())
-        except msgspec.DecodeError:
-            self.dropped["malformed"] += 1
-            return
-        self._rx.append((arrived, mono, msg))
+    def _watch_token(self) -> None:
+        """(Re)subscribe to the other node's liveliness token, with the tokens there now: a
+        subscriber is not told of tokens that come back through a restarted router, so it
+        is declared again whenever the link comes back after a drop."""
+        if self._token_sub is not None:
+            try:
+                self._token_sub.undeclare()
+            except Exception:  # a closed session
+                pass
+            self._decls.remove(self._token_sub)
+        other = SIDES[1 - self.own]
+        self._token_sub = self.session.liveliness().declare_subscriber(
+            self.key(ALIVE.format(side=other)), self._on_peer_token, history=True
+        )
+        self._decls.append(self._token_sub)
+
+    def _on_peer_token(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE:
+            self._peer_dropped_at = time.monotonic()
+            self.peer_alive = False
+        else:
+            self.peer_alive = True
 
     def _on_command(self, sample: zenoh.Sample) -> None:
         if self.side == "master":
@@ -372,7 +431,8 @@ class NodeServer(SimServer):
             "side": self.key_side,
             "session": self.session_id,
             "stepping": self._stepping,
-            **self.link_figures(),
+            # figures not known yet are left out: a null costs schema.encode a json check
+            **{k: v for k, v in self.link_figures().items() if v is not None},
         }
         self._put("node_state", schema.encode(node))
         if self.side == "master":
@@ -393,6 +453,9 @@ class NodeServer(SimServer):
             "transport_p99": self.transport.percentile(99),
             "clock_offset": self.clock_offset,
             "rtt": self.rtt,
+            "peer_alive": self.peer_alive,
+            "silence_max": self.silence_max,
+            "silences": {f"{edge * 1e3:g}ms": c for edge, c in self.silences.items()},
         }
 
     def _after_step(self) -> None:
@@ -400,20 +463,40 @@ class NodeServer(SimServer):
         if self.side_recorder is not None:
             self.side_recorder.append(sim.row)
         k = sim.k - 1
-        x = sim.channel.ring[k % sim.channel.capacity, self.own]
-        n = sim.n
-        msg = {
-            "type": "sample", "session": self.session_id, "seq": k, "t": k * sim.dt,
-            "sent": self.clock(), "q": x[:n].tolist(), "dq": x[n : 2 * n].tolist(),
-            "ddq": x[2 * n :].tolist(),
-        }  # fmt: skip
-        self._put("sample", schema.encode(msg))
-        self.samples_sent += 1
+        if self._tx_count and k != self._tx_first + self._tx_count:
+            self._send_samples()  # not consecutive (a skip): what is waiting goes first
+        if not self._tx_count:
+            self._tx_first = k
+        self._tx_count += 1
+        if self._tx_count >= TX_MAX:
+            self._send_samples()
+
+    def _send_samples(self) -> None:
+        """Send the steps taken since the last frame, in one frame (the loop's wakeup)."""
+        count, first, tx = self._tx_count, self._tx_first, self._tx
+        self._tx_count = 0
+        if count == 0 or tx is None:
+            return
+        buf, rows = tx.buffer(count)
+        channel = self.sim.channel
+        ring, cap, own = channel.ring, channel.capacity, self.own
+        start = first % cap
+        if start + count <= cap:
+            rows[:] = ring[start : start + count, own]
+        else:
+            for i in range(count):
+                rows[i] = ring[(first + i) % cap, own]
+        frame = tx.seal(buf, count, self._session_code, first, self.clock())
+        with self._pub_lock:  # the buffer as it is: Zenoh copies it once, into its own
+            pub = self._pubs.get("sample")
+            if pub is not None:
+                pub.put(frame)
+        self.samples_sent += count
 
     # --- the session (loop thread) --------------------------------------------------------
     def _new_session(self) -> None:
         """Master: a new epoch START_DELAY from now, announced; the simulation restarts."""
-        self.session_id = uuid.uuid4().hex[:12]
+        self.session_id = uuid.uuid4().hex[:16]  # a frame carries it as a uint64
         self._begin(self.clock() + self.node.start_delay, late=False)
         self._announce()
 
@@ -421,7 +504,7 @@ class NodeServer(SimServer):
         sim = self.sim
         msg = {
             "type": "clock", "session": self.session_id, "epoch": self.epoch, "dt": sim.dt,
-            "clock": self.node.clock, "scenario": sim.scenario.sim.name,
+            "clock": self.node.clock, "scenario": sim.scenario.sim.name, "layout": VERSION,
         }  # fmt: skip
         self._clock_payload = schema.encode(msg)
         self._put(CLOCK, self._clock_payload)
@@ -429,8 +512,20 @@ class NodeServer(SimServer):
 
     def _join(self, msg: dict[str, Any]) -> None:
         """Slave: step in the master's session ``msg`` (at its start, or late)."""
+        try:
+            session_code(str(msg["session"]))  # a hex id (frames carry it), else refused
+            epoch = float(msg["epoch"])
+        except (KeyError, TypeError, ValueError):
+            self._rate_limited("clock", "warning", f"ignored a bad clock message: {msg!r:.200}")
+            return
+        if msg.get("layout") != VERSION:
+            self._rate_limited(
+                "layout", "warning",
+                f"the master announces sample layout {msg.get('layout', 1)}, this slave "
+                f"speaks {VERSION}: their samples refuse each other (run the same teleop-live "
+                "on both nodes)",
+            )  # fmt: skip
         self.session_id = str(msg["session"])
-        epoch = float(msg["epoch"])
         if msg.get("scenario") != self.sim.scenario.sim.name:
             self.event(
                 "warning",
@@ -446,10 +541,13 @@ class NodeServer(SimServer):
         self._pending_steps = 0
         self._prev_out = [False, False]
         self.epoch = epoch
+        self._session_code = session_code(self.session_id) if self.session_id else 0
+        self._tx = FrameWriter(KIND_SAMPLES, self.own, sim.n, 3 * sim.n, TX_MAX)
+        self._tx_count = 0
         mono = time.monotonic()
         epoch_mono = epoch - (self.clock() - mono)  # the grid's epoch on this monotonic clock
         self.pacer.rebase(epoch_mono)
-        self._rx.clear()
+        self._drain_channel()
         self._resume = None
         if late:
             step = int(math.floor((mono - epoch_mono) / sim.dt + 1e-9))
@@ -483,61 +581,115 @@ class NodeServer(SimServer):
             if msg is not None and msg.get("session") != self.session_id:
                 self._join(msg)
             if now - self._hello_sent >= HELLO_EVERY:
-                hello = {"type": "hello", "session": self.session_id}
+                hello = {"type": "hello", "session": self.session_id, "layout": VERSION}
                 self._put(HELLO, schema.encode(hello))
                 self._hello_sent = now
         if self.session_id is not None and not self._stepping:
             self._stepping = now >= self.pacer.wall0
 
     # --- the link (loop thread) -----------------------------------------------------------
+    def _drain_channel(self) -> None:
+        """Forget the frames waiting (a new session starts)."""
+        sub = self._rx_sub
+        while sub is not None and sub.try_recv() is not None:
+            pass
+
     def _take_samples(self) -> None:
+        sub = self._rx_sub
+        if sub is None:
+            return
         sim = self.sim
-        n3 = 3 * sim.n
-        while self._rx:
-            arrived, mono, msg = self._rx.popleft()
-            if not isinstance(msg, dict) or msg.get("session") != self.session_id:
-                self.dropped["other_session"] += 1
-                continue
+        n = sim.n
+        other = 1 - self.own
+        while (sample := sub.try_recv()) is not None:
+            arrived, mono = self.clock(), time.monotonic()
+            data = sample.payload.to_bytes()
             try:
-                step = int(msg["seq"])
-                x = np.array(msg["q"] + msg["dq"] + msg["ddq"], dtype=float)
-                sent = float(msg["sent"])
-            except (KeyError, TypeError, ValueError):
-                self.dropped["malformed"] += 1
+                frame = decode(data, kind=KIND_SAMPLES, sender=other, n=n, width=3 * n)
+            except FrameError as exc:
+                self.dropped[exc.reason] += 1
+                if exc.reason == "version":
+                    self._rate_limited(
+                        "layout", "warning",
+                        f"dropped a sample from the {SIDES[other]}: {describe(data)}; this "
+                        f"node reads sample layout {VERSION} only (run the same teleop-live "
+                        "on both nodes)",
+                    )  # fmt: skip
                 continue
-            status = sim.receive(step, x) if x.size == n3 else "malformed"
-            if status != "ok":
-                self.dropped[status] += 1
+            count = frame.rows.shape[0]
+            if frame.session != self._session_code or self.session_id is None:
+                self.dropped["other_session"] += count
                 continue
-            self.received += 1
-            self.transport.add(arrived - sent)
-            self._last_rx = mono
-            if self.link != "up" and self._resume is None:
-                self._resume = step
+            rows = frame.rows
+            if not np.isfinite(rows).all():
+                self.dropped["malformed"] += count
+                continue
+            channel, direction, k = sim.channel, sim.incoming, sim.k
+            ok = channel.receive_rows(direction, frame.step, k, rows)  # the usual case
+            if ok > 0:
+                if self.link != "up" and self._resume is None:
+                    self._resume = frame.step + self._proof()
+            else:
+                ok = 0
+                for i in range(count):
+                    status = channel.receive(direction, frame.step + i, k, rows[i])
+                    if status != "ok":
+                        self.dropped[status] += 1
+                        continue
+                    ok += 1
+                    if self.link != "up" and self._resume is None:
+                        self._resume = frame.step + i + self._proof()
+            if ok:
+                self.received += ok
+                self.transport.add(arrived - frame.sent)
+                self._last_rx = mono
+
+    def _proof(self) -> int:
+        """Steps of samples the link needs before it is up again (0 unless the other's
+        liveliness token was dropped and has not come back)."""
+        return 0 if self.peer_alive is not False else int(round(LIFE_PROOF / self.sim.dt))
 
     def _watch_link(self, now: float) -> None:
+        """The link's health (docs/split.md, "Link health"): down at once when the other
+        node's liveliness token is dropped, or after ``link_timeout`` s of silence counted
+        while this node runs; up again once samples sent after the gap are delivered."""
         other = SIDES[1 - self.own]
         if self.link == "up":
             silent = now - max(self._last_rx, self._woke)
-            if silent > self.node.link_timeout:
+            self._note_silence(silent)
+            gone = self.peer_alive is False
+            if gone or silent > self.node.link_timeout:
                 self.sim.set_link_safe(True)
                 self.link = "down"
                 self._resume = None
                 self.link_changes["down"] += 1
+                if gone:
+                    since = now - (self._peer_dropped_at or now)
+                    why = (
+                        f"the {other}'s liveliness token was dropped {since * 1e3:.0f} ms ago "
+                        f"(its process or its session ended; last sample {silent * 1e3:.0f} ms "
+                        "ago)"
+                    )
+                else:
+                    why = f"no sample from the {other} for {silent * 1e3:.0f} ms"
                 self.event(
                     "link",
-                    f"link down: no sample from the {other} for {silent * 1e3:.0f} ms at "
-                    f"t = {self.sim.t:.3f} s; safe law: gravity compensation and damping "
-                    f"B = {self.sim.safe_damping:g} N m s/rad (no coupling, no delayed "
-                    "feed-forward, no adaptation)",
+                    f"link down: {why} at t = {self.sim.t:.3f} s; safe law: gravity "
+                    f"compensation and damping B = {self.sim.safe_damping:g} N m s/rad (no "
+                    "coupling, no delayed feed-forward, no adaptation)",
                     link="down", silent=silent, t=self.sim.t,
+                    cause="liveliness" if gone else "silence",
                 )  # fmt: skip
         elif self._resume is not None and self.sim.delivered >= self._resume:
             was = self.link
+            if self.peer_alive is False:  # its samples flow again: a router came back
+                self.peer_alive = None
+                self._watch_token()
             self.sim.set_link_safe(False)
             self.sim.restart_envelope()
             self.link = "up"
             self._resume = None
+            self._silence_peak = 0.0
             self.link_changes["up"] += 1
             self.event(
                 "link",
@@ -547,12 +699,27 @@ class NodeServer(SimServer):
                 link="up", t=self.sim.t,
             )  # fmt: skip
 
+    def _note_silence(self, silent: float) -> None:
+        """Count a silence once it ends (the next sample came), by the longest bin reached."""
+        peak = self._silence_peak
+        if silent >= peak:
+            self._silence_peak = silent
+            return
+        self._silence_peak = silent  # a sample came: the silence that peaked at `peak` ended
+        if peak > self.silence_max:
+            self.silence_max = peak
+        for edge in reversed(SILENCE_BINS):
+            if peak >= edge:
+                self.silences[edge] += 1
+                break
+
     # --- the loop (its own thread) --------------------------------------------------------
     def _run(self) -> None:
         period = 1.0 / self.config.publish_hz
         next_pub = last = time.monotonic()
         try:
             while not self._stop.is_set():
+                woke = time.monotonic()
                 self._drain()
                 self._info_if_stale()
                 now = time.monotonic()
@@ -565,6 +732,8 @@ class NodeServer(SimServer):
                     self._active_wall += now - last
                 last = now
                 stepped = self._advance(now) if running else 0
+                if self._tx_count:
+                    self._send_samples()
                 now = time.monotonic()
                 if running:
                     self._watch_link(now)
@@ -573,9 +742,9 @@ class NodeServer(SimServer):
                 elif now >= next_pub:
                     self._publish_state(now)
                     next_pub = max(next_pub + period, now + 0.2 * period)
-                if running:
-                    deadline = min(self.pacer.next_deadline(), next_pub, now + 0.05)
-                    self.pacer.sleep_until(deadline)
+                if running:  # wake every wake_period at most: the steps due, in one frame
+                    due = max(self.pacer.next_deadline(), woke + self.config.wake_period)
+                    self.pacer.sleep_until(min(due, next_pub, now + 0.05))
                 else:
                     self._wake.wait(min(max(0.0, next_pub - now), 0.005))
                     self._wake.clear()

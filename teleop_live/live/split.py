@@ -29,7 +29,7 @@ from teleop_live import schema
 from teleop_live.errors import TeleopError
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
-from teleop_live.live.nodeconfig import CLOCKS, NodeConfig
+from teleop_live.live.nodeconfig import CLOCKS, NODE_WAKE_PERIOD, NodeConfig
 
 CONNECT_TIMEOUT = 30.0
 """s a node keeps trying to reach its router at start."""
@@ -77,6 +77,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--link-timeout", type=float, default=NodeConfig.link_timeout, metavar="S",
         help="s without a sample before the link is down and the safe law acts (0.05)",
+    )  # fmt: skip
+    p.add_argument(
+        "--wake-period", type=float, default=NODE_WAKE_PERIOD, metavar="S",
+        help="the loop wakes at most this often, taking the steps due and sending them in "
+        f"one frame ({NODE_WAKE_PERIOD:g})",
     )  # fmt: skip
     p.add_argument(
         "--wait-for-slave", type=float, default=NodeConfig.wait_for_slave, metavar="S",
@@ -180,7 +185,8 @@ def cmd_node(args: argparse.Namespace) -> int:
     conf = bus.routed_client_config(args.zenoh_config, args.zenoh_connect)
     config = ServerConfig(
         prefix=args.prefix, publish_hz=args.rate_hz, scenario_dirs=scenario_dirs(args),
-        record_dir=args.record_dir,
+        record_dir=args.record_dir, wake_period=args.wake_period,
+        deadline_tolerance=max(ServerConfig.deadline_tolerance, 2 * args.wake_period),
     )  # fmt: skip
     node_config = NodeConfig(
         side=args.side, link_timeout=args.link_timeout, wait_for_slave=args.wait_for_slave,
