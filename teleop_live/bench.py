@@ -231,6 +231,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--repeats", type=int, default=3, help="repeats, best kept (core)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds of live run (live, split)")
     p.add_argument("--scenario", default="sandbox", help="scenario of the live run (live, split)")
+    p.add_argument(
+        "--load", type=int, default=0, metavar="N",
+        help="busy-loop processes beside the deployment (split; 2: the overload test)",
+    )  # fmt: skip
     p.add_argument("--speed", type=float, default=1.0, help="speed factor of the live run (live)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_bench)

@@ -11,7 +11,15 @@ Zenoh client sending ``human_force`` commands at 20 Hz to the master. Per proces
 - CPU (share of one core over the run) and RSS, sampled from /proc every second: at start
   (ready), after the warm-up (the first 10 % of the run, at least 5 s: the kernels compiled,
   the buffers full) and at the end; the growth is counted from the warm-up;
-- whether the process logged an exception (a traceback in its output) or exited badly.
+- whether the process logged an exception (a traceback in its output) or exited badly;
+- per node, the bytes on its TCP session to the router (``ss``: both ways, Zenoh's framing
+  and every message included) per second after the warm-up, and the channel's payload per
+  sample (frame bytes over the samples they carry); the link events heard during the run
+  (not the one the slave sees when the master stops at the end) and the silences of the
+  link the node counted (by the longest of 25, 50, 100, 200, 400, 800 ms reached).
+
+``load=N`` (``--load N``) runs N busy-loop processes at normal priority beside them for the
+run (the issue's overload test: N = 2 on a 2-core machine).
 """
 
 from __future__ import annotations
@@ -19,7 +27,10 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import math
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -101,6 +112,33 @@ class _Proc:
         }
 
 
+def tcp_bytes(pid: int, port: int) -> tuple[int, int] | None:
+    """(sent, received) bytes of ``pid``'s TCP connections to local ``port`` so far (``ss``;
+    None if it is not installed or the process has none)."""
+    if shutil.which("ss") is None:
+        return None
+    try:
+        out = subprocess.run(
+            ["ss", "-tinpH", "state", "established", f"dport = :{port}"],
+            capture_output=True, text=True, timeout=5, check=False,
+        ).stdout  # fmt: skip
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    sent = received = 0
+    found = False
+    mine = False
+    for line in out.splitlines():
+        if not line.startswith(("\t", " ")):
+            mine = f"pid={pid}," in line
+            continue
+        if mine:
+            got = dict(re.findall(r"(bytes_sent|bytes_received):(\d+)", line))
+            sent += int(got.get("bytes_sent", 0))
+            received += int(got.get("bytes_received", 0))
+            found = True
+    return (sent, received) if found else None
+
+
 def _wait_file(path: Path, proc: _Proc, timeout: float = 60.0) -> None:
     deadline = time.monotonic() + timeout
     while not path.exists():
@@ -111,9 +149,10 @@ def _wait_file(path: Path, proc: _Proc, timeout: float = 60.0) -> None:
 
 
 def run_split_bench(
-    duration: float, scenario: str = "sandbox", *, with_dashboard: bool = True
+    duration: float, scenario: str = "sandbox", *, with_dashboard: bool = True, load: int = 0
 ) -> dict[str, Any]:
-    """Run the split deployment for ``duration`` s and measure; the figures (s, bytes)."""
+    """Run the split deployment for ``duration`` s (beside ``load`` busy-loop processes) and
+    measure; the figures (s, bytes)."""
     if scenario not in list_presets() and not Path(scenario).is_file():
         scenario = "paper_sim"
     endpoint = bus.free_endpoint()
@@ -124,7 +163,12 @@ def run_split_bench(
         client_file.write_text(bus.routed_client_json5(endpoint), encoding="utf-8")
         client = ["--zenoh-config", str(client_file)]
         procs: list[_Proc] = []
+        busy: list[subprocess.Popen[bytes]] = []
         codes: dict[str, int] = {}
+        links: list[tuple[float, dict[str, Any]]] = []
+        tcp: dict[str, list[tuple[float, tuple[int, int] | None]]] = {"master": [], "slave": []}
+        port = int(endpoint.rsplit(":", 1)[1])
+        run_end = math.inf
         cmd: _Client | None = None
         warm = time.monotonic() + max(5.0, 0.1 * duration)
         try:
@@ -152,7 +196,19 @@ def run_split_bench(
                 str(tmp / "listener.json"),
             ]  # fmt: skip
             procs.append(_Proc("listener", argv, tmp / "listener.log"))
+            for _ in range(load):  # normal priority, as the issue's overload test asks
+                busy.append(subprocess.Popen([sys.executable, "-c", "while True: pass"]))
+            nodes = {p.name: p for p in procs if p.name in ("master", "slave")}
+
+            def on_event(sample: zenoh.Sample) -> None:
+                msg = json.loads(sample.payload.to_bytes())
+                if msg.get("kind") == "link":
+                    links.append((time.monotonic(), msg))
+
             with zenoh.open(bus.routed_client_config(connect=endpoint)) as session:
+                events = session.declare_subscriber(
+                    schema.key(schema.DEFAULT_PREFIX, schema.EVENT), on_event
+                )
                 cmd = _Client(session, schema.DEFAULT_PREFIX)
                 t0 = time.monotonic()
                 warm = t0 + max(5.0, 0.1 * duration)
@@ -164,13 +220,25 @@ def run_split_bench(
                     if time.monotonic() >= next_sample:
                         for p in procs:
                             p.sample()
+                        if not tcp["master"] or tcp["master"][0][0] < warm <= time.monotonic():
+                            for name, p in nodes.items():  # at the start, then the warm-up
+                                tcp[name][:] = [(time.monotonic(), tcp_bytes(p.proc.pid, port))]
                         next_sample += 1.0
                     time.sleep(max(0.0, t0 + i / COMMAND_HZ - time.monotonic()))
                 for p in procs:
                     p.sample()
+                for name, p in nodes.items():
+                    tcp[name].append((time.monotonic(), tcp_bytes(p.proc.pid, port)))
+                run_end = time.monotonic()
+                for proc in busy:
+                    proc.kill()
                 time.sleep(0.3)
+                events.undeclare()
                 cmd.close()
         finally:
+            for proc in busy:
+                proc.kill()
+                proc.wait()
             for p in reversed(procs):
                 codes[p.name] = p.stop()
         summaries = {
@@ -183,6 +251,7 @@ def run_split_bench(
     out: dict[str, Any] = {
         "duration": duration,
         "scenario": scenario,
+        "load": load,
         "commands_sent": len(cmd.sent),
         "commands_acked": len(cmd.ack),
         "latency_p50": _pct(cmd.ack, 50),
@@ -211,9 +280,25 @@ def run_split_bench(
                         "error",
                         "deadline_misses",
                         "skipped_steps",
+                        "samples_sent",
+                        "frames_sent",
+                        "frame_bytes",
+                        "silence_max",
+                        "silences",
                     )
                 }  # fmt: skip
             )
+            row["link_downs_in_run"] = [
+                m.get("cause") for w, m in links
+                if m.get("node") == name and m.get("link") == "down" and w <= run_end
+            ]  # fmt: skip
+            (w0, b0), (w1, b1) = tcp[name][0], tcp[name][-1]
+            if b0 is not None and b1 is not None and w1 > w0:
+                row["tcp_sent_per_s"] = (b1[0] - b0[0]) / (w1 - w0)
+                row["tcp_received_per_s"] = (b1[1] - b0[1]) / (w1 - w0)
+            sent = summary.get("samples_sent") or 0
+            if sent and summary.get("frame_bytes"):
+                row["bytes_per_sample"] = summary["frame_bytes"] / sent
         elif summary is not None:
             row.update(states_received=summary["received"], rate=summary["rate"])
         out["processes"][name] = row
@@ -221,7 +306,8 @@ def run_split_bench(
 
 
 def passed(r: dict[str, Any]) -> tuple[bool, list[str]]:
-    """The issue's bar: RSS growth < 20 MB everywhere, no exception, nodes' RTF >= 0.99."""
+    """The issues' bar: RSS growth < 20 MB everywhere, no exception, nodes' RTF >= 0.99, and
+    no link-down (so no safe law) during the run."""
     why = []
     for name, p in r["processes"].items():
         if p.get("rss_growth") is None or p["rss_growth"] >= RSS_GROWTH_LIMIT:
@@ -232,6 +318,8 @@ def passed(r: dict[str, Any]) -> tuple[bool, list[str]]:
             why.append(f"{name}: exit status {p.get('exit')}")
         if name in ("master", "slave") and (p.get("rtf") or 0.0) < 0.99:
             why.append(f"{name}: rtf {p.get('rtf')}")
+        if p.get("link_downs_in_run"):
+            why.append(f"{name}: link down {len(p['link_downs_in_run'])}x during the run")
     return not why, why
 
 
@@ -240,7 +328,8 @@ def report(r: dict[str, Any]) -> str:
     mb = lambda v: "-" if v is None else f"{v / 2**20:.1f}"  # noqa: E731
     lines = [
         f"bench split: {r['duration']:.0f} s of {r['scenario']}: router, slave, master, "
-        f"dashboard, subscriber, command client ({COMMAND_HZ:.0f} Hz)",
+        f"dashboard, subscriber, command client ({COMMAND_HZ:.0f} Hz)"
+        + (f", {r['load']} busy-loop processes" if r.get("load") else ""),
         "",
         "| process   | lag p50 ms | lag p99 ms | rtf    | transport p50 ms | p99 ms | CPU % "
         "| RSS start MB | warm MB | end MB | growth MB | exception |",
@@ -263,9 +352,19 @@ def report(r: dict[str, Any]) -> str:
             dropped = ", ".join(f"{k} {v}" for k, v in p["dropped"].items() if v) or "none"
             lines.append(
                 f"{side}: {p['steps']} steps, {p['received']} samples received, dropped: "
-                f"{dropped}; link down {p['link_changes']['down']}x, {p['skipped_steps']} "
-                f"steps skipped, {p['deadline_misses']} deadline misses, lag max "
-                f"{ms(p['lag_max'])} ms"
+                f"{dropped}; link down {len(p.get('link_downs_in_run', []))}x during the run "
+                f"({p['link_changes']['down']}x in all), {p['skipped_steps']} steps skipped, "
+                f"{p['deadline_misses']} deadline misses, lag max {ms(p['lag_max'])} ms"
+            )
+            silences = ", ".join(f"{k} {v}" for k, v in (p.get("silences") or {}).items() if v)
+            kb = lambda v: "-" if v is None else f"{v / 1e3:.1f}"  # noqa: E731
+            per = p.get("bytes_per_sample")
+            lines.append(
+                f"{side}: {'-' if per is None else f'{per:.1f}'} channel bytes per sample "
+                f"({p.get('frames_sent')} frames for {p.get('samples_sent')} samples); TCP to "
+                f"the router {kb(p.get('tcp_sent_per_s'))} kB/s out, "
+                f"{kb(p.get('tcp_received_per_s'))} kB/s in; silences of the link (longest "
+                f"{ms(p.get('silence_max'))} ms): {silences or 'none over 25 ms'}"
             )
     lines.append(
         f"commands: {r['commands_acked']}/{r['commands_sent']} acknowledged (applied event "
@@ -274,7 +373,7 @@ def report(r: dict[str, Any]) -> str:
     )
     ok, why = passed(r)
     lines.append(
-        "PASS: RSS growth < 20 MB in every process, no exception, rtf >= 0.99"
+        "PASS: RSS growth < 20 MB in every process, no exception, rtf >= 0.99, no link-down"
         if ok
         else "FAIL: " + "; ".join(why)
     )
@@ -283,7 +382,7 @@ def report(r: dict[str, Any]) -> str:
 
 def main(args: argparse.Namespace) -> int:
     """``teleop-live bench split`` (registered by :mod:`teleop_live.bench`)."""
-    results = run_split_bench(args.duration, args.scenario)
+    results = run_split_bench(args.duration, args.scenario, load=getattr(args, "load", 0) or 0)
     if getattr(args, "json", False):
         print(json.dumps(results, indent=2))
     else:

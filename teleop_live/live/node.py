@@ -60,7 +60,9 @@ from teleop_live.live.merge import own_fields
 from teleop_live.live.messages import build_state
 from teleop_live.live.nodeconfig import CLOCKS, NodeConfig
 from teleop_live.live.server import SimServer, _Pending, percentile
+from teleop_live.live.splitrec import RECORD_LEAD, JoinedRecorder, slave_columns
 from teleop_live.live.wire import (
+    KIND_ROWS,
     KIND_SAMPLES,
     VERSION,
     FrameError,
@@ -80,6 +82,11 @@ PING = "node/master/ping"
 HELLO = "node/slave/hello"
 NODE_STATE = "node/{side}/state"
 ALIVE = "node/{side}/alive"
+ROWS = "node/slave/rows"
+ROWS_MAX = 64
+"""Most recording rows in one frame of the slave's halves."""
+ROWS_EVERY = 0.02
+"""s: the slave sends its halves of a recording at least this often."""
 LIFE_PROOF = 0.1
 """s of the other node's samples that bring the link back after its liveliness token was
 dropped, without the token coming back (a restarted router does not replay it): frames
@@ -137,6 +144,16 @@ def concerns(cmd: schema.Command) -> tuple[str, ...]:
             at.add("master")
         return tuple(side for side in SIDES if side in at)
     return SIDES
+
+
+def _record_window(value: Any) -> dict[str, int | None] | None:
+    """The ``record`` entry of a clock message: {"from": step, "until": step or None}."""
+    if not isinstance(value, dict):
+        return None
+    first, until = value.get("from"), value.get("until")
+    if not isinstance(first, int) or not (until is None or isinstance(until, int)):
+        return None
+    return {"from": first, "until": until}
 
 
 class TransportHistogram:
@@ -225,6 +242,8 @@ class NodeServer(SimServer):
         """Silences by the longest of SILENCE_BINS they reached."""
         self._silence_peak = 0.0  # of the silence going on
         self.samples_sent = 0
+        self.frames_sent = 0
+        self.frame_bytes = 0
         self.skipped_steps = 0
         # master: the slave's hello and node state; slave: the clock
         self._hello: tuple[float, str | None] | None = None
@@ -241,6 +260,20 @@ class NodeServer(SimServer):
         self._born = time.monotonic()
         self.side_recorder: Any = None
         """A :class:`~teleop_live.recording.Recorder` of the rows, once :meth:`record` ran."""
+        # a session recording of both arms (splitrec.py): the master joins, the slave streams
+        self._record: dict[str, int | None] | None = None  # {"from", "until"} as announced
+        self._rows_sub: Any = None
+        self._rows_tx: FrameWriter | None = None
+        self._rows_cols = slave_columns(self.sim.n)
+        self._rows_first = 0
+        self._rows_count = 0
+        self._rows_sent_at = 0.0
+        self.rows_sent = 0
+        if self.side == "master":  # the recorder that joins the slave's halves
+            self.recorder.close()
+            self.recorder = JoinedRecorder(
+                self.config.record_dir, self.config.record_max_s, self._on_recording_saved
+            )
 
     # --- construction hooks ---------------------------------------------------------------
     def _make_simulation(self, scenario: Scenario) -> Simulation:
@@ -285,8 +318,11 @@ class NodeServer(SimServer):
                 s.declare_subscriber(key(HELLO), self._on_hello),
                 s.declare_subscriber(key(NODE_STATE.format(side="slave")), self._on_slave_state),
             ]
+            self._rows_sub = s.declare_subscriber(key(ROWS), zenoh.handlers.RingChannel(1024))
+            self._decls.append(self._rows_sub)
         else:
             self._pubs[HELLO] = s.declare_publisher(key(HELLO))
+            self._pubs[ROWS] = s.declare_publisher(key(ROWS))
             self._decls.append(s.declare_subscriber(key(CLOCK), self._on_clock))
         self.sim.prepare()
         self._publish_info()
@@ -463,6 +499,8 @@ class NodeServer(SimServer):
         if self.side_recorder is not None:
             self.side_recorder.append(sim.row)
         k = sim.k - 1
+        if self._record is not None and self.side == "slave":
+            self._keep_half(k)
         if self._tx_count and k != self._tx_first + self._tx_count:
             self._send_samples()  # not consecutive (a skip): what is waiting goes first
         if not self._tx_count:
@@ -470,6 +508,66 @@ class NodeServer(SimServer):
         self._tx_count += 1
         if self._tx_count >= TX_MAX:
             self._send_samples()
+
+    def _keep_half(self, k: int) -> None:
+        """Slave: the slave's columns of step k's row, for the recording (sent in frames)."""
+        rec = self._record
+        assert rec is not None
+        first, until = rec["from"], rec["until"]
+        if first is None or k < first or (until is not None and k > until):
+            return
+        tx = self._rows_tx
+        if tx is None or tx.n != self.sim.n:
+            tx = self._rows_tx = FrameWriter(
+                KIND_ROWS, self.own, self.sim.n, self._rows_cols.size, ROWS_MAX
+            )
+        if self._rows_count and k != self._rows_first + self._rows_count:
+            self._send_halves()
+        if not self._rows_count:
+            self._rows_first = k
+        _, view = tx.buffer(ROWS_MAX)
+        np.take(self.sim.row, self._rows_cols, out=view[self._rows_count])
+        self._rows_count += 1
+        if self._rows_count >= ROWS_MAX:
+            self._send_halves()
+
+    def _send_halves(self) -> None:
+        count, tx = self._rows_count, self._rows_tx
+        self._rows_count = 0
+        self._rows_sent_at = time.monotonic()
+        if count == 0 or tx is None:
+            return
+        full, view = tx.buffer(ROWS_MAX)
+        buf, rows = tx.buffer(count)
+        if count != ROWS_MAX:
+            rows[:] = view[:count]
+        frame = tx.seal(buf, count, self._session_code, self._rows_first, self.clock())
+        with self._pub_lock:
+            pub = self._pubs.get(ROWS)
+            if pub is not None:
+                pub.put(frame)
+        self.rows_sent += count
+
+    def _take_halves(self, now: float) -> None:
+        """Master: the slave's halves of the recording, to the joiner; the join goes on."""
+        rec = self.recorder
+        sub = self._rows_sub
+        if not isinstance(rec, JoinedRecorder) or sub is None:
+            return
+        width = self._rows_cols.size
+        while (sample := sub.try_recv()) is not None:
+            data = sample.payload.to_bytes()
+            try:
+                frame = decode(data, kind=KIND_ROWS, sender=1, n=self.sim.n, width=width)
+            except FrameError:
+                continue
+            if frame.session == self._session_code:
+                rec.add_slave(frame.step, frame.rows)
+        was = rec.joiner is not None
+        rec.pump(self.sim.k, now)
+        if was and rec.joiner is None and self._record is not None:
+            self._record = None  # the recording's file is being written
+            self._announce()
 
     def _send_samples(self) -> None:
         """Send the steps taken since the last frame, in one frame (the loop's wakeup)."""
@@ -492,10 +590,16 @@ class NodeServer(SimServer):
             if pub is not None:
                 pub.put(frame)
         self.samples_sent += count
+        self.frames_sent += 1
+        self.frame_bytes += len(frame)
 
     # --- the session (loop thread) --------------------------------------------------------
     def _new_session(self) -> None:
         """Master: a new epoch START_DELAY from now, announced; the simulation restarts."""
+        rec = self.recorder
+        if isinstance(rec, JoinedRecorder) and rec.stopping:
+            rec.complete()  # the rows of the session that ends
+        self._record = None
         self.session_id = uuid.uuid4().hex[:16]  # a frame carries it as a uint64
         self._begin(self.clock() + self.node.start_delay, late=False)
         self._announce()
@@ -505,6 +609,7 @@ class NodeServer(SimServer):
         msg = {
             "type": "clock", "session": self.session_id, "epoch": self.epoch, "dt": sim.dt,
             "clock": self.node.clock, "scenario": sim.scenario.sim.name, "layout": VERSION,
+            "record": self._record,
         }  # fmt: skip
         self._clock_payload = schema.encode(msg)
         self._put(CLOCK, self._clock_payload)
@@ -544,6 +649,8 @@ class NodeServer(SimServer):
         self._session_code = session_code(self.session_id) if self.session_id else 0
         self._tx = FrameWriter(KIND_SAMPLES, self.own, sim.n, 3 * sim.n, TX_MAX)
         self._tx_count = 0
+        self._rows_cols = slave_columns(sim.n)
+        self._rows_count = 0
         mono = time.monotonic()
         epoch_mono = epoch - (self.clock() - mono)  # the grid's epoch on this monotonic clock
         self.pacer.rebase(epoch_mono)
@@ -580,6 +687,8 @@ class NodeServer(SimServer):
             msg = self._clock_msg
             if msg is not None and msg.get("session") != self.session_id:
                 self._join(msg)
+            if msg is not None and msg.get("session") == self.session_id:
+                self._record = _record_window(msg.get("record"))
             if now - self._hello_sent >= HELLO_EVERY:
                 hello = {"type": "hello", "session": self.session_id, "layout": VERSION}
                 self._put(HELLO, schema.encode(hello))
@@ -734,6 +843,12 @@ class NodeServer(SimServer):
                 stepped = self._advance(now) if running else 0
                 if self._tx_count:
                     self._send_samples()
+                if self._rows_count and (
+                    now - self._rows_sent_at >= ROWS_EVERY or self._record is None
+                ):
+                    self._send_halves()
+                if self._record is not None and self.side == "master":
+                    self._take_halves(now)
                 now = time.monotonic()
                 if running:
                     self._watch_link(now)
@@ -791,7 +906,31 @@ class NodeServer(SimServer):
         handlers[commands.LoadScenario] = self._on_node_scenario
         if self.side == "slave":  # one session recording, the master's (it answers queries)
             handlers[commands.Record] = self._not_here
+        else:  # of both arms: the slave streams its halves while it runs
+            handlers[commands.Record] = self._on_split_record
         return handlers
+
+    def _on_split_record(self, cmd: commands.Record) -> bool:
+        """Master: start a recording (from RECORD_LEAD ahead, announced on the clock so the
+        slave streams its halves) or stop one (the last step announced)."""
+        changed = self._on_record(cmd)
+        rec = self.recorder
+        if cmd.active and isinstance(rec, JoinedRecorder) and rec.active is not None:
+            sim = self.sim
+            while self._rows_sub is not None and self._rows_sub.try_recv() is not None:
+                pass  # halves of an earlier recording
+            k0 = sim.k + int(math.ceil(RECORD_LEAD / sim.dt))
+            rec.begin(sim.n, sim.row.size, k0, sim.dt)
+            self._record = {"from": k0, "until": None}
+            self._announce()
+        return changed
+
+    def _stop_recording(self, why: str, command_id: Any = None) -> None:
+        super()._stop_recording(why, command_id)
+        rec = self.recorder
+        if isinstance(rec, JoinedRecorder) and rec.until is not None and self._record:
+            self._record = {"from": self._record["from"], "until": rec.until}
+            self._announce()  # the slave sends its halves up to the last step, then stops
 
     def _not_here(self, cmd: schema.Command) -> bool:
         """A command the other node carries out (and acknowledges): nothing changes here."""
@@ -807,6 +946,7 @@ class NodeServer(SimServer):
 
     def _on_node_reset(self, cmd: commands.Reset) -> bool:
         if self.side == "master":
+            self._stop_recording("the simulation was reset")
             self._new_session()  # the slave follows the new clock
         return True
 
@@ -844,6 +984,8 @@ class NodeServer(SimServer):
             side=self.side,
             session=self.session_id,
             samples_sent=self.samples_sent,
+            frames_sent=self.frames_sent,
+            frame_bytes=self.frame_bytes,
             skipped_steps=self.skipped_steps,
             link_changes=dict(self.link_changes),
             **self.link_figures(),
