@@ -7,6 +7,8 @@ client of the same router that keeps the state messages and events it hears.
 
 from __future__ import annotations
 
+import io
+import json
 import signal
 import subprocess
 import sys
@@ -16,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import zenoh
 
 from teleop_live import schema
@@ -139,3 +142,37 @@ class Watcher:
 
 def link_event(node: str, link: str) -> Callable[[dict[str, Any]], bool]:
     return lambda m: m.get("kind") == "link" and m.get("node") == node and m.get("link") == link
+
+
+def rebuilt_errors(a: dict[str, Any], dt: float) -> dict[str, tuple[int, float]]:
+    """The recording checks of a single process on a session recording that may start late
+    and hold gaps: e_m = q_m[k] - q_s[k - round(Ts[k]/dt)] and e_s likewise, on the rows
+    whose delayed row is in the recording and not a gap; (rows checked, largest error)."""
+    k = np.rint(a["t"] / dt).astype(np.int64)
+    row_of = {int(s): i for i, s in enumerate(k)}
+    out = {}
+    for e, own, other, delay in (("em", "qm", "qs", "Ts"), ("es", "qs", "qm", "Tm")):
+        pairs = []
+        for i in range(k.size):
+            if not (np.isfinite(a[delay][i]) and np.isfinite(a[e][i]).all()):
+                continue  # a gap of this side
+            j = row_of.get(int(k[i] - round(float(a[delay][i]) / dt)))
+            if j is not None and np.isfinite(a[other][j]).all():
+                pairs.append((i, j))
+        if not pairs:
+            out[e] = (0, float("nan"))
+            continue
+        rows, then = (np.array(x) for x in zip(*pairs, strict=True))
+        err = np.abs(a[e][rows] - (a[own][rows] - a[other][then])).max()
+        out[e] = (rows.size, float(err))
+    return out
+
+
+def fetch_recording(session: zenoh.Session, name: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A session recording by name, as the dashboard's download gets it (arrays, meta)."""
+    replies = list(session.get(f"teleop/recording?name={name}", timeout=10))
+    assert len(replies) == 1 and replies[0].ok is not None, "one node answers, the master"
+    with np.load(io.BytesIO(replies[0].ok.payload.to_bytes())) as data:
+        arrays = {key: data[key] for key in data.files if key != "meta"}
+        meta = json.loads(str(data["meta"]))
+    return arrays, meta

@@ -6,9 +6,9 @@ the faults of a real link: a slave killed and started again, a router killed and
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -19,7 +19,14 @@ from typing import Any
 import numpy as np
 import pytest
 import zenoh
-from split_support import SCENARIO, Procs, Watcher, link_event
+from split_support import (
+    SCENARIO,
+    Procs,
+    Watcher,
+    fetch_recording,
+    link_event,
+    rebuilt_errors,
+)
 from test_dashboard_support import free_port
 
 from teleop_live.commands import Delay, HumanForce
@@ -81,14 +88,18 @@ def test_split_run_matches_the_single_process_run(procs: Procs, tmp_path: Path) 
     # are those of the single-process loop (so here the two runs agree to the bit).
     for side in ("master", "slave"):
         summary = json.loads((tmp_path / f"{side}.json").read_text())
-        assert summary["received"] >= steps - 20 and summary["link"] == "up"
+        assert summary["received"] >= steps - 20 and summary["link_changes"]["up"] == 0
+        # at most one link-down: at the end, when the other node stopped first
+        assert summary["link_changes"]["down"] <= 1, summary["link_changes"]
         assert 0 < summary["transport_p50"] <= summary["transport_p99"] < 0.5  # < 600 ms
         assert not any(summary["dropped"].values()), summary["dropped"]
     # one host, one monotonic clock: the offset the slave estimates from round trips is ~0
     slave = json.loads((tmp_path / "slave.json").read_text())
     assert slave["rtt"] is not None and 0 < slave["rtt"] < 0.05
     assert abs(slave["clock_offset"]) <= max(slave["rtt"], 1e-3)
-    n = min(single_arrays["t"].size, steps)
+    # Bit for bit until the first node stops: the other then hears its liveliness token go
+    # and runs the safe law for its last few steps (the nodes stop within 50 ms, --until).
+    n = min(single_arrays["t"].size, steps) - 100
     for name in ("qm", "qs", "Tm", "Ts"):
         np.testing.assert_allclose(split[name][:n], single_arrays[name][:n], atol=1e-9)
 
@@ -112,7 +123,7 @@ def test_a_killed_slave_puts_the_master_in_the_safe_law_and_a_new_one_resyncs(
     try:
         start = time.monotonic()
         procs.node("slave")
-        procs.node("master", "--link-timeout", "0.05")
+        procs.node("master")  # the default deadline: liveliness sees the kill first
         wait_running(watcher, start)
         # commands reach the node they concern, which acknowledges them
         sent = time.monotonic()
@@ -122,14 +133,20 @@ def test_a_killed_slave_puts_the_master_in_the_safe_law_and_a_new_one_resyncs(
             applied = watcher.wait("event", lambda m, i=i: m["id"] == i, 5, sent)[1]
             assert applied["kind"] == "info" and applied["node"] == node, applied
         watcher.wait("state", lambda m: m["Tm_set"] == 0.5 and m["Ts_set"] == 0.55, 5, sent)
+        # a dashboard recording runs across the kill and the restart
+        since = time.monotonic()
+        watcher.command({"type": "record", "active": True})
+        watcher.wait("event", lambda m: m.get("state") == "started", 10, since)
+        time.sleep(0.5)
         killed = time.monotonic()
         procs.kill("slave")
         heard, event = watcher.wait("event", link_event("master", "down"), 5, killed)
         detection = heard - killed
         print(f"link down heard {detection * 1e3:.1f} ms after SIGKILL: {event['message']}")
-        # the master detects it within 100 ms: its silence at detection bounds the time from
-        # the kill (the last sample came before it); hearing the event adds the way here
-        assert event["silent"] < 0.1, event
+        # The master hears the slave's liveliness token go (the router sees its TCP session
+        # close) within a few ms, long before the silence deadline; hearing the event here
+        # adds the way to this client.
+        assert event["cause"] == "liveliness", event  # not the 2 s silence deadline
         assert detection < 0.25, event
         assert "safe law" in event["message"]
         # the master keeps stepping alone, in the safe law, and says so in the merged state
@@ -154,6 +171,29 @@ def test_a_killed_slave_puts_the_master_in_the_safe_law_and_a_new_one_resyncs(
         assert not bad, bad[:20]
         watcher.wait("state", inside, 10, time.monotonic())  # and the link is up again
         assert procs.procs["master"].poll() is None
+        # The recording: every step of the master, the slave's halves where the slave ran,
+        # a marked gap (NaN, listed in the meta) where it did not: nothing interpolated.
+        stop = time.monotonic()
+        watcher.command({"type": "record", "active": False})
+        _, saved = watcher.wait("event", lambda m: m.get("state") == "saved", 10, stop)
+        a, meta = fetch_recording(watcher.session, saved["name"])
+        k = np.rint(a["t"] / 1e-3).astype(np.int64)
+        assert np.all(np.diff(k) == 1) and np.isfinite(a["qm"]).all()
+        hole = np.isnan(a["qs"]).any(axis=1)
+        gaps = [g for g in meta["gaps"] if g["side"] == "slave"]
+        assert gaps and meta["split"]["gap_steps"]["slave"] == hole.sum() > 0
+        in_gap = np.zeros(k.size, dtype=bool)
+        for g in gaps:
+            in_gap |= (k >= g["from_step"]) & (k <= g["to_step"])
+        assert np.array_equal(in_gap, hole)  # the gap is exactly the rows marked
+        for name in ("qs", "dqs", "taus", "es", "Tm"):
+            assert np.isnan(a[name][hole]).all() and np.isfinite(a[name][~hole]).all(), name
+        t_kill = max(g["t0"] for g in gaps)
+        assert a["t"][~hole].min() < t_kill < a["t"][~hole].max()  # halves on both sides
+        checked = rebuilt_errors(a, 1e-3)
+        print(f"recording across the restart: {k.size} rows, gaps {gaps}, checks {checked}")
+        for rows, err in checked.values():
+            assert rows > 200 and err < 1e-12
     finally:
         watcher.close()
 
@@ -173,14 +213,29 @@ def test_serve_split_runs_the_router_both_nodes_and_a_subscriber() -> None:
     assert sub and int(sub[1]) > 150 and 50 <= float(sub[2]) <= 70, out.stdout
 
 
-def test_a_router_killed_and_restarted_leaves_both_nodes_running(procs: Procs) -> None:
+def test_a_router_stopped_or_killed_and_restarted_leaves_both_nodes_running(
+    procs: Procs,
+) -> None:
     procs.router()
     watcher = Watcher(procs.endpoint)
     try:
         start = time.monotonic()
-        procs.node("slave")
-        procs.node("master")
+        timeout = "0.3"
+        procs.node("slave", "--link-timeout", timeout)
+        procs.node("master", "--link-timeout", timeout)
         wait_running(watcher, start)
+        # A silent cut: the router frozen (SIGSTOP), its TCP sessions open: no liveliness
+        # change for the Zenoh lease (10 s), so the silence deadline takes each link down.
+        frozen = time.monotonic()
+        procs.procs["router"].send_signal(signal.SIGSTOP)
+        time.sleep(float(timeout) + 0.7)
+        procs.procs["router"].send_signal(signal.SIGCONT)
+        for side in ("master", "slave"):
+            _, down = watcher.wait("event", link_event(side, "down"), 10, frozen)
+            print(f"{side}: silent cut detected: {down['message']}")
+            assert down["cause"] == "silence" and float(timeout) < down["silent"] < 0.5, down
+            watcher.wait("event", link_event(side, "up"), 10, frozen)
+        wait_running(watcher, time.monotonic(), timeout=20)
         killed = time.monotonic()
         procs.kill("router")
         time.sleep(1.0)
@@ -200,7 +255,10 @@ def test_a_router_killed_and_restarted_leaves_both_nodes_running(procs: Procs) -
     for side in ("master", "slave"):
         summary = json.loads((procs.tmp / f"{side}.json").read_text())
         assert summary["error"] is None
-        assert summary["link_changes"]["down"] >= 1 and summary["link_changes"]["up"] >= 1
+        assert summary["link_changes"]["down"] >= 2 and summary["link_changes"]["up"] >= 2
+        # the frozen router by the silence, the killed one by the liveliness tokens
+        causes = summary["down_causes"]
+        assert causes["silence"] >= 1 and causes["liveliness"] >= 1, causes
 
 
 def test_the_dashboard_unchanged_follows_both_arms_of_a_split_deployment(procs: Procs) -> None:
@@ -223,22 +281,64 @@ def test_the_dashboard_unchanged_follows_both_arms_of_a_split_deployment(procs: 
         _, first = watcher.wait("state", lambda m: m["t"] > 0.3, 10, start)
         _, later = watcher.wait("state", lambda m: m["t"] > first["t"] + 0.5, 10, start)
         assert later["qs"] != first["qs"] and later["qm"] != first["qm"]
-        # The record button: one recording, at the master, fetched by a query as the
-        # dashboard's download does; the master's rows, 1 ms apart.
+        # The record button: one recording of both arms, at the master (the slave streams
+        # its halves), fetched by a query as the dashboard's download does: every step,
+        # 1 ms apart, each with both halves, passing the single process's checks.
         since = time.monotonic()
         watcher.command({"type": "record", "active": True})
         watcher.wait("event", lambda m: m.get("state") == "started", 10, since)
-        time.sleep(1.0)
+        time.sleep(2.0)
         watcher.command({"type": "record", "active": False})
         _, saved = watcher.wait("event", lambda m: m.get("state") == "saved", 10, since)
-        replies = list(session.get(f"teleop/recording?name={saved['name']}", timeout=10))
-        assert len(replies) == 1 and replies[0].ok is not None, "one node answers, the master"
-        with np.load(io.BytesIO(replies[0].ok.payload.to_bytes())) as data:
-            t = data["t"]
-        assert t.size == saved["samples"] and t.size > 500
+        a, meta = fetch_recording(session, saved["name"])
+        t = a["t"]
+        assert t.size == saved["samples"] and t.size > 1500
         assert np.allclose(np.diff(t), 1e-3)
+        assert "gaps" not in meta and meta["split"]["gap_steps"] == {"slave": 0, "master": 0}
+        for name in ("qm", "qs", "taum", "taus", "es", "em", "Tm", "Ts"):
+            assert np.isfinite(a[name]).all(), name
+        assert np.ptp(a["qs"], axis=0).max() > 0 and np.ptp(a["taus"], axis=0).max() > 0
+        checked = rebuilt_errors(a, 1e-3)
+        print(f"recording of both arms: {t.size} rows, e_m/e_s rebuilt: {checked}")
+        for rows, err in checked.values():
+            assert rows > 500 and err < 1e-12
     finally:
         if dash is not None:
             dash.close()
         watcher.close()
         session.close()
+
+
+def test_both_nodes_stay_linked_beside_two_busy_loops(procs: Procs) -> None:
+    """The overload test, short (bench split --load 2 runs it for 60 s): two busy loops at
+    normal priority beside the router and both nodes; no link-down, so no safe law."""
+    procs.router()
+    watcher = Watcher(procs.endpoint)
+    busy: list[subprocess.Popen[bytes]] = []
+    try:
+        start = time.monotonic()
+        procs.node("slave")
+        procs.node("master")
+        wait_running(watcher, start)
+        loaded = time.monotonic()
+        busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+        time.sleep(15.0)
+        for proc in busy:
+            proc.kill()
+        with watcher.lock:
+            downs = [m for w, m in watcher.events if w > loaded and m.get("link") == "down"]
+        _, state = watcher.wait("state", lambda m: m["t"] > 15.0, 5, loaded)
+    finally:
+        for proc in busy:
+            proc.kill()
+            proc.wait()
+        watcher.close()
+    procs.close()
+    assert not downs, downs
+    for side in ("master", "slave"):
+        s = json.loads((procs.tmp / f"{side}.json").read_text())
+        print(
+            f"{side} beside 2 busy loops: rtf {s['rtf']:.4f}, lag p99 {s['lag_p99'] * 1e3:.1f} "
+            f"ms, longest silence {s['silence_max'] * 1e3:.0f} ms, {s['silences']}"
+        )
+        assert s["rtf"] > 0.98 and s["error"] is None

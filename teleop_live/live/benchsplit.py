@@ -285,6 +285,7 @@ def run_split_bench(
                         "frame_bytes",
                         "silence_max",
                         "silences",
+                        "silence_causes",
                     )
                 }  # fmt: skip
             )
@@ -364,7 +365,8 @@ def report(r: dict[str, Any]) -> str:
                 f"({p.get('frames_sent')} frames for {p.get('samples_sent')} samples); TCP to "
                 f"the router {kb(p.get('tcp_sent_per_s'))} kB/s out, "
                 f"{kb(p.get('tcp_received_per_s'))} kB/s in; silences of the link (longest "
-                f"{ms(p.get('silence_max'))} ms): {silences or 'none over 25 ms'}"
+                f"{ms(p.get('silence_max'))} ms): {silences or 'none over 25 ms'} "
+                f"({p.get('silence_causes')})"
             )
     lines.append(
         f"commands: {r['commands_acked']}/{r['commands_sent']} acknowledged (applied event "

@@ -232,6 +232,8 @@ class NodeServer(SimServer):
         self.dropped: dict[str, int] = dict.fromkeys(DROP_REASONS, 0)
         self.transport = TransportHistogram()
         self.link_changes = {"down": 0, "up": 0}
+        self.down_causes = {"liveliness": 0, "silence": 0}
+        """Link-downs by what took the link down."""
         self.peer_alive: bool | None = None
         """The other node's liveliness token: True there, False dropped, None not heard."""
         self._peer_dropped_at: float | None = None
@@ -241,6 +243,9 @@ class NodeServer(SimServer):
         self.silences = dict.fromkeys(SILENCE_BINS, 0)
         """Silences by the longest of SILENCE_BINS they reached."""
         self._silence_peak = 0.0  # of the silence going on
+        self.silence_causes = {"peer_stalled": 0, "transport": 0}
+        """Silences of SILENCE_BINS[0] or more by what the other node's clock says."""
+        self._peer_lag = 0.0  # the other's lag behind the grid when it sent its newest frame
         self.samples_sent = 0
         self.frames_sent = 0
         self.frame_bytes = 0
@@ -492,6 +497,7 @@ class NodeServer(SimServer):
             "peer_alive": self.peer_alive,
             "silence_max": self.silence_max,
             "silences": {f"{edge * 1e3:g}ms": c for edge, c in self.silences.items()},
+            "silence_causes": dict(self.silence_causes),
         }
 
     def _after_step(self) -> None:
@@ -752,6 +758,7 @@ class NodeServer(SimServer):
                 self.received += ok
                 self.transport.add(arrived - frame.sent)
                 self._last_rx = mono
+                self._peer_lag = frame.sent - (self.epoch + (frame.step + count) * sim.dt)
 
     def _proof(self) -> int:
         """Steps of samples the link needs before it is up again (0 unless the other's
@@ -763,15 +770,16 @@ class NodeServer(SimServer):
         node's liveliness token is dropped, or after ``link_timeout`` s of silence counted
         while this node runs; up again once samples sent after the gap are delivered."""
         other = SIDES[1 - self.own]
+        silent = now - max(self._last_rx, self._woke)
+        self._note_silence(silent)
         if self.link == "up":
-            silent = now - max(self._last_rx, self._woke)
-            self._note_silence(silent)
             gone = self.peer_alive is False
             if gone or silent > self.node.link_timeout:
                 self.sim.set_link_safe(True)
                 self.link = "down"
                 self._resume = None
                 self.link_changes["down"] += 1
+                self.down_causes["liveliness" if gone else "silence"] += 1
                 if gone:
                     since = now - (self._peer_dropped_at or now)
                     why = (
@@ -820,6 +828,11 @@ class NodeServer(SimServer):
         for edge in reversed(SILENCE_BINS):
             if peak >= edge:
                 self.silences[edge] += 1
+                # The other node's own clock tells why: its frame that ended the silence was
+                # sent that late after its step (it was starved: load), or on time (the way
+                # held it: the router, the network)
+                cause = "peer_stalled" if self._peer_lag >= 0.5 * peak else "transport"
+                self.silence_causes[cause] += 1
                 break
 
     # --- the loop (its own thread) --------------------------------------------------------
@@ -988,6 +1001,7 @@ class NodeServer(SimServer):
             frame_bytes=self.frame_bytes,
             skipped_steps=self.skipped_steps,
             link_changes=dict(self.link_changes),
+            down_causes=dict(self.down_causes),
             **self.link_figures(),
         )
         out["transport_p50"] = self.transport.percentile(50)

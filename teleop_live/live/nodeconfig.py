@@ -27,8 +27,11 @@ class NodeConfig:
 
     side: str = "master"
     """"master" or "slave": the arm this node runs."""
-    link_timeout: float = 0.05
-    """s without a sample from the other node after which the link is down (safe law)."""
+    link_timeout: float = 2.0
+    """s without a sample from the other node after which the link is down (safe law): the
+    deadline for a silent cut or a hung node; a node that dies, or whose session closes, is
+    seen at once through its liveliness token (docs/split.md, "Link health", has the
+    measurements behind both)."""
     wait_for_slave: float = 30.0
     """s the master waits for the slave's hello before it starts the session alone."""
     clock: str = "monotonic"

@@ -76,7 +76,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
     p.add_argument(
         "--link-timeout", type=float, default=NodeConfig.link_timeout, metavar="S",
-        help="s without a sample before the link is down and the safe law acts (0.05)",
+        help="s without a sample before the link is down and the safe law acts (2; a node "
+        "that dies is seen at once by its liveliness token)",
     )  # fmt: skip
     p.add_argument(
         "--wake-period", type=float, default=NODE_WAKE_PERIOD, metavar="S",

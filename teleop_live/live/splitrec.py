@@ -32,8 +32,10 @@ from teleop_live.live.merge import SLAVE_RECORDED
 from teleop_live.live.session_recording import RecordingFile, SessionRecorder
 from teleop_live.samples import sample_layout
 
-JOIN_WAIT = 0.5
-"""s the master holds a row for the slave's half of it (beyond: a gap)."""
+JOIN_WAIT = 3.0
+"""s the master holds a row for the slave's half of it (beyond: a gap): longer than the
+stalls measured on an overloaded machine (up to 1.25 s) and than the link's silence
+deadline (2 s), past which the slave's half is not coming."""
 RECORD_LEAD = 0.05
 """s between the record command at the master and the recording's first step."""
 
