@@ -116,8 +116,11 @@ def test_the_nodes_and_an_operator_run_through_the_tls_router(
             watcher.command({"type": "human_force", "fh": [0.3, 0.0], "id": "tls-1"})
             watcher.wait("event", lambda m: m.get("id") == "tls-1", 5, start)
             watcher.wait("state", lambda m: m["fh"] == [0.3, 0.0], 5, start)
+            killed = time.monotonic()
             procs.kill("slave")
-            watcher.wait("event", link_event("master", "down"), 5, start)
+            _, down = watcher.wait("event", link_event("master", "down"), 5, killed)
+            # the ACL lets the liveliness tokens through: the kill is seen by the token
+            assert down["cause"] == "liveliness", down
         finally:
             watcher.close()
     finally:

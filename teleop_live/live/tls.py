@@ -106,11 +106,15 @@ def access_control(prefix: str = "teleop") -> dict:
     """The router's ACL: default deny; what each identity may publish, serve and read."""
     k = lambda *names: [f"{prefix}/{n}" for n in names]  # noqa: E731 (a local helper)
     read = ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"]
-    deliver = ["put", "delete", "reply", "declare_subscriber", "declare_queryable", "query"]
+    deliver = [
+        "put", "delete", "reply", "declare_subscriber", "declare_queryable", "query",
+        "liveliness_token",
+    ]  # fmt: skip
+    publish = ["put", "liveliness_token"]  # a node's samples, and its liveliness token
     rules = [
         _rule(
             "master publishes",
-            ["put"],
+            publish,
             k(
                 "channel/m2s",
                 "state",
@@ -131,7 +135,7 @@ def access_control(prefix: str = "teleop") -> dict:
             ),
             ["ingress"],
         ),  # fmt: skip
-        _rule("slave publishes", ["put"], k("channel/s2m", "event", "node/slave/**"), ["ingress"]),
+        _rule("slave publishes", publish, k("channel/s2m", "event", "node/slave/**"), ["ingress"]),
         _rule("operator commands", ["put"], k("cmd"), ["ingress"]),
         _rule("members read", read, k("**"), ["ingress"]),
         _rule("members are delivered to", deliver, k("**"), ["egress"]),
