@@ -288,7 +288,9 @@ class Channel:
         ):
             return -1
         self.ring[start : start + count, direction] = rows
-        self.stamp[start : start + count, direction] = np.arange(j0, last + 1, dtype=float)
+        stamp = self.stamp
+        for i in range(count):  # a few steps: cheaper than numpy's arange and assignment
+            stamp[start + i, direction] = j0 + i
         self.newest[direction] = last
         return count
 

@@ -193,7 +193,7 @@ def test_the_transport_histogram_gives_bin_edges_in_bounded_memory() -> None:
     assert h.percentile(50) is None
     for d in (0.00011, 0.00012, 0.00035, 5.0, -1.0):
         h.add(d)
-    assert h.counts.size == 101 and h.total == 5
+    assert len(h.counts) == 101 and h.total == 5
     assert h.percentile(50) == pytest.approx(2e-4)
     assert h.percentile(99) == pytest.approx(0.0101)
 

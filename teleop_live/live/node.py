@@ -43,6 +43,7 @@ node that joins late starts with its link down ("waiting") the same way.
 from __future__ import annotations
 
 import math
+import sys
 import threading
 import time
 import uuid
@@ -62,6 +63,7 @@ from teleop_live.live.nodeconfig import CLOCKS, NodeConfig
 from teleop_live.live.server import SimServer, _Pending, percentile
 from teleop_live.live.splitrec import RECORD_LEAD, JoinedRecorder, slave_columns
 from teleop_live.live.wire import (
+    HEADER_SIZE,
     KIND_ROWS,
     KIND_SAMPLES,
     VERSION,
@@ -146,6 +148,17 @@ def concerns(cmd: schema.Command) -> tuple[str, ...]:
     return SIDES
 
 
+_NATIVE_LE = sys.byteorder == "little"
+
+
+def _finite(data: bytes, rows: np.ndarray) -> bool:
+    """Whether a frame's values are all finite: on a little-endian host over a memoryview
+    of the payload (plain CPython, cheaper than numpy's calls on a cold cache)."""
+    if _NATIVE_LE:
+        return all(map(math.isfinite, memoryview(data)[HEADER_SIZE:].cast("d")))
+    return bool(np.isfinite(rows).all())
+
+
 def _record_window(value: Any) -> dict[str, int | None] | None:
     """The ``record`` entry of a clock message: {"from": step, "until": step or None}."""
     if not isinstance(value, dict):
@@ -167,14 +180,14 @@ class TransportHistogram:
         self, span: float = 0.2, width: float = HISTOGRAM_BIN, refresh: float = 0.5
     ) -> None:
         self.width = width
-        self.counts = np.zeros(int(round(span / width)) + 1, dtype=np.int64)
+        self.counts = [0] * (int(round(span / width)) + 1)  # a list: add() is plain Python
         self.total = 0
         self.refresh = refresh
         self._cache: dict[float, float | None] = {}
         self._cached_at = -math.inf
 
     def add(self, delay: float) -> None:
-        i = min(max(int(delay / self.width), 0), self.counts.size - 1)
+        i = min(max(int(delay / self.width), 0), len(self.counts) - 1)
         self.counts[i] += 1
         self.total += 1
 
@@ -191,7 +204,7 @@ class TransportHistogram:
         if self.total == 0:
             return None
         i = int(np.searchsorted(np.cumsum(self.counts), q / 100.0 * self.total))
-        return (min(i, self.counts.size - 1) + 1) * self.width
+        return (min(i, len(self.counts) - 1) + 1) * self.width
 
 
 class NodeServer(SimServer):
@@ -736,7 +749,7 @@ class NodeServer(SimServer):
                 self.dropped["other_session"] += count
                 continue
             rows = frame.rows
-            if not np.isfinite(rows).all():
+            if not _finite(data, rows):
                 self.dropped["malformed"] += count
                 continue
             channel, direction, k = sim.channel, sim.incoming, sim.k

@@ -14,7 +14,7 @@ from teleop_live.samples import SIDES
 
 CLOCKS: dict[str, Callable[[], float]] = {"monotonic": time.monotonic, "realtime": time.time}
 """The clocks a split deployment's grid may run on: one host, or synchronised hosts."""
-NODE_WAKE_PERIOD = 0.004
+NODE_WAKE_PERIOD = 0.008
 """s: a node's loop wakes at most this often (``--wake-period``): the steps due, then one
 frame of them (docs/split.md, "Cost")."""
 START_DELAY = 0.3

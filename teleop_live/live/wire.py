@@ -121,7 +121,7 @@ def decode(data: bytes, *, kind: int, sender: int, n: int, width: int) -> Frame:
             "size", f"{size} bytes: {count} rows of {got_width} values for {got_n} joints, "
             f"expected rows of {width} for {n} ({frame_size(count, width)} bytes)",
         )  # fmt: skip
-    rows = np.frombuffer(data, VALUE, values, HEADER_SIZE).reshape(count, width)
+    rows = np.ndarray((count, width), VALUE, data, HEADER_SIZE)  # a view of the payload
     return Frame(got_kind, side, got_n, session, step, sent, rows)
 
 
