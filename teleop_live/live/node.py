@@ -3,14 +3,18 @@
 Each node runs its own arm (:class:`~teleop_live.sim.Simulation` with ``side=``), paced to its
 own wall clock, and exchanges samples with the other node; it is a
 :class:`~teleop_live.live.server.SimServer` whose loop, publications and command routing are
-those of one side. Keys, under the prefix (README, "Split deployment"):
+those of one side. Keys, under the prefix (docs/split.md):
 
 ==============================  ========  ===================================================
 key                             who       what
 ==============================  ========  ===================================================
-``channel/m2s``, ``channel/s2m``  master, slave  ``sample`` per step: session, seq (the step
-                                          index), t, sent (the sender's clock), q, dq, ddq
-``node/clock``                  master    ``clock``: session id, epoch, dt (also a queryable)
+``channel/m2s``, ``channel/s2m``  master, slave  binary frames (:mod:`wire`): the q, dq, ddq
+                                          of the steps of one wakeup, the first step's index,
+                                          the session, the sender's clock
+``node/clock``                  master    ``clock``: session id, epoch, dt, layout, the
+                                          recording's steps (also a queryable)
+``node/<side>/alive``           each      a liveliness token
+``node/slave/rows``             slave     while recording: frames of its halves of the rows
 ``node/master/ping``            master    queryable: the master's clock (offset estimate)
 ``node/slave/hello``            slave     ``hello``: the slave is there (session it runs)
 ``node/<side>/state``           each      ``node_state``: the side's own state fields + link
@@ -37,7 +41,14 @@ the P+d damping B: no coupling, no delayed feed-forward, no adaptation) and emit
 event (the silence is counted while this node runs, not across a stall of its own). When
 samples come again the link is *up* once the delivered sample is one sent after the gap: the
 node leaves the safe law, its envelope restarts (k0 again) and it emits a ``link`` event. A
-node that joins late starts with its link down ("waiting") the same way.
+node that joins late starts with its link down ("waiting") the same way. The other node's
+liveliness token, dropped when its process or its session ends, takes the link down at once
+(docs/split.md, "Link health": the rule and the measurements behind ``link_timeout``).
+
+**The loop** wakes at most every ``wake_period`` (a node's CLI: 8 ms), takes the steps due,
+and sends them in one frame; it takes the frames received from a Zenoh ring channel (no
+Python callback per frame). A session recording at the master joins the slave's halves of the
+rows by step (:mod:`splitrec`).
 """
 
 from __future__ import annotations
