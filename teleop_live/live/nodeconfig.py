@@ -14,6 +14,9 @@ from teleop_live.samples import SIDES
 
 CLOCKS: dict[str, Callable[[], float]] = {"monotonic": time.monotonic, "realtime": time.time}
 """The clocks a split deployment's grid may run on: one host, or synchronised hosts."""
+NODE_WAKE_PERIOD = 0.008
+"""s: a node's loop wakes at most this often (``--wake-period``): the steps due, then one
+frame of them (docs/split.md, "Cost")."""
 START_DELAY = 0.3
 """s between the master choosing an epoch and the session's first step."""
 
@@ -24,8 +27,11 @@ class NodeConfig:
 
     side: str = "master"
     """"master" or "slave": the arm this node runs."""
-    link_timeout: float = 0.05
-    """s without a sample from the other node after which the link is down (safe law)."""
+    link_timeout: float = 2.0
+    """s without a sample from the other node after which the link is down (safe law): the
+    deadline for a silent cut or a hung node; a node that dies, or whose session closes, is
+    seen at once through its liveliness token (docs/split.md, "Link health", has the
+    measurements behind both)."""
     wait_for_slave: float = 30.0
     """s the master waits for the slave's hello before it starts the session alone."""
     clock: str = "monotonic"

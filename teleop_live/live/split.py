@@ -29,7 +29,7 @@ from teleop_live import schema
 from teleop_live.errors import TeleopError
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
-from teleop_live.live.nodeconfig import CLOCKS, NodeConfig
+from teleop_live.live.nodeconfig import CLOCKS, NODE_WAKE_PERIOD, NodeConfig
 from teleop_live.ros2 import cli as ros2_cli
 
 CONNECT_TIMEOUT = 30.0
@@ -77,7 +77,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
     p.add_argument(
         "--link-timeout", type=float, default=NodeConfig.link_timeout, metavar="S",
-        help="s without a sample before the link is down and the safe law acts (0.05)",
+        help="s without a sample before the link is down and the safe law acts (2; a node "
+        "that dies is seen at once by its liveliness token)",
+    )  # fmt: skip
+    p.add_argument(
+        "--wake-period", type=float, default=NODE_WAKE_PERIOD, metavar="S",
+        help="the loop wakes at most this often, taking the steps due and sending them in "
+        f"one frame ({NODE_WAKE_PERIOD:g})",
     )  # fmt: skip
     p.add_argument(
         "--wait-for-slave", type=float, default=NodeConfig.wait_for_slave, metavar="S",
@@ -183,6 +189,8 @@ def cmd_node(args: argparse.Namespace) -> int:
     config = ServerConfig(
         prefix=args.prefix, publish_hz=args.rate_hz, scenario_dirs=scenario_dirs(args),
         record_dir=args.record_dir, ros2=ros2_cli.config(args, args.side),
+        wake_period=args.wake_period,
+        deadline_tolerance=max(ServerConfig.deadline_tolerance, 2 * args.wake_period),
     )  # fmt: skip
     node_config = NodeConfig(
         side=args.side, link_timeout=args.link_timeout, wait_for_slave=args.wait_for_slave,

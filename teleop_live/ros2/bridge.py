@@ -176,7 +176,9 @@ class Ros2Bridge:
                 self.session, key, reliability=zenoh.Reliability.RELIABLE,
                 congestion_control=zenoh.CongestionControl.DROP,
                 cache=zext.CacheConfig(qos.depth), publisher_detection=True,
-                sample_miss_detection=zext.MissDetectionConfig(sporadic_heartbeat=0.5),
+                sample_miss_detection=zext.MissDetectionConfig(
+                    heartbeat=None, sporadic_heartbeat=0.5
+                ),
             )  # fmt: skip
             # and a queryable on the key itself, answering with the last sample: what a
             # querying subscriber (rmw_zenoh before the advanced subscriber) asks
