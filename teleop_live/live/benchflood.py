@@ -293,7 +293,9 @@ def verdict(r: dict[str, Any]) -> tuple[bool, list[str]]:
     flood = r["flood"]
     if flood["rtf"] is None or flood["rtf"] < TARGETS["rtf"]:
         why.append(f"flood rtf {flood['rtf']}")
-    if flood["lag_p99"] is None or flood["lag_p99"] > TARGETS["lag_p99"]:
+    # the lag bar is the sim's: a split node wakes every 8 ms by design (docs/split.md), so
+    # there the bar is the real-time factor and no link-down
+    if r["mode"] == "sim" and (flood["lag_p99"] is None or flood["lag_p99"] > TARGETS["lag_p99"]):
         why.append(f"flood lag p99 {flood['lag_p99']}")
     for name, s in r["loops"].items():
         if s is None:
@@ -363,9 +365,13 @@ def report(r: dict[str, Any]) -> str:
     )
     ok, why = verdict(r)
     lines.append(
-        "PASS: flood rtf >= 0.99, lag p99 <= 5 ms, every command answered or counted as "
-        "dropped, no traceback, settings unchanged"
-        + (", no link-down" if r["mode"] == "split" else "")  # fmt: skip
+        (
+            "PASS: flood rtf >= 0.99, no link-down, every command answered or counted as "
+            "dropped, no traceback, settings unchanged"
+            if r["mode"] == "split"
+            else "PASS: flood rtf >= 0.99, lag p99 <= 5 ms, every command answered or counted "
+            "as dropped, no traceback, settings unchanged"
+        )
         if ok
         else "FAIL: " + "; ".join(why)
     )
