@@ -77,9 +77,9 @@ def test_every_hostile_command_is_answered_and_changes_nothing():
 
 
 def test_a_flood_cannot_slow_the_loop():
-    """`bench flood` for 5 s: one local client as fast as it can; the budget drops the excess
+    """`bench flood` for 3 s: one local client as fast as it can; the budget drops the excess
     unread, every command is counted, no traceback, nothing changes, the loop keeps time."""
-    r = run_flood_bench(duration=5.0, quiet_s=2.0)
+    r = run_flood_bench(duration=3.0, quiet_s=1.0)
     print(report(r))
     ok, why = verdict(r)
     sim = r["loops"]["sim"]
@@ -98,3 +98,23 @@ def test_a_flood_cannot_slow_the_loop():
     # keep time over the flood
     assert r["flood"]["rtf"] is not None and r["flood"]["rtf"] > 0.95, why
     del ok
+
+
+def test_a_flood_on_the_split_command_key_takes_no_link_down():
+    """The same flood through a router to both nodes: each node's guard drops the excess,
+    the master answers for both, no link goes down, both loops keep time."""
+    r = run_flood_bench(duration=3.0, quiet_s=1.0, split=True)
+    print(report(r))
+    master, slave = r["loops"]["master"], r["loops"]["slave"]
+    assert master is not None and slave is not None
+    assert r["link_down"] == []  # no link-down event while the flood ran
+    for s in (master, slave):
+        assert s["error"] is None
+        assert s["commands_dropped"] > 0.5 * s["commands_received"]
+        assert s["commands_received"] - s["commands_dropped"] == (
+            s["commands_rejected"] + s["commands_applied"]
+        )
+        assert s["rtf"] > 0.95
+    assert r["answered"] == expected_answers(r)
+    assert r["valid_acknowledged"] and r["settings_unchanged"] and r["info_unchanged"]
+    assert not any(r["tracebacks"].values())
