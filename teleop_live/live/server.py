@@ -234,8 +234,19 @@ class SimServer:
         return self._thread is not None and self._thread.is_alive()
 
     def _declare_commands(self) -> Any:
-        """The command subscriber (:meth:`_on_command`, on Zenoh's thread)."""
-        return self.session.declare_subscriber(self.key(schema.CMD), self._on_command)
+        """The command subscriber: :meth:`_on_command`, inlined in a closure for the flood's
+        path (the budget's check in a few bytecodes, no call), on Zenoh's thread."""
+        budget, admitted = self.guard.budget, self._admitted
+
+        def on_command(sample: Any) -> None:
+            budget.received += 1
+            if budget.admitted < budget._allowed:  # Budget.admit, inlined
+                budget.admitted += 1
+                admitted(sample)
+            else:
+                budget.dropped += 1
+
+        return self.session.declare_subscriber(self.key(schema.CMD), on_command)
 
     # --- Zenoh callbacks (Zenoh's threads: never touch self.sim) ----------------------------
     def _on_command(self, sample: Any) -> None:
@@ -247,11 +258,15 @@ class SimServer:
         of 4.3-4.4 ms, reading them in the loop thread (0.5 ms a wakeup at most) 5.2-5.6 ms;
         3.6 ms quiet. Here it is."""
         if self.guard.admit():
-            received = time.monotonic()
-            command = self._take_command(sample)
-            if command is not None:
-                self._queue.put(_Pending(command, received))
-                self._wake.set()
+            self._admitted(sample)
+
+    def _admitted(self, sample: Any) -> None:
+        """A command within the budget: read it, queue it for the loop (or answer it)."""
+        received = time.monotonic()
+        command = self._take_command(sample)
+        if command is not None:
+            self._queue.put(_Pending(command, received))
+            self._wake.set()
 
     def _take_command(self, sample: Any) -> schema.Command | None:
         """Read an admitted sample: the command, or None if it was refused (then answered
