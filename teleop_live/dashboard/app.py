@@ -37,9 +37,11 @@ from teleop_live.dashboard.recording import RecordPanel
 from teleop_live.dashboard.scene import (
     FOV_Y,
     REFERENCE_REACH,
+    VIEW_ASPECT,
     ArmScene,
     base_offsets,
     camera_pose,
+    frame_points,
     light_scene,
 )
 from teleop_live.dashboard.status import Color, connection_badge, format_status, violation_badge
@@ -119,6 +121,9 @@ class Dashboard:
         """Scene updates sent to the browsers so far."""
         self.plot_updates = 0
         """Plot updates sent to the browsers so far."""
+        self._frame_due = False  # a new arm: frame it once its first pose is drawn
+        self.framings = 0
+        """Times the camera was set to frame a new arm (every open page's and a fresh one's)."""
         self._stop = threading.Event()
         self.feedback = CommandFeedback(self.send)
         """Sends the GUI's commands with ids and shows the simulation's answers."""
@@ -188,6 +193,7 @@ class Dashboard:
             self._teardown()
             self._build(info)
             self._set_camera(info)
+            self._frame_due = True
         else:
             assert self.panel is not None and self.gains is not None and self.scene is not None
             self.panel.sync(info)
@@ -196,6 +202,8 @@ class Dashboard:
                 self.record.sync(info)
             if old.get("wall") != info.get("wall"):
                 self.scene.set_wall(info.get("wall"))
+            if old.get("scenario") != info.get("scenario"):
+                self._frame_due = True  # another scenario on the same arm: framed afresh
         self.info = info
         self.ready.set()
 
@@ -229,6 +237,7 @@ class Dashboard:
             cfg.handle_rate,
             stiffness=lambda: panel.stiffness.value,
             scale=0.24 * scene.reach,
+            zone_radius=cfg.grab_zone * scene.reach,
         )
         with tabs["Gains"]:
             gains = GainsPanel(self.server, self.feedback, info)
@@ -255,6 +264,37 @@ class Dashboard:
         self.server.initial_camera.position = tuple(position)
         self.server.initial_camera.look_at = tuple(look_at)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
+
+    def _frame(self) -> None:
+        """Frame both arms as drawn now: the camera a fresh page opens with, and every open
+        page's, each for its own view's aspect. Only for a new arm or scenario: a reset, or
+        anything else, keeps the camera a user has orbited to."""
+        scene = self.scene
+        if scene is None:
+            return
+        points = scene.drawn_points()
+        fov = float(np.radians(FOV_Y))
+        position, look_at = frame_points(points, scene.offsets, VIEW_ASPECT, FOV_Y)
+        initial = self.server.initial_camera
+        initial.fov, initial.up = fov, (0.0, 0.0, 1.0)
+        initial.position, initial.look_at = tuple(position), tuple(look_at)
+        for client in list(self.server.get_clients().values()):
+            try:
+                camera = client.camera
+                width, height = camera.image_width, camera.image_height
+            except AssertionError:  # no camera reported yet: it opens with the initial one
+                continue
+            aspect = width / height if width > 0 and height > 0 else VIEW_ASPECT
+            if self.framings:  # a switch: framed for this page's own view
+                position, look_at = frame_points(points, scene.offsets, aspect, FOV_Y)
+            else:  # the first arm: the camera every fresh page opens with
+                position, look_at = initial.position, initial.look_at
+            with client.atomic():
+                camera.fov = fov
+                camera.up_direction = (0.0, 0.0, 1.0)
+                camera.position = position
+                camera.look_at = look_at
+        self.framings += 1
 
     def _teardown(self) -> None:
         with self._lock:
@@ -298,6 +338,9 @@ class Dashboard:
                         assert self.handle is not None
                         self.handle.follow(self.scene.ee_world["master"])
                         self.scene_updates += 1
+                        if self._frame_due:
+                            self._frame_due = False
+                            self._frame()
                     drawn_seq = seq
                 if self.plots is not None and self.history is not None and plot_tick.due(now):
                     with self._lock:

@@ -36,6 +36,7 @@ _TOML_FIELDS: dict[tuple[str, str], str] = {
     ("scene", "stale_after"): "stale_after",
     ("handle", "stiffness"): "handle_stiffness",
     ("handle", "rate"): "handle_rate",
+    ("handle", "grab_zone"): "grab_zone",
     ("layout", "controls_width"): "controls_width",
     ("layout", "plots_width"): "plots_width",
 }
@@ -52,6 +53,7 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "stale_after": (0.1, 60.0),
     "handle_stiffness": (0.0, 1e4),
     "handle_rate": (1.0, 1000.0),
+    "grab_zone": (0.0, 0.5),
     "controls_width": (200, 1000),
     "plots_width": (200, 2000),
 }
@@ -86,6 +88,10 @@ class DashboardConfig:
     it derives from the arm's inertia (200 N/m on the 2-DOF arm)."""
     handle_rate: float = 50.0
     """Most handle commands sent per second while dragging, Hz."""
+    grab_zone: float = 0.15
+    """Radius of the grab zone around the drag handle (a press inside it that misses the
+    gizmo's parts drags the handle, and does not orbit the camera), as a fraction of the arm's
+    reach; 0: none (:mod:`teleop_live.dashboard.handle`)."""
     controls_width: int = 300
     """Width of the control panel, docked left, CSS px."""
     plots_width: int = 440

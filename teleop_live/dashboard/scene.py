@@ -137,6 +137,56 @@ def camera_pose(
     return look_at + distance * direction, look_at
 
 
+def _view_basis(offsets: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(forward, right, up) of the dashboard's view of two arms (unit vectors, world frame):
+    from 50 degrees off their front, on the master's side, about 25 degrees up."""
+    apart = offsets["slave"] - offsets["master"]
+    gap = float(np.linalg.norm(apart))
+    side = apart / gap if gap > 1e-9 else np.array([0.0, 1.0, 0.0])
+    front = np.cross(side, np.array([0.0, 0.0, 1.0]))  # +x for bases along +y
+    direction = 0.64 * front - 0.77 * side + np.array([0.0, 0.0, 0.47])
+    forward = -direction / np.linalg.norm(direction)
+    right = np.cross(forward, np.array([0.0, 0.0, 1.0]))
+    right /= np.linalg.norm(right)
+    return forward, right, np.cross(right, forward)
+
+
+#: The share of the view's width and of its height the framed points may take (the rest is
+#: margin, half on each side).
+FILL = 0.8
+
+
+def frame_points(
+    points: np.ndarray,
+    offsets: dict[str, np.ndarray],
+    aspect: float = VIEW_ASPECT,
+    fov_y: float = FOV_Y,
+    fill: float = FILL,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Camera (position, look_at), world frame, looking at ``points`` (shape (k, 3), m) from
+    the dashboard's direction (:func:`camera_pose`'s), as close as keeps every point inside
+    ``fill`` of a view of the given aspect (width / height) and vertical field of view
+    (degrees), their projection centred in it."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    forward, right, up = _view_basis(offsets)
+    tan_y = np.tan(np.radians(fov_y) / 2.0) * fill
+    tan_x = tan_y * aspect
+    look_at = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    distance = 1.0
+    for _ in range(4):  # distance for the extents, then centre the projection; repeat
+        rel = pts - look_at
+        x, y, z = rel @ right, rel @ up, rel @ forward
+        distance = float(max(np.max(np.abs(x) / tan_x - z), np.max(np.abs(y) / tan_y - z)))
+        depth = distance + z
+        sx, sy = x / depth, y / depth  # screen coordinates (tangents)
+        cx, cy = 0.5 * (sx.min() + sx.max()), 0.5 * (sy.min() + sy.max())
+        look_at = look_at + distance * (cx * right + cy * up)
+    rel = pts - look_at
+    x, y, z = rel @ right, rel @ up, rel @ forward
+    distance = float(max(np.max(np.abs(x) / tan_x - z), np.max(np.abs(y) / tan_y - z)))
+    return look_at - distance * forward, look_at
+
+
 def light_scene(server: viser.ViserServer) -> None:
     """Plain lights: viser's default directional lights without shadows and a hemisphere
     light, no environment map. In Chromium without a GPU (software WebGL) the environment
@@ -157,6 +207,20 @@ def base_offsets(info: dict[str, Any]) -> dict[str, np.ndarray]:
         value = given.get(side, DEFAULT_BASE_OFFSET[side])
         out[side] = np.asarray(value, dtype=float).reshape(3)
     return out
+
+
+def _frame_pose(name: str, frames: dict[str, Any], poses: dict[str, tf.SE3]) -> tf.SE3:
+    """The pose of viser frame ``name`` in its arm's root frame: the frames from the root down
+    to it (named by path, ``/master/visual/link1/link2``), composed; memoised in ``poses``."""
+    if name not in poses:
+        parent = name.rsplit("/", 1)[0]
+        above = _frame_pose(parent, frames, poses) if parent in frames else tf.SE3.identity()
+        frame = frames[name]
+        local = tf.SE3.from_rotation_and_translation(
+            tf.SO3(np.asarray(frame.wxyz, dtype=float)), np.asarray(frame.position, dtype=float)
+        )
+        poses[name] = above @ local
+    return poses[name]
 
 
 def _wxyz_z_to(normal: np.ndarray) -> np.ndarray:
@@ -320,6 +384,21 @@ class ArmScene:
         if sorted(given) == sorted(names):
             return np.array([given.index(name) for name in names])
         return np.arange(self.n)
+
+    def drawn_points(self, margin: float = 0.15) -> np.ndarray:
+        """What the camera must keep in view, world frame, shape (k, 3), m: both bases, every
+        joint frame as drawn now, and a box of ``margin`` reaches around each end effector
+        (where a moving arm's hand goes next)."""
+        points: list[np.ndarray] = []
+        for side, arm in self.arms.items():
+            frames = {f.name: f for f in arm._joint_frames}
+            poses: dict[str, tf.SE3] = {}
+            base = self.offsets[side]
+            points.append(base)
+            points += [base + _frame_pose(name, frames, poses).translation() for name in frames]
+            corners = np.array(np.meshgrid(*[[-1.0, 1.0]] * 3)).reshape(3, -1).T  # (8, 3)
+            points += list(self.ee_world[side] + margin * self.reach * corners)
+        return np.array(points)
 
     def set_wall(self, wall: dict[str, Any] | None) -> None:
         """Draw (or remove) the wall through ``point`` along ``normal`` (slave base frame)."""

@@ -1,0 +1,270 @@
+"""The dashboard as a person uses it (issue 22), in headless Chromium, one live simulation.
+
+One real simulation (``sandbox`` at 1 kHz, its demo motion on, never paused), the real
+dashboard and one page at 1280x800, shared by the checks below, in the order they run:
+
+1. **grab a moving arm**: look at the screen (the gizmo's position as the scene shows it,
+   projected with the camera the browser reports), press on it, drag, hold, release, as a
+   person does, with the arm moving; first on the quiet machine, then with a CPU hog (a busy
+   child process, killed at the end) beside it. Every press must grab the handle (the sim gets
+   ``handle`` commands) and none may orbit the camera;
+2. **drift in sight**: demo off, no force, at T = 1 s and at T = 0.05 s, the positions chart
+   shows the arms' motion that the errors cannot see, and the status says so in words;
+3. **a camera per arm**: sandbox -> so101 -> ur5_600ms -> sandbox loaded with the page open;
+   each scene frames both arms (at least 25 % of the scene's height, clear of its edges), with
+   no console error; on so101 the F_h sliders span its servos' 2.94 N m; screenshots of the
+   torques tab on so101 and ur5_600ms (``/tmp/dash_torques_<preset>.png``).
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import viser.transforms as tf
+import zenoh
+from browser_support import (
+    CHROMIUM,
+    SCREENSHOT_TIMEOUT_MS,
+    CameraView,
+    canvas_rect,
+    launch_chromium,
+    open_dashboard,
+    wait_client,
+)
+from PIL import Image
+from test_dashboard_support import free_port, peer_config
+from test_live_support import PlainClient
+
+from teleop_live.dashboard import Dashboard
+from teleop_live.dashboard.config import DashboardConfig
+from teleop_live.live.config import ServerConfig
+from teleop_live.live.server import SimServer
+
+PREFIX = "test_dash_person"
+VIEWPORT = {"width": 1280, "height": 800}
+WAIT = 30.0  # s, bound on any one wait (software WebGL on a loaded machine)
+QUIET_TRIES, HOG_TRIES = 6, 10
+PULL_PX = 70.0  # the drag, page pixels (towards the middle of the view)
+SHOTS = Path("/tmp")
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs Debian's chromium"),
+]
+sync_api = pytest.importorskip("playwright.sync_api")
+
+
+@dataclass
+class Rig:
+    sim: SimServer
+    dash: Dashboard
+    plain: PlainClient
+    commands: list[dict[str, Any]]
+    page: Any
+    client: Any
+    console: list[str] = field(default_factory=list)  # console errors, as the page printed them
+
+    def view(self) -> CameraView:
+        """The camera the browser reports now and the canvas' box."""
+        cam = self.client.camera
+        return CameraView(
+            position=np.array(cam.position, dtype=float),
+            rotation=tf.SO3(np.array(cam.wxyz, dtype=float)).as_matrix(),
+            fov=float(cam.fov),
+            rect=canvas_rect(self.page),
+        )
+
+    def tab(self, name: str) -> None:
+        self.page.get_by_role("tab", name=name).click()
+
+
+@pytest.fixture(scope="module")
+def rig() -> Iterator[Rig]:
+    port = free_port()
+    sim_session = zenoh.open(peer_config(listen=port))
+    server = SimServer(sim_session, "sandbox", ServerConfig(prefix=PREFIX))
+    plain_session = zenoh.open(peer_config(connect=port))
+    plain = PlainClient(plain_session, PREFIX)
+    commands: list[dict[str, Any]] = []
+    recorder = sim_session.declare_subscriber(f"{PREFIX}/cmd", plain._callback(commands))
+    dash_session = zenoh.open(peer_config(connect=port))
+    server.start()
+    zone = os.environ.get("TELEOP_TEST_GRAB_ZONE")  # to measure without the zone: 0
+    config = DashboardConfig(grab_zone=float(zone)) if zone is not None else None
+    dash = Dashboard(dash_session, PREFIX, port=free_port(), config=config)
+    try:
+        assert dash.ready.wait(WAIT), "the dashboard never received the info"
+        with sync_api.sync_playwright() as p:
+            browser = launch_chromium(p)
+            try:
+                console: list[str] = []
+                page = open_dashboard(browser, dash.url, VIEWPORT)
+                page.on(
+                    "console",
+                    lambda m: console.append(m.text) if m.type == "error" else None,
+                )
+                page.get_by_text("connected", exact=True).first.wait_for(timeout=WAIT * 1000)
+                client = wait_client(dash.server, timeout=WAIT)
+                rig = Rig(server, dash, plain, commands, page, client, console)
+                _settled_camera(rig)
+                yield rig
+            finally:
+                browser.close()
+    finally:
+        dash.close()
+        recorder.undeclare()
+        plain.close()
+        server.stop()
+        plain_session.close()
+        sim_session.close()
+
+
+def _settled_camera(rig: Rig, timeout: float = WAIT) -> CameraView:
+    """The browser's camera once it has kept still for 0.5 s."""
+    deadline = time.monotonic() + timeout
+    last = rig.view()
+    while True:
+        time.sleep(0.5)
+        now = rig.view()
+        if np.allclose(now.position, last.position, atol=1e-6) and now.rect == last.rect:
+            return now
+        if time.monotonic() > deadline:
+            raise AssertionError("the browser's camera did not settle")
+        last = now
+
+
+# --- 1. grab a moving arm --------------------------------------------------------------------
+def _hog() -> subprocess.Popen[bytes]:
+    """A busy loop in a child process, bounded (60 s) in case nothing kills it."""
+    code = "import time\nend = time.monotonic() + 60\nwhile time.monotonic() < end:\n    pass\n"
+    return subprocess.Popen([sys.executable, "-c", code])
+
+
+#: drei's colours of the gizmo's x (red) and y (green) arrows and of the sliders normal to them
+#: (the z arrow's blue is too near the F_h arrow's, which starts at the same point).
+GIZMO_COLORS = np.array([(0xFF, 0x20, 0x60), (0x20, 0xDF, 0x80)], dtype=float)
+LOOK_PX = 90  # half the side of the patch of screen looked at around the gizmo
+
+
+def _look(page: Any, near: np.ndarray, view: CameraView) -> np.ndarray | None:
+    """Where the gizmo is drawn on the page now, from a screenshot of the patch around
+    ``near`` (page pixels): the middle of its red and green pixels, or None if none shows."""
+    left, top, width, height = view.rect
+    x0 = int(max(left, min(near[0] - LOOK_PX, left + width - 2 * LOOK_PX)))
+    y0 = int(max(top, min(near[1] - LOOK_PX, top + height - 2 * LOOK_PX)))
+    clip = {"x": x0, "y": y0, "width": 2 * LOOK_PX, "height": 2 * LOOK_PX}
+    png = page.screenshot(clip=clip, timeout=SCREENSHOT_TIMEOUT_MS)
+    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=float)  # (h, w, 3)
+    dist = np.linalg.norm(rgb[:, :, None, :] - GIZMO_COLORS[None, None], axis=-1).min(axis=-1)
+    ys, xs = np.nonzero(dist < 45.0)
+    if len(xs) < 12:
+        return None
+    return np.array([x0 + float(np.median(xs)), y0 + float(np.median(ys))])
+
+
+def _grab(rig: Rig) -> tuple[bool, bool, float]:
+    """One grab as a person makes it: look at the screen (a screenshot) for the gizmo, press
+    on it, drag, hold, release. (grabbed: the sim got an active handle command; orbited: the
+    camera moved; how far the gizmo moved between the look and the press, m)."""
+    page, dash = rig.page, rig.dash
+    assert dash.handle is not None
+    view = rig.view()
+    deadline = time.monotonic() + 5.0
+    while True:  # a person waits for the handle to be in sight, not under a panel
+        seen = np.array(dash.handle.gizmo.position, dtype=float)
+        pixel = _look(page, view.project(seen), view)
+        if pixel is not None and view.contains(pixel, margin=12) and _canvas_at(page, pixel):
+            break
+        assert time.monotonic() < deadline, "the gizmo was not in sight for 5 s"
+        time.sleep(0.1)
+    page.mouse.move(float(pixel[0]), float(pixel[1]), steps=2)
+    moved = float(np.linalg.norm(np.array(dash.handle.gizmo.position) - seen))
+    since = len(rig.commands)
+    z0, g0 = dash.handle.zone_drags, dash.handle.gizmo_drags
+    left, top, width, height = view.rect
+    towards = np.array([left + width / 2, top + height / 2]) - pixel  # into the view
+    pull = PULL_PX * towards / max(1.0, float(np.linalg.norm(towards)))
+    page.mouse.down()
+    for k in range(1, 9):
+        page.mouse.move(float(pixel[0] + pull[0] * k / 8), float(pixel[1] + pull[1] * k / 8))
+        time.sleep(0.03)
+    time.sleep(0.4)  # hold
+    page.mouse.up()
+    time.sleep(0.3)
+    page.mouse.move(float(left + 20), float(top + height - 10))  # away, as a hand moves
+    active = [c for c in rig.commands[since:] if c["type"] == "handle" and c.get("active")]
+    after = rig.view()
+    orbited = not np.allclose(after.position, view.position, atol=1e-6)
+    how = "zone" if dash.handle.zone_drags > z0 else "-"
+    how = "gizmo" if dash.handle.gizmo_drags > g0 else how
+    print(f"  grab at {pixel.round()}: {how}, {len(active)} commands, orbited {orbited}")
+    return bool(active), orbited, moved
+
+
+def _canvas_at(page: Any, pixel: np.ndarray) -> bool:
+    return bool(
+        page.evaluate(
+            "([x, y]) => { const e = document.elementFromPoint(x, y);"
+            " return e !== null && e.tagName === 'CANVAS'; }",
+            [float(pixel[0]), float(pixel[1])],
+        )
+    )
+
+
+def _grabs(rig: Rig, tries: int) -> tuple[list[bool], list[bool], list[float]]:
+    grabbed, orbited, moved = [], [], []
+    for _ in range(tries):
+        g, o, m = _grab(rig)
+        grabbed.append(g)
+        orbited.append(o)
+        moved.append(m)
+        if o:  # a miss turned the camera: put it back, as a person would have to
+            _reset_view(rig)
+        time.sleep(0.4)  # released: the handle is off and the demo moves the arm again
+    return grabbed, orbited, moved
+
+
+def _reset_view(rig: Rig) -> None:
+    cam = rig.dash.server.initial_camera
+    rig.client.camera.position = cam.position
+    rig.client.camera.look_at = cam.look_at
+    _settled_camera(rig)
+
+
+def test_grab_the_moving_handle_quiet_and_under_load(rig: Rig) -> None:
+    rig.tab("errors")
+    state = rig.plain.state(timeout=WAIT)
+    assert not state["paused"] and rig.plain.query_info()["demo"]["active"], "demo must be on"
+    assert rig.dash.handle is not None
+    zone0, gizmo0 = rig.dash.handle.zone_drags, rig.dash.handle.gizmo_drags
+    quiet = _grabs(rig, QUIET_TRIES)
+    hog = _hog()
+    try:
+        time.sleep(0.5)
+        loaded = _grabs(rig, HOG_TRIES)
+    finally:
+        hog.kill()
+        hog.wait()
+    handle = rig.dash.handle
+    for name, (grabbed, orbited, moved) in (("quiet", quiet), ("with a CPU hog", loaded)):
+        print(
+            f"\ngrab {name}: {sum(grabbed)} of {len(grabbed)} grabbed, {sum(orbited)} orbited "
+            f"the camera; the gizmo moved {1e3 * np.median(moved):.0f} mm (median, max "
+            f"{1e3 * max(moved):.0f}) between the look and the press"
+        )
+    print(
+        f"drags started on a gizmo part {handle.gizmo_drags - gizmo0}, on the grab zone "
+        f"{handle.zone_drags - zone0}"
+    )
+    assert all(loaded[0]) and not any(loaded[1]), loaded
+    assert all(quiet[0]) and not any(quiet[1]), quiet
