@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import subprocess
 import sys
 import time
@@ -268,3 +269,118 @@ def test_grab_the_moving_handle_quiet_and_under_load(rig: Rig) -> None:
     )
     assert all(loaded[0]) and not any(loaded[1]), loaded
     assert all(quiet[0]) and not any(quiet[1]), quiet
+
+
+# --- 2. drift in sight -----------------------------------------------------------------------
+DRIFT_WORDS = re.compile(r"arms (swinging unforced|drifting together)[^\n]*")
+
+
+def _chart(rig: Rig, title: str) -> Any:
+    assert rig.dash.plots is not None
+    return next(c.handle for c in rig.dash.plots.charts if (c.handle.title or "") == title)
+
+
+def test_drift_in_sight_at_long_and_short_delays(rig: Rig) -> None:
+    rig.tab("errors")
+    rig.plain.send({"type": "demo", "active": False})
+    rig.plain.send({"type": "human_force", "fh": [0.0, 0.0]})
+    rig.plain.wait(rig.plain.infos, lambda i: not i["demo"]["active"], WAIT, 0)
+    n = 2
+    for T in (1.0, 0.05):
+        rig.plain.send({"type": "delay", "T_m": T, "T_s": T})
+        rig.plain.state(lambda s, T=T: abs(s["Tm"] - T) < 0.005 and abs(s["Ts"] - T) < 0.005, WAIT)
+        deadline = time.monotonic() + WAIT
+        while DRIFT_WORDS.search(rig.dash.status.content) is None:
+            assert time.monotonic() < deadline, rig.dash.status.content
+            time.sleep(0.2)
+        rig.page.get_by_text(DRIFT_WORDS).first.wait_for(timeout=WAIT * 1000)
+        said = DRIFT_WORDS.search(rig.page.inner_text("body"))
+        # What the positions chart is drawing now: q of both arms over the window.
+        data = _chart(rig, "positions q (rad): master solid, slave dashed").data
+        t, q = np.asarray(data[0]), np.asarray(data[1:])  # (2n, points): q1m q1s q2m q2s
+        recent = t >= t[-1] - 2.0
+        ranges = np.ptp(q[:, recent], axis=1)
+        errors = [
+            _chart(rig, f"{side} e{j + 1} (rad) in [-k_a, k_b]").data[3]
+            for side in ("master", "slave")
+            for j in range(n)
+        ]
+        e_max = max(float(np.max(np.abs(np.asarray(e)[recent]))) for e in errors)
+        shot = SHOTS / f"dash_drift_T{T:g}.png"
+        rig.page.screenshot(path=str(shot), timeout=SCREENSHOT_TIMEOUT_MS)
+        print(
+            f"\nT = {T:g} s: status {said.group(0) if said else None!r}; positions chart over "
+            f"the last 2 s: q ranges {np.round(ranges, 3)} rad, |e| at most {e_max:.4f} rad "
+            f"({shot})"
+        )
+        assert said is not None
+        assert ranges.max() > 0.03 and ranges.max() > 8 * e_max, (ranges, e_max)
+    rig.plain.send({"type": "delay", "T_m": 0.2, "T_s": 0.2})
+
+
+# --- 3. a camera per arm ---------------------------------------------------------------------
+SWITCHES = ("so101", "ur5_600ms", "sandbox")
+
+
+def _framing(rig: Rig) -> tuple[float, float]:
+    """(the arms' share of the scene's height, their least distance to an edge as a share
+    of the scene's width or height), from every joint frame as drawn, projected with the
+    camera the browser reports."""
+    assert rig.dash.scene is not None
+    view = rig.view()
+    points = rig.dash.scene.drawn_points(margin=0.0)
+    pixels = np.array([view.project(p) for p in points])
+    left, top, width, height = view.rect
+    x, y = (pixels[:, 0] - left) / width, (pixels[:, 1] - top) / height
+    clear = float(min(x.min(), 1 - x.max(), y.min(), 1 - y.max()))
+    return float(y.max() - y.min()), clear
+
+
+def _wait_framed(rig: Rig, preset: str, framings: int) -> None:
+    deadline = time.monotonic() + 60.0
+    while not (
+        rig.dash.info is not None
+        and rig.dash.info.get("scenario") == preset
+        and rig.dash.framings > framings
+    ):
+        assert time.monotonic() < deadline, f"{preset} was not framed"
+        time.sleep(0.1)
+    _settled_camera(rig)
+
+
+def test_a_camera_per_arm_and_what_scales_with_it(rig: Rig) -> None:
+    rig.tab("errors")
+    errors_before = list(rig.console)
+    results = [("sandbox (first view)", *_framing(rig))]
+    for preset in SWITCHES:
+        framings = rig.dash.framings
+        rig.plain.send({"type": "scenario", "name": preset})
+        _wait_framed(rig, preset, framings)
+        rig.page.wait_for_timeout(1500)  # the new arm's meshes drawn
+        results.append((preset, *_framing(rig)))
+        rig.page.screenshot(
+            path=str(SHOTS / f"dash_scene_{preset}.png"), timeout=SCREENSHOT_TIMEOUT_MS
+        )
+        assert rig.dash.panel is not None
+        if preset == "so101":
+            spans = [(s.min, s.max) for s in rig.dash.panel.fh]
+            print(f"\nso101 F_h sliders: {spans} N m")
+            assert all(lo == pytest.approx(-2.94) and hi == pytest.approx(2.94) for lo, hi in spans)
+            text = rig.dash.panel.limits_in_force.content
+            assert "2.94" in text, text
+        if preset != "sandbox":
+            rig.tab("torques, delays")
+            rig.page.wait_for_timeout(2500)
+            shot = SHOTS / f"dash_torques_{preset}.png"
+            rig.page.screenshot(path=str(shot), timeout=SCREENSHOT_TIMEOUT_MS)
+            legend = rig.page.locator(".u-legend", has_text="tau1 master").first.inner_text()
+            print(f"{preset}: torques tab {shot}; first legend {legend!r}")
+            assert "master" in legend and "slave" in legend and "limit" in legend, legend
+            rig.tab("errors")
+    new_errors = rig.console[len(errors_before) :]
+    for name, share, clear in results:
+        print(f"framing {name}: arms span {share:.0%} of the scene's height, {clear:.0%} clear")
+    print(f"console errors during the switches: {len(new_errors)} {new_errors[:3]}")
+    for name, share, clear in results:
+        assert share >= 0.25 and clear > 0.02, (name, share, clear)
+    assert not new_errors, new_errors

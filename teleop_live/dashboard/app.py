@@ -24,6 +24,7 @@ import zenoh
 
 from teleop_live import schema
 from teleop_live.commands import Command
+from teleop_live.dashboard.arm import limits_in_force
 from teleop_live.dashboard.config import DashboardConfig, load_config
 from teleop_live.dashboard.feedback import CommandFeedback
 from teleop_live.dashboard.gains import GainsPanel
@@ -31,6 +32,7 @@ from teleop_live.dashboard.handle import DragHandle
 from teleop_live.dashboard.history import History
 from teleop_live.dashboard.layout import Layout
 from teleop_live.dashboard.link import ZenohLink
+from teleop_live.dashboard.motion import drift_note
 from teleop_live.dashboard.panels import ControlPanel
 from teleop_live.dashboard.plots import PlotPanel
 from teleop_live.dashboard.recording import RecordPanel
@@ -51,6 +53,13 @@ log = logging.getLogger(__name__)
 _STRUCTURE = ("n", "urdf_master", "urdf_slave", "base_offset", "joint_names")
 _INFO_RETRY = 1.0  # s between info queries while none has arrived
 _STATUS_PERIOD = 0.2  # s between status refreshes
+#: A new arm's parts replace the old ones this long after the old ones were last updated, s.
+#: viser's client applies the GUI updates it has received at the end of each batch of
+#: messages (a batch per rendered frame: up to half a second in a software-rendering
+#: browser), after any removal in it: an update sent just before its component is removed
+#: logs "Tried to update non-existent component". So the old charts and panels stop being
+#: updated first and are removed only once the browsers have applied the last updates.
+SWITCH_QUIET = 1.0
 
 
 class _Every:
@@ -122,6 +131,7 @@ class Dashboard:
         self.plot_updates = 0
         """Plot updates sent to the browsers so far."""
         self._frame_due = False  # a new arm: frame it once its first pose is drawn
+        self._switch: tuple[dict[str, Any], float] | None = None  # (info, when) of a new arm
         self.framings = 0
         """Times the camera was set to frame a new arm (every open page's and a fresh one's)."""
         self._stop = threading.Event()
@@ -187,7 +197,18 @@ class Dashboard:
             self.handle.release()
 
     # --- refresh thread ------------------------------------------------------------------
-    def _apply_info(self, info: dict[str, Any]) -> None:
+    def _apply_info(self, info: dict[str, Any], now: float | None = None) -> None:
+        old = self.info
+        if old is not None and any(old.get(k) != info.get(k) for k in _STRUCTURE):
+            # Another arm: the old parts go quiet now and are replaced SWITCH_QUIET s later.
+            now = time.monotonic() if now is None else now
+            when = self._switch[1] if self._switch is not None else now + SWITCH_QUIET
+            self._switch = (info, when)
+            return
+        self._switch = None
+        self._install(info)
+
+    def _install(self, info: dict[str, Any]) -> None:
         old = self.info
         if old is None or any(old.get(k) != info.get(k) for k in _STRUCTURE):
             self._teardown()
@@ -198,6 +219,8 @@ class Dashboard:
             assert self.panel is not None and self.gains is not None and self.scene is not None
             self.panel.sync(info)
             self.gains.sync(info)
+            if self.plots is not None:
+                self.plots.set_limits(limits_in_force(info))
             if self.record is not None:
                 self.record.sync(info)
             if old.get("wall") != info.get("wall"):
@@ -247,11 +270,23 @@ class Dashboard:
             cfg.plot_max_points,
             cfg.plot_height,
             tabs=tuple(self.layout.plots.values()),
+            limits=limits_in_force(info),
         )
         with self._lock:
             self.history = History(int(info["n"]), cfg.plot_window)
             self.scene, self.panel, self.handle = scene, panel, handle
             self.gains, self.plots, self.record = gains, plots, built["record"]
+
+    def _fit_plots(self) -> None:
+        """The torque charts share the height of the tallest open page's view."""
+        heights = []
+        for client in list(self.server.get_clients().values()):
+            try:
+                heights.append(int(client.camera.image_height))
+            except AssertionError:
+                continue
+        if heights and self.plots is not None:
+            self.plots.fit_height(max(heights))
 
     def _show_ghosts(self, visible: bool) -> None:
         if self.scene is not None:
@@ -328,11 +363,21 @@ class Dashboard:
                     next_query = now + _INFO_RETRY
                     need_query = info is None and connected
                 if info is not None:
-                    self._apply_info(info)
+                    self._apply_info(info, now)
+                if self._switch is not None and now >= self._switch[1]:
+                    switch, self._switch = self._switch[0], None
+                    self._install(switch)
+                switching = self._switch is not None
                 self._handle_events(events)
                 if self.handle is not None and handle_tick.due(now):
                     self.handle.flush()
-                if state is not None and seq != drawn_seq and self.scene and scene_tick.due(now):
+                if (
+                    state is not None
+                    and seq != drawn_seq
+                    and self.scene
+                    and not switching
+                    and scene_tick.due(now)
+                ):
                     if len(state.get("qm", ())) == self.scene.n:
                         self.scene.update(state)
                         assert self.handle is not None
@@ -342,13 +387,22 @@ class Dashboard:
                             self._frame_due = False
                             self._frame()
                     drawn_seq = seq
-                if self.plots is not None and self.history is not None and plot_tick.due(now):
+                if (
+                    self.plots is not None
+                    and self.history is not None
+                    and not switching
+                    and plot_tick.due(now)
+                ):
                     with self._lock:
                         history = self.history
                     if connected and self.plots.update(history):
                         self.plot_updates += 1
                 if status_tick.due(now):
-                    last_status = self._show_status(state, connected, now - state_wall, last_status)
+                    if not switching:
+                        self._fit_plots()
+                    last_status = self._show_status(
+                        state, connected, now - state_wall, last_status, switching
+                    )
             except Exception:
                 log.exception("dashboard refresh failed")
             wake = min(scene_tick.next, plot_tick.next, status_tick.next, handle_tick.next)
@@ -363,14 +417,29 @@ class Dashboard:
                 self._last_event = event
 
     def _show_status(
-        self, state: dict[str, Any] | None, connected: bool, silent: float, last: str
+        self,
+        state: dict[str, Any] | None,
+        connected: bool,
+        silent: float,
+        last: str,
+        switching: bool = False,
     ) -> str:
-        if state is not None and self.panel is not None:
+        if state is not None and self.panel is not None and not switching:
             self.panel.show_state(state)
-        if state is not None and self.record is not None:
+        if state is not None and self.record is not None and not switching:
             self.record.show_state(state)
         silent_for = silent if np.isfinite(silent) else None
-        text = format_status(state, connected, self.info is not None, self._last_event, silent_for)
+        notes = []
+        with self._lock:
+            history = self.history
+            rows = history.window_rows() if history is not None else None
+        if connected and history is not None and rows is not None:
+            note = drift_note(rows, history.columns, history.n)
+            if note is not None:
+                notes.append(note)
+        text = format_status(
+            state, connected, self.info is not None, self._last_event, silent_for, notes
+        )
         if text != last:
             self.status.content = text
             self._set_badge(self.connection_badge, *connection_badge(state, connected))

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 #: Per-joint vectors kept for the plots (from schema.STATE_VECTORS).
-PLOTTED_VECTORS = ("em", "es", "kam", "kbm", "kas", "kbs", "taum", "taus")
+PLOTTED_VECTORS = ("qm", "qs", "em", "es", "kam", "kbm", "kas", "kbs", "taum", "taus", "fh")
 #: Scalars kept for the plots (from schema.STATE_SCALARS).
 PLOTTED_SCALARS = ("Tm", "Ts", "Tm_set", "Ts_set", "xi_norm_m", "xi_norm_s")
 #: Flags kept for the plots, 1.0 or 0.0: ``state["recovering"][side]``.

@@ -17,6 +17,7 @@ import viser
 
 from teleop_live import commands
 from teleop_live.commands import command_params
+from teleop_live.dashboard.arm import fh_span, limits_in_force, limits_text, slider_step
 from teleop_live.dashboard.feedback import CommandFeedback, Outcome
 from teleop_live.dashboard.sync import is_quiet, set_flag_quietly, set_quietly
 from teleop_live.params import Param
@@ -99,10 +100,22 @@ class ControlPanel:
             folder = self._keep(gui.add_folder("human force F_h"))
             with folder:
                 names = list(info.get("joint_names") or [f"joint{j + 1}" for j in range(self.n)])
-                low, high, inc = FH.gui_range()
-                assert low is not None and high is not None
+                spans = fh_span(info)
+                limits = limits_in_force(info)
                 self.fh = [
-                    gui.add_slider(label(f"F_h {name}", FH), low, high, inc, 0.0) for name in names
+                    gui.add_slider(
+                        label(f"F_h {name}", FH),
+                        -span,
+                        span,
+                        slider_step(span),
+                        0.0,
+                        hint=(
+                            f"+-{span:g} N m: this joint's torque limit in force"
+                            if limit is not None
+                            else f"+-{span:g} N m (this joint has no torque limit)"
+                        ),
+                    )
+                    for name, span, limit in zip(names, spans, limits, strict=True)
                 ]
                 for slider in self.fh:
                     slider.on_update(self._quiet_guard(self._fh_command, self._fh_text))
@@ -114,7 +127,11 @@ class ControlPanel:
                     float(handle_stiffness),
                     min=low,
                     max=high,
-                    hint="the drag handle's spring: F_h = J^T K (target - p)",
+                    hint=(
+                        "the drag handle's spring: F_h = J^T K (target - p); this arm's "
+                        f"default {float(info.get('handle_stiffness') or handle_stiffness):g}"
+                        f" N/m pulls {0.01 * float(handle_stiffness):.3g} N per cm of drag"
+                    ),
                 )
             self.results["Run"] = self._keep(gui.add_markdown(""))
 
@@ -158,9 +175,15 @@ class ControlPanel:
                         )
                     )
                     self.envelope[name] = number
+            folder = self._keep(gui.add_folder("torque limit"))
+            with folder:
                 low, high, _ = TORQUE_LIMIT.gui_range()
                 self.torque_limit = gui.add_number(
-                    "torque limit (N m)", 0.0, min=low, max=high, hint="0: none"
+                    "torque limit (N m)",
+                    0.0,
+                    min=low,
+                    max=high,
+                    hint="one limit on every joint, N m; 0: the URDF's per-joint effort limits",
                 )
                 self.torque_limit.on_update(
                     self._quiet_guard(
@@ -168,6 +191,8 @@ class ControlPanel:
                         lambda: f"torque limit {self.torque_limit.value:g} N m",
                     )
                 )
+                self.limits_in_force = gui.add_markdown(limits_text(info))
+                """Which limits the simulation applies, in N m per joint."""
             folder = self._keep(gui.add_folder("stepping"))
             with folder:
                 low, high, _ = STEPS.gui_range()
@@ -254,6 +279,9 @@ class ControlPanel:
                 set_quietly(number, float(envelope[name]))
         limit = info.get("torque_limit")
         set_quietly(self.torque_limit, float(limit) if limit else 0.0)
+        text = limits_text(info)
+        if self.limits_in_force.content != text:
+            self.limits_in_force.content = text
         if "speed" in info:
             set_quietly(self.speed, float(info["speed"]))
         demo = info.get("demo") or {}

@@ -29,6 +29,14 @@ from viser import uplot
 
 from teleop_live.dashboard.history import History
 
+#: One colour per joint, the same in every chart (j-th joint: JOINT_COLORS[j % 8]); no red
+#: (the marks' and limits' colour) and no grey (the bounds').
+JOINT_COLORS = (
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
+)  # fmt: skip
+#: Master and slave are told apart by line style: the master solid, the slave dashed.
+SLAVE_DASH = (7.0, 4.0)
+LIMIT_DASH = (2.0, 3.0)
 MASTER_COLOR = "#2f6fd6"
 SLAVE_COLOR = "#e8821f"
 BOUND_COLOR = "#7a7a7a"
@@ -117,7 +125,17 @@ def xi_series(w: Window) -> list[np.ndarray]:
     return [w("xi_norm_m"), w("xi_norm_s"), np.ones(len(w.keep)), hi, *strips(out)]
 
 
-def _series(label: str, color: str, width: float = 1.5, dash: bool = False) -> uplot.Series:
+def joint_color(j: int) -> str:
+    """The colour of joint ``j`` (0-based) in every chart."""
+    return JOINT_COLORS[j % len(JOINT_COLORS)]
+
+
+def _series(
+    label: str,
+    color: str,
+    width: float = 1.5,
+    dash: bool | tuple[float, float] = False,
+) -> uplot.Series:
     series: uplot.Series = {
         "label": label,
         "stroke": color,
@@ -125,8 +143,28 @@ def _series(label: str, color: str, width: float = 1.5, dash: bool = False) -> u
         "points": {"show": False},
     }
     if dash:
-        series["dash"] = (6.0, 4.0)
+        series["dash"] = SLAVE_DASH if dash is True else dash
     return series
+
+
+def joint_groups(n: int) -> list[tuple[str, tuple[int, ...]]]:
+    """The joint selector's choices for an arm of ``n`` joints: (label, joints, 0-based).
+    Up to three joints: all of them. More: three at a time, then each joint alone."""
+    if n <= 3:
+        return [("all", tuple(range(n)))]
+    groups = [
+        (f"joints {a + 1}-{min(a + 3, n)}", tuple(range(a, min(a + 3, n)))) for a in range(0, n, 3)
+    ]
+    return groups + [(f"joint {j + 1}", (j,)) for j in range(n)]
+
+
+def finite_limits(values: Sequence[float | None] | None, n: int) -> list[float | None]:
+    """n effort limits (N m), None where a joint has none (or is not finite)."""
+    out: list[float | None] = []
+    for j in range(n):
+        v = values[j] if values is not None and j < len(values) else None
+        out.append(float(v) if isinstance(v, (int, float)) and np.isfinite(v) and v > 0 else None)
+    return out
 
 
 def _edge(label: str, scale: str = "y") -> uplot.Series:
@@ -147,11 +185,40 @@ class Chart:
 
     handle: viser.GuiUplotHandle
     build: Build
+    joint: int | None = None
+    """The joint a per-joint torque chart is of (shown when the selector picks it)."""
+
+
+#: Vertical space per chart besides its plot: the title, the legend's row, the gaps, px.
+CHART_CHROME = 52
+#: The torques tab's own rows above its charts (the tab strip, the selector), px.
+TORQUES_TAB_CHROME = 110
+
+
+def positions_series(w: Window, n: int) -> list[np.ndarray]:
+    """q_m,j and q_s,j for every joint."""
+    return [w(f"q{side}_{j}") for j in range(n) for side in ("m", "s")]
+
+
+def torque_series(w: Window, j: int, limit: float | None) -> list[np.ndarray]:
+    """tau_m,j, tau_s,j and (if the joint has one) its limit at -limit and +limit."""
+    ones = np.ones(len(w.keep))
+    bound = np.nan if limit is None else limit  # NaN: not drawn
+    return [w(f"taum_{j}"), w(f"taus_{j}"), -bound * ones, bound * ones]
 
 
 class PlotPanel:
-    """The live charts of one dashboard, for an arm of ``n`` joints, in the current container
-    (the plot panel's tab)."""
+    """The live charts of one dashboard, for an arm of ``n`` joints, in the plot panel's tabs.
+
+    First tab: ||xi|| of both sides against 1; the positions q_m, q_s of every joint (what
+    the arms do, including what the errors cannot see: a motion both arms make together);
+    each e_j of the master, then of the slave, in its band. Second tab: a joint selector
+    (arms of more than three joints), one torque chart per selected joint (tau_m solid, tau_s
+    dashed, the effort limit in force drawn at +-limit), the delays. Every joint has one
+    colour (:data:`JOINT_COLORS`) in every chart, the master a solid line and the slave a
+    dashed one, named in each chart's legend. The torque charts share the tab's height
+    (:meth:`fit_height`).
+    """
 
     def __init__(
         self,
@@ -160,25 +227,45 @@ class PlotPanel:
         max_points: int,
         height: int = 100,
         tabs: Sequence[AbstractContextManager[Any]] | None = None,
+        limits: Sequence[float | None] | None = None,
     ) -> None:
         self.n = n
         self.max_points = max_points
         self.height = height
+        self.limits = finite_limits(limits, n)
+        """The torque limit in force per joint, N m (None: none)."""
         self.charts: list[Chart] = []
+        self.groups = joint_groups(n)
+        self.selector: viser.GuiDropdownHandle | None = None
+        self._shown: tuple[int, ...] = self.groups[0][1]
+        self._view_height = 0
         first, second = tabs if tabs is not None else (nullcontext(), nullcontext())
         with first:
             self._add_errors(server, n)
         with second:
+            if len(self.groups) > 1:
+                selector = server.gui.add_dropdown(
+                    "joints",
+                    [label for label, _ in self.groups],
+                    initial_value=self.groups[0][0],
+                    hint="the joints whose torques are charted",
+                )
+                selector.on_update(lambda _: self.select(self.selector_value()))
+                self.selector = selector
             self._add_torques_delays(server, n)
+        self.select(self.groups[0][0])
+
+    def selector_value(self) -> str:
+        return str(self.selector.value) if self.selector is not None else self.groups[0][0]
 
     def _add_errors(self, server: viser.ViserServer, n: int) -> None:
         self._add(
             server,
             "||xi|| of master, slave: below 1",
             (
-                _series("||xi_m||", MASTER_COLOR),  # 1
-                _series("||xi_s||", SLAVE_COLOR),  # 2
-                _series("1", LIMIT_COLOR, 1.0, dash=True),  # 3
+                _series("||xi_m|| master", MASTER_COLOR),  # 1
+                _series("||xi_s|| slave", SLAVE_COLOR, dash=True),  # 2
+                _series("1", LIMIT_COLOR, 1.0, dash=LIMIT_DASH),  # 3
                 _edge("above 1"),  # 4
                 _edge("1", FLAG_SCALE),  # 5
                 _edge("outside", FLAG_SCALE),  # 6
@@ -186,16 +273,27 @@ class PlotPanel:
             xi_series,
             bands=(_band(4, 3, OUTSIDE_FILL), _band(5, 6, OUTSIDE_COLOR)),
         )
+        positions: list[uplot.Series] = []
+        for j in range(n):
+            positions.append(_series(f"q{j + 1} master", joint_color(j)))
+            positions.append(_series(f"q{j + 1} slave", joint_color(j), dash=True))
+        self._add(
+            server,
+            "positions q (rad): master solid, slave dashed",
+            tuple(positions),
+            lambda w: positions_series(w, n),
+            legend=True,
+        )
         marks = (_edge("1", FLAG_SCALE), _edge("outside", FLAG_SCALE))
-        for side, name, color in _SIDES:
+        for side, name, _ in _SIDES:
             for j in range(n):
                 self._add(
                     server,
                     f"{name} e{j + 1} (rad) in [-k_a, k_b]",
                     (
-                        _series("-k_a", BOUND_COLOR, 1.0, dash=True),  # 1
-                        _series("k_b", BOUND_COLOR, 1.0, dash=True),  # 2
-                        _series(f"e{side}{j + 1}", color),  # 3
+                        _series("-k_a", BOUND_COLOR, 1.0, dash=LIMIT_DASH),  # 1
+                        _series("k_b", BOUND_COLOR, 1.0, dash=LIMIT_DASH),  # 2
+                        _series(f"e{side}{j + 1}", joint_color(j), dash=side == "s"),  # 3
                         _edge("above k_b"),  # 4
                         _edge("below -k_a"),  # 5
                         *marks,  # 6, 7
@@ -212,27 +310,78 @@ class PlotPanel:
                 )
 
     def _add_torques_delays(self, server: viser.ViserServer, n: int) -> None:
-        series: list[uplot.Series] = []
-        for side, _, color in _SIDES:
-            for j in range(n):
-                series.append(_series(f"tau_{side}{j + 1}", color, dash=j % 2 == 1))
-        self._add(
-            server,
-            "torques tau (N m): master, slave",
-            tuple(series),
-            lambda w: [w(f"tau{side}_{j}") for side, _, _ in _SIDES for j in range(n)],
-        )
+        for j in range(n):
+            self._add(
+                server,
+                f"joint {j + 1} torque tau (N m)",
+                self._torque_labels(j),
+                lambda w, j=j: torque_series(w, j, self.limits[j]),
+                legend=True,
+                joint=j,
+            )
         self._add(
             server,
             "delays T_m, T_s (s): delivered, set",
             (
                 _series("T_m", MASTER_COLOR),
                 _series("T_s", SLAVE_COLOR),
-                _series("T_m set", MASTER_COLOR, 1.0, dash=True),
-                _series("T_s set", SLAVE_COLOR, 1.0, dash=True),
+                _series("T_m set", MASTER_COLOR, 1.0, dash=LIMIT_DASH),
+                _series("T_s set", SLAVE_COLOR, 1.0, dash=LIMIT_DASH),
             ),
             lambda w: [w("Tm"), w("Ts"), w("Tm_set"), w("Ts_set")],
+            legend=True,
         )
+
+    def _torque_labels(self, j: int) -> tuple[uplot.Series, ...]:
+        limit = self.limits[j]
+        text = "no limit" if limit is None else f"limit {limit:g}"
+        return (
+            _series(f"tau{j + 1} master", joint_color(j)),
+            _series(f"tau{j + 1} slave", joint_color(j), dash=True),
+            _series(f"-{text}", LIMIT_COLOR, 1.0, dash=LIMIT_DASH),
+            _series(f"+{text}", LIMIT_COLOR, 1.0, dash=LIMIT_DASH),
+        )
+
+    def set_limits(self, limits: Sequence[float | None] | None) -> None:
+        """The torque limits in force changed (N m per joint): redraw their lines."""
+        new = finite_limits(limits, self.n)
+        if new == self.limits:
+            return
+        self.limits = new
+        for chart in self.charts:
+            if chart.joint is not None:
+                chart.handle.series = ({"label": "t (s)"}, *self._torque_labels(chart.joint))
+
+    def select(self, label: str) -> None:
+        """Show the torque charts of the joints the selector's choice ``label`` names."""
+        joints = dict(self.groups).get(label, self.groups[0][1])
+        self._shown = joints
+        for chart in self.charts:
+            if chart.joint is not None:
+                chart.handle.visible = chart.joint in joints
+        self._fit()
+
+    @property
+    def shown_joints(self) -> tuple[int, ...]:
+        """The joints whose torque charts are shown (0-based)."""
+        return self._shown
+
+    def fit_height(self, view_height: int) -> None:
+        """Size the torque charts to share a view ``view_height`` px tall (the page's)."""
+        if view_height > 0 and abs(view_height - self._view_height) > 4:
+            self._view_height = view_height
+            self._fit()
+
+    def _fit(self) -> None:
+        if self._view_height <= 0:
+            return
+        k = len(self._shown) + 1  # the torque charts shown and the delays
+        free = self._view_height - TORQUES_TAB_CHROME - (0 if self.selector is None else 40)
+        each = int(max(self.height, min(320, free / k - CHART_CHROME)))
+        for chart in self.charts:
+            if chart.joint is not None or chart is self.charts[-1]:
+                if chart.handle.height != each:
+                    chart.handle.height = each
 
     def _add(
         self,
@@ -241,6 +390,9 @@ class PlotPanel:
         series: tuple[uplot.Series, ...],
         build: Build,
         bands: tuple[uplot.Band, ...] | None = None,
+        *,
+        legend: bool = False,
+        joint: int | None = None,
     ) -> None:
         empty = tuple(np.zeros(1) for _ in range(len(series) + 1))
         handle = server.gui.add_uplot(
@@ -257,11 +409,11 @@ class PlotPanel:
                 {"space": 50, "size": 30, "ticks": {"size": 3}},
                 {"space": 16, "size": 48, "ticks": {"size": 3}},
             ),
-            legend={"show": False},
+            legend={"show": legend, "live": False},
             height=self.height,
             padding=(4, 12, 0, 0),
         )
-        self.charts.append(Chart(handle, build))
+        self.charts.append(Chart(handle, build, joint))
 
     @property
     def titles(self) -> list[str]:
@@ -276,10 +428,13 @@ class PlotPanel:
         w = decimate(rows, history.columns, self.max_points)
         t = w("t")
         for chart in self.charts:
-            chart.handle.data = (t, *chart.build(w))
+            if chart.joint is None or chart.joint in self._shown:
+                chart.handle.data = (t, *chart.build(w))
         return True
 
     def remove(self) -> None:
-        """Remove the charts."""
+        """Remove the charts (and the joint selector)."""
+        if self.selector is not None:
+            self.selector.remove()
         for chart in self.charts:
             chart.handle.remove()

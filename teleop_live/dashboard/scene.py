@@ -153,7 +153,7 @@ def _view_basis(offsets: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray,
 
 #: The share of the view's width and of its height the framed points may take (the rest is
 #: margin, half on each side).
-FILL = 0.8
+FILL = 0.86
 
 
 def frame_points(
@@ -385,7 +385,7 @@ class ArmScene:
             return np.array([given.index(name) for name in names])
         return np.arange(self.n)
 
-    def drawn_points(self, margin: float = 0.15) -> np.ndarray:
+    def drawn_points(self, margin: float = 0.12) -> np.ndarray:
         """What the camera must keep in view, world frame, shape (k, 3), m: both bases, every
         joint frame as drawn now, and a box of ``margin`` reaches around each end effector
         (where a moving arm's hand goes next)."""

@@ -42,9 +42,10 @@ def format_status(
     have_info: bool,
     last_event: dict[str, Any] | None = None,
     silent_for: float | None = None,
+    notes: list[str] | None = None,
 ) -> str:
     """The status markdown for the latest state (None before the first one); ``silent_for``:
-    seconds since the last state."""
+    seconds since the last state; ``notes``: sentences about what the arms do (in bold)."""
     lines = []
     if not connected and state is not None:
         quiet = f" for {silent_for:.0f} s" if silent_for is not None else ""
@@ -73,6 +74,8 @@ def format_status(
         lines.append(
             f"`{state.get('controller', '?')}` · deadline misses {state.get('deadline_misses', 0)}"
         )
+    for note in notes or ():
+        lines.append(f"**{note}**")
     if last_event is not None and last_event.get("kind") != "info":
         lines.append(f"last {last_event.get('kind', 'event')}: {last_event.get('message', '')}")
     return "  \n".join(lines)

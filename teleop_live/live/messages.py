@@ -90,6 +90,10 @@ def build_info(sim: Simulation, speed: float) -> dict[str, Any]:
             "l": float(sim.envelope.l[0]),
         },
         "torque_limit": float(sim.torque_limit) if sim.torque_limit > 0 else None,
+        "effort_limits": {
+            side: [float(v) if np.isfinite(v) else None for v in arm.effort_limits]
+            for side, arm in zip(("master", "slave"), sim.nominal, strict=True)
+        },
         "recovery": {
             "method": sim.recovery,
             "margin": float(sim.recovery_margin),
