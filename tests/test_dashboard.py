@@ -260,3 +260,26 @@ def test_run_dashboard_serves_until_stopped() -> None:
     assert not thread.is_alive(), "run_dashboard did not return after stop_event"
     with pytest.raises(OSError):
         urllib.request.urlopen(f"http://127.0.0.1:{hport}/", timeout=1.0)
+
+
+def test_split_deployment_disables_what_it_cannot_do(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, sim = rig
+    panel = dash.panel
+    assert panel is not None and not panel.split and not panel.speed.disabled
+    sim.extra = {"link": {"m": "up", "s": "up"}}  # a split deployment's state
+    wait_for(lambda: panel.split)
+    assert panel.run.options == ("reset",)
+    for handle in (panel.speed, panel.steps, panel.step_button):
+        assert handle.disabled and "split deployment" in (handle.hint or "")
+    assert "pause and resume" in (panel.run.hint or "")
+    sim.extra = {}
+    wait_for(lambda: not panel.split)
+    assert not panel.split and panel.run.options == ("pause", "resume", "reset")
+    assert not panel.speed.disabled and panel.speed.hint is None
+
+
+def test_fh_sliders_span_the_limits_in_force(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, _ = rig
+    assert dash.panel is not None and dash.info is not None
+    assert dash.panel.limits_in_force.content.startswith("in force:")
+    assert all(s.max == -s.min > 0 for s in dash.panel.fh)

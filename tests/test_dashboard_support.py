@@ -111,6 +111,8 @@ class FakeSim:
     :meth:`pause_state` / :meth:`resume_state`."""
 
     def __init__(self, session: zenoh.Session, prefix: str, rate: float = 60.0) -> None:
+        self.extra: dict[str, Any] = {}
+        """Fields added to every state published (e.g. a split deployment's ``link``)."""
         self.session = session
         self.prefix = prefix
         self.rate = rate
@@ -169,9 +171,8 @@ class FakeSim:
         while not self._stop.wait(1.0 / self.rate):
             if self._publishing.is_set():
                 seq += 1
-                self._state_pub.put(
-                    schema.encode(make_state(seq, time.monotonic() - t0, self.violations))
-                )
+                state = make_state(seq, time.monotonic() - t0, self.violations)
+                self._state_pub.put(schema.encode({**state, **self.extra}))
 
     def close(self) -> None:
         """Stop publishing and undeclare everything."""

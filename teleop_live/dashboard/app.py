@@ -46,7 +46,13 @@ from teleop_live.dashboard.scene import (
     frame_points,
     light_scene,
 )
-from teleop_live.dashboard.status import Color, connection_badge, format_status, violation_badge
+from teleop_live.dashboard.status import (
+    Color,
+    WarningBook,
+    connection_badge,
+    format_status,
+    violation_badge,
+)
 
 log = logging.getLogger(__name__)
 
@@ -116,6 +122,8 @@ class Dashboard:
         self._pending_info: dict[str, Any] | None = None
         self._events: list[dict[str, Any]] = []  # not yet shown
         self._last_event: dict[str, Any] | None = None
+        self.warnings = WarningBook()
+        """The simulation's warnings: the start-up transient summarised, the rest listed."""
         self.info: dict[str, Any] | None = None
         self.connected = False
         """True while state messages arrive."""
@@ -409,8 +417,14 @@ class Dashboard:
             self._stop.wait(min(0.05, max(0.0, wake - time.monotonic())))
 
     def _handle_events(self, events: list[dict[str, Any]]) -> None:
+        with self._lock:
+            state = self._state
+        sim_t = float(state["t"]) if state is not None and "t" in state else None
+        now = time.monotonic()
         for event in events:
             self.feedback.on_event(event)
+            if self.warnings.add(event, sim_t, now):
+                continue
             if event.get("kind") == "recording" and self.record is not None:
                 self.record.on_event(event)
             if event.get("kind") != "info":
@@ -437,8 +451,16 @@ class Dashboard:
             note = drift_note(rows, history.columns, history.n)
             if note is not None:
                 notes.append(note)
+        if state is not None and "t" in state:
+            self.warnings.restarted(float(state["t"]))
         text = format_status(
-            state, connected, self.info is not None, self._last_event, silent_for, notes
+            state,
+            connected,
+            self.info is not None,
+            self._last_event,
+            silent_for,
+            notes,
+            self.warnings.lines(time.monotonic()),
         )
         if text != last:
             self.status.content = text

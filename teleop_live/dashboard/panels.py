@@ -39,6 +39,13 @@ ANSWERS = {
 }
 
 
+#: Why a split deployment's controls are disabled (their hint).
+SPLIT_REASON = (
+    "not available in a split deployment: each node runs at its own wall clock, so these "
+    "cannot pause, step or change speed (the single-process server can)"
+)
+
+
 def label(name: str, spec: Param) -> str:
     """``name (unit)``, or the name alone for a dimensionless field."""
     return f"{name} ({spec.unit})" if spec.unit else name
@@ -64,6 +71,8 @@ class ControlPanel:
         self._handles: list[Any] = []
         self._info = info
         self.results: dict[str, viser.GuiMarkdownHandle] = {}
+        self.split = False
+        """Whether the simulation is a split deployment (its state carries ``link``)."""
 
         with tabs["Run"]:
             self.run = self._keep(gui.add_button_group("simulation", ("pause", "resume", "reset")))
@@ -198,6 +207,7 @@ class ControlPanel:
                 low, high, _ = STEPS.gui_range()
                 self.steps = gui.add_number("steps", 1, min=low, max=high, step=1)
                 step = gui.add_button("single step (paused)")
+                self.step_button = step
                 step.on_click(
                     lambda _: self._send(
                         commands.Step(n=int(self.steps.value)), f"{int(self.steps.value)} steps"
@@ -294,8 +304,23 @@ class ControlPanel:
         if info.get("scenario") in presets:
             set_quietly(self.scenario, info["scenario"])
 
+    def deployment(self, split: bool) -> None:
+        """A split deployment (master and slave nodes, each on its own wall clock) refuses
+        pause, resume, single steps and speed: those controls are disabled, their hint says
+        why (reset still works)."""
+        if split == self.split:
+            return
+        self.split = split
+        self.run.options = ("reset",) if split else ("pause", "resume", "reset")
+        self.run.hint = SPLIT_REASON.replace("these", "pause and resume") if split else None
+        for handle in (self.speed, self.steps, self.step_button):
+            handle.disabled = split
+            handle.hint = SPLIT_REASON if split else None
+
     def show_state(self, state: dict[str, Any]) -> None:
-        """The delays being delivered (they slew towards the sliders' settings)."""
+        """The delays being delivered (they slew towards the sliders' settings); a split
+        deployment's state (it carries ``link``) disables what it cannot do."""
+        self.deployment("link" in state)
         parts = []
         for key, name in (("Tm", "T_m"), ("Ts", "T_s")):
             got, want = state.get(key), state.get(f"{key}_set")

@@ -4,6 +4,7 @@ progress), coloured to be read at a glance."""
 
 from __future__ import annotations
 
+import re
 from typing import Any, Literal
 
 Color = Literal["green", "red", "orange"]
@@ -43,9 +44,11 @@ def format_status(
     last_event: dict[str, Any] | None = None,
     silent_for: float | None = None,
     notes: list[str] | None = None,
+    warnings: list[str] | None = None,
 ) -> str:
     """The status markdown for the latest state (None before the first one); ``silent_for``:
-    seconds since the last state; ``notes``: sentences about what the arms do (in bold)."""
+    seconds since the last state; ``notes``: sentences about what the arms do (in bold);
+    ``warnings``: the lines of a :class:`WarningBook` (a warning is not the "last event")."""
     lines = []
     if not connected and state is not None:
         quiet = f" for {silent_for:.0f} s" if silent_for is not None else ""
@@ -76,6 +79,65 @@ def format_status(
         )
     for note in notes or ():
         lines.append(f"**{note}**")
-    if last_event is not None and last_event.get("kind") != "info":
+    lines += warnings or []
+    if last_event is not None and last_event.get("kind") not in ("info", "warning"):
         lines.append(f"last {last_event.get('kind', 'event')}: {last_event.get('message', '')}")
     return "  \n".join(lines)
+
+
+#: Warnings in the first seconds of simulated time (after a start, reset or preset switch)
+#: that say the loop fell behind are the start-up's transient: summarised once, not alarms.
+START_GRACE = 5.0
+#: A persistent warning stays listed this long after it was last seen, s (wall).
+WARNING_MEMORY = 30.0
+_LAG = re.compile(r"loop fell behind by (\d+) ms; dropped (\d+) steps|lags .* by (\d+) ms")
+
+
+class WarningBook:
+    """The warnings the simulation sent, for the status: the start-up transient summarised in
+    one line; every other warning listed (grouped by its wording, with a count) while it
+    recurs. Not thread-safe: the refresh thread's."""
+
+    def __init__(self) -> None:
+        self._transient = [0, 0, 0]  # warnings, worst ms, steps dropped
+        self._persistent: dict[str, tuple[str, int, float]] = {}  # key: (message, count, when)
+        self._last_t = -1.0
+
+    def add(self, event: dict[str, Any], sim_t: float | None, now: float) -> bool:
+        """Book ``event`` (True if it is a warning), seen at simulated time ``sim_t``."""
+        if event.get("kind") != "warning":
+            return False
+        message = str(event.get("message", ""))
+        lag = _LAG.search(message)
+        if lag is not None and sim_t is not None and sim_t < START_GRACE:
+            ms = int(lag.group(1) or lag.group(3) or 0)
+            self._transient[0] += 1
+            self._transient[1] = max(self._transient[1], ms)
+            self._transient[2] += int(lag.group(2) or 0)
+            return True
+        key = re.sub(r"\d+(\.\d+)?", "#", message)
+        _, count, _ = self._persistent.get(key, ("", 0, 0.0))
+        self._persistent[key] = (message, count + 1, now)
+        return True
+
+    def restarted(self, sim_t: float) -> None:
+        """Follow simulated time: going back (a reset or another scenario) starts afresh."""
+        if sim_t < self._last_t:
+            self._transient = [0, 0, 0]
+        self._last_t = sim_t
+
+    def lines(self, now: float) -> list[str]:
+        out = []
+        for key, (message, count, when) in list(self._persistent.items()):
+            if now - when > WARNING_MEMORY:
+                del self._persistent[key]
+                continue
+            times = f" ({count}x)" if count > 1 else ""
+            out.append(f"<span style='color:#c2410c'>warning{times}: {message}</span>")
+        warnings, worst, steps = self._transient
+        if warnings:
+            out.append(
+                f"<span style='color:#6b7280'>start-up: the loop caught up after falling "
+                f"behind by up to {worst} ms ({steps} steps dropped)</span>"
+            )
+        return out

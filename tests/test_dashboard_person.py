@@ -1,0 +1,108 @@
+"""The parts of issue 22 that need no browser: what scales with the arm, the drift sentence,
+the warnings' book, the joint selector's choices, the framing, the split deployment's
+disabled controls."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teleop_live.dashboard.arm import fh_span, limits_in_force, limits_text, slider_step
+from teleop_live.dashboard.history import History
+from teleop_live.dashboard.motion import drift_note
+from teleop_live.dashboard.plots import JOINT_COLORS, joint_color, joint_groups
+from teleop_live.dashboard.scene import FOV_Y, frame_points
+from teleop_live.dashboard.status import WarningBook, format_status
+
+SO101 = {"n": 6, "torque_limit": None, "effort_limits": {"master": [2.94] * 6, "slave": [2.94] * 6}}
+
+
+def test_limits_and_fh_span_follow_the_arm() -> None:
+    assert limits_in_force(SO101) == [2.94] * 6
+    assert fh_span(SO101) == [2.94] * 6
+    assert "URDF's effort limits" in limits_text(SO101) and "2.94" in limits_text(SO101)
+    capped = {**SO101, "torque_limit": 30.0}
+    assert limits_in_force(capped) == [30.0] * 6 and "30 N m on every joint" in limits_text(capped)
+    bare = {"n": 2, "torque_limit": None, "effort_limits": {"master": [None, 5.0]}}
+    assert limits_in_force(bare) == [None, 5.0] and fh_span(bare) == [20.0, 5.0]
+    assert slider_step(2.94) == pytest.approx(0.05) and slider_step(150.0) == pytest.approx(2.0)
+
+
+def _history(qm, qs, em=0.001, fh=0.0, rate=60.0, seconds=3.0) -> History:  # noqa: ANN001
+    h = History(2, 10.0)
+    for k in range(int(seconds * rate)):
+        t = k / rate
+        h.append(
+            {
+                "t": t,
+                "qm": list(qm(t)),
+                "qs": list(qs(t)),
+                "em": [em, em],
+                "es": [em, em],
+                "fh": [fh, fh],
+            }
+        )
+    return h
+
+
+def test_drift_note_says_what_the_errors_cannot_see() -> None:
+    sag = _history(lambda t: (0.4 - 0.05 * t, 0.6), lambda t: (0.4 - 0.05 * t, 0.6))
+    note = drift_note(sag.window_rows(), sag.columns, 2)
+    assert note is not None and note.startswith("arms drifting together") and "common mode" in note
+    swing = _history(
+        lambda t: (0.46 + 0.16 * np.sin(np.pi * t), 0.38),
+        lambda t: (0.46 - 0.16 * np.sin(np.pi * t), 0.38),
+    )
+    note = drift_note(swing.window_rows(), swing.columns, 2)
+    assert note is not None and note.startswith("arms swinging unforced"), note
+    pushed = _history(lambda t: (0.4 - 0.05 * t, 0.6), lambda t: (0.4 - 0.05 * t, 0.6), fh=1.0)
+    assert drift_note(pushed.window_rows(), pushed.columns, 2) is None  # someone pushes
+    seen = _history(lambda t: (0.4 - 0.05 * t, 0.6), lambda t: (0.4, 0.6), em=0.05)
+    assert drift_note(seen.window_rows(), seen.columns, 2) is None  # e shows it
+    still = _history(lambda t: (0.4, 0.6), lambda t: (0.4, 0.6))
+    assert drift_note(still.window_rows(), still.columns, 2) is None
+
+
+def test_start_up_lag_is_summarised_once_and_other_warnings_listed() -> None:
+    book = WarningBook()
+    lag = {"kind": "warning", "message": "loop fell behind by 210 ms; dropped 159 steps (x)"}
+    assert book.add(lag, 0.3, 0.0) and book.add({**lag, "message": lag["message"]}, 1.0, 0.1)
+    book.add({"kind": "warning", "message": "loop fell behind by 90 ms; dropped 12 steps"}, 40.0, 1)
+    book.add({"kind": "warning", "message": "loop fell behind by 95 ms; dropped 13 steps"}, 41.0, 2)
+    assert not book.add({"kind": "info", "message": "applied pause"}, 41.0, 2)
+    lines = book.lines(3.0)
+    assert len(lines) == 2
+    assert "warning (2x): loop fell behind by 95 ms" in lines[0]
+    assert "start-up" in lines[1] and "210 ms" in lines[1] and "318 steps" in lines[1]
+    assert book.lines(100.0)[-1].count("start-up") == 1  # the listed one expired, not this
+    book.restarted(50.0)
+    book.restarted(0.1)  # a reset: the start-up starts afresh
+    assert book.lines(100.0) == []
+    text = format_status({"t": 1.0}, True, True, {"kind": "warning", "message": "x"}, None, [], [])
+    assert "last warning" not in text
+
+
+def test_joint_selector_and_colours() -> None:
+    assert joint_groups(2) == [("all", (0, 1))]
+    groups = joint_groups(6)
+    assert groups[:2] == [("joints 1-3", (0, 1, 2)), ("joints 4-6", (3, 4, 5))]
+    assert ("joint 5", (4,)) in groups
+    assert len(set(JOINT_COLORS)) == len(JOINT_COLORS) and joint_color(8) == joint_color(0)
+
+
+def test_frame_points_keeps_every_point_inside_the_view() -> None:
+    rng = np.random.default_rng(3)
+    offsets = {"master": np.array([0.0, -0.4, 0.0]), "slave": np.array([0.0, 0.4, 0.0])}
+    points = rng.uniform(-0.5, 0.5, (40, 3)) + np.array([0.3, 0.0, 0.3])
+    for aspect in (0.6, 1.0, 1.6):
+        position, look_at = frame_points(points, offsets, aspect, FOV_Y, fill=0.8)
+        forward = (look_at - position) / np.linalg.norm(look_at - position)
+        right = np.cross(forward, [0.0, 0.0, 1.0])
+        right /= np.linalg.norm(right)
+        up = np.cross(right, forward)
+        rel = points - position
+        depth = rel @ forward
+        tan = np.tan(np.radians(FOV_Y) / 2)
+        sx, sy = (rel @ right) / depth / (tan * aspect), (rel @ up) / depth / tan
+        assert np.abs(sx).max() <= 0.8 + 1e-6 and np.abs(sy).max() <= 0.8 + 1e-6
+        assert max(np.abs(sx).max(), np.abs(sy).max()) == pytest.approx(0.8, abs=1e-3)
