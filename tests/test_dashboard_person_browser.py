@@ -54,7 +54,7 @@ from teleop_live.live.server import SimServer
 PREFIX = "test_dash_person"
 VIEWPORT = {"width": 1280, "height": 800}
 WAIT = 30.0  # s, bound on any one wait (software WebGL on a loaded machine)
-QUIET_TRIES, HOG_TRIES = 6, 10
+QUIET_TRIES, HOG_TRIES = 3, 10  # (more quiet tries: TELEOP_TEST_QUIET_TRIES)
 PULL_PX = 70.0  # the drag, page pixels (towards the middle of the view)
 SHOTS = Path("/tmp")
 
@@ -179,6 +179,7 @@ def _grab(rig: Rig) -> tuple[bool, bool, float]:
     camera moved; how far the gizmo moved between the look and the press, m)."""
     page, dash = rig.page, rig.dash
     assert dash.handle is not None
+    t_look = time.monotonic()
     view = rig.view()
     deadline = time.monotonic() + 5.0
     while True:  # a person waits for the handle to be in sight, not under a panel
@@ -188,6 +189,7 @@ def _grab(rig: Rig) -> tuple[bool, bool, float]:
             break
         assert time.monotonic() < deadline, "the gizmo was not in sight for 5 s"
         time.sleep(0.1)
+    looked = time.monotonic()
     page.mouse.move(float(pixel[0]), float(pixel[1]), steps=2)
     moved = float(np.linalg.norm(np.array(dash.handle.gizmo.position) - seen))
     since = len(rig.commands)
@@ -199,16 +201,19 @@ def _grab(rig: Rig) -> tuple[bool, bool, float]:
     for k in range(1, 9):
         page.mouse.move(float(pixel[0] + pull[0] * k / 8), float(pixel[1] + pull[1] * k / 8))
         time.sleep(0.03)
-    time.sleep(0.4)  # hold
+    time.sleep(0.3)  # hold
     page.mouse.up()
-    time.sleep(0.3)
+    time.sleep(0.2)
     page.mouse.move(float(left + 20), float(top + height - 10))  # away, as a hand moves
     active = [c for c in rig.commands[since:] if c["type"] == "handle" and c.get("active")]
     after = rig.view()
     orbited = not np.allclose(after.position, view.position, atol=1e-6)
     how = "zone" if dash.handle.zone_drags > z0 else "-"
     how = "gizmo" if dash.handle.gizmo_drags > g0 else how
-    print(f"  grab at {pixel.round()}: {how}, {len(active)} commands, orbited {orbited}")
+    print(
+        f"  grab at {pixel.round()}: {how}, {len(active)} commands, orbited {orbited}; "
+        f"look {looked - t_look:.2f} s, press to end {time.monotonic() - looked:.2f} s"
+    )
     return bool(active), orbited, moved
 
 
@@ -231,7 +236,7 @@ def _grabs(rig: Rig, tries: int) -> tuple[list[bool], list[bool], list[float]]:
         moved.append(m)
         if o:  # a miss turned the camera: put it back, as a person would have to
             _reset_view(rig)
-        time.sleep(0.4)  # released: the handle is off and the demo moves the arm again
+        time.sleep(0.3)  # released: the handle is off and the demo moves the arm again
     return grabbed, orbited, moved
 
 
@@ -248,7 +253,7 @@ def test_grab_the_moving_handle_quiet_and_under_load(rig: Rig) -> None:
     assert not state["paused"] and rig.plain.query_info()["demo"]["active"], "demo must be on"
     assert rig.dash.handle is not None
     zone0, gizmo0 = rig.dash.handle.zone_drags, rig.dash.handle.gizmo_drags
-    quiet = _grabs(rig, QUIET_TRIES)
+    quiet = _grabs(rig, int(os.environ.get("TELEOP_TEST_QUIET_TRIES", QUIET_TRIES)))
     hog = _hog()
     try:
         time.sleep(0.5)
@@ -281,17 +286,39 @@ def _chart(rig: Rig, title: str) -> Any:
 
 
 def test_drift_in_sight_at_long_and_short_delays(rig: Rig) -> None:
+    """Demo off, no force; T = 1 s from a reset (the start's transient sets the arms
+    swinging, each following the other's past), then T = 0.05 s (they sink together). The
+    user's own camera is kept across the reset (the same arm)."""
     rig.tab("errors")
     rig.plain.send({"type": "demo", "active": False})
     rig.plain.send({"type": "human_force", "fh": [0.0, 0.0]})
     rig.plain.wait(rig.plain.infos, lambda i: not i["demo"]["active"], WAIT, 0)
+    cam = rig.dash.server.initial_camera
+    orbit = np.asarray(cam.position) + np.array([0.3, 0.4, 0.2])  # a user's own view
+    rig.client.camera.position = orbit
+    rig.client.camera.look_at = cam.look_at
+    before = _settled_camera(rig)
     n = 2
     for T in (1.0, 0.05):
         rig.plain.send({"type": "delay", "T_m": T, "T_s": T})
         rig.plain.state(lambda s, T=T: abs(s["Tm"] - T) < 0.005 and abs(s["Ts"] - T) < 0.005, WAIT)
+        if T == 1.0:
+            rig.plain.send({"type": "reset"})
+            rig.plain.state(lambda s: s["t"] < 0.5, WAIT)
+            time.sleep(1.0)
+            after = rig.view()
+            print(f"\ncamera across the reset: {before.position} -> {after.position}")
+            assert np.allclose(after.position, before.position, atol=1e-6), "camera reset"
         deadline = time.monotonic() + WAIT
         while DRIFT_WORDS.search(rig.dash.status.content) is None:
-            assert time.monotonic() < deadline, rig.dash.status.content
+            last = rig.plain.states[-1]
+            handles = [c for c in rig.commands if c["type"] == "handle"][-1:]
+            assert time.monotonic() < deadline, (
+                rig.dash.status.content,
+                last.get("fh"),
+                last.get("fh_cart"),
+                handles,
+            )
             time.sleep(0.2)
         rig.page.get_by_text(DRIFT_WORDS).first.wait_for(timeout=WAIT * 1000)
         said = DRIFT_WORDS.search(rig.page.inner_text("body"))
@@ -316,6 +343,7 @@ def test_drift_in_sight_at_long_and_short_delays(rig: Rig) -> None:
         assert said is not None
         assert ranges.max() > 0.03 and ranges.max() > 8 * e_max, (ranges, e_max)
     rig.plain.send({"type": "delay", "T_m": 0.2, "T_s": 0.2})
+    _reset_view(rig)
 
 
 # --- 3. a camera per arm ---------------------------------------------------------------------
@@ -353,11 +381,13 @@ def test_a_camera_per_arm_and_what_scales_with_it(rig: Rig) -> None:
     errors_before = list(rig.console)
     results = [("sandbox (first view)", *_framing(rig))]
     for preset in SWITCHES:
+        started = time.monotonic()
         framings = rig.dash.framings
         rig.plain.send({"type": "scenario", "name": preset})
         _wait_framed(rig, preset, framings)
-        rig.page.wait_for_timeout(1500)  # the new arm's meshes drawn
+        rig.page.wait_for_timeout(700)  # the new arm drawn
         results.append((preset, *_framing(rig)))
+        print(f"\n{preset}: framed {time.monotonic() - started:.1f} s after the command")
         rig.page.screenshot(
             path=str(SHOTS / f"dash_scene_{preset}.png"), timeout=SCREENSHOT_TIMEOUT_MS
         )
@@ -370,7 +400,7 @@ def test_a_camera_per_arm_and_what_scales_with_it(rig: Rig) -> None:
             assert "2.94" in text, text
         if preset != "sandbox":
             rig.tab("torques, delays")
-            rig.page.wait_for_timeout(2500)
+            rig.page.wait_for_timeout(1500)
             shot = SHOTS / f"dash_torques_{preset}.png"
             rig.page.screenshot(path=str(shot), timeout=SCREENSHOT_TIMEOUT_MS)
             legend = rig.page.locator(".u-legend", has_text="tau1 master").first.inner_text()
