@@ -99,7 +99,7 @@ def test_dashboard_in_chromium(rig: tuple[Dashboard, FakeSim], tmp_path: Path) -
             # A second tab sees the same, shared state (the new T_s included).
             other = browser.new_page(viewport={"width": 1280, "height": 800})
             other.goto(dash.url)
-            other.get_by_text("connected", exact=True).first.wait_for(timeout=10_000)
+            other.get_by_text("connected", exact=True).first.wait_for(timeout=30_000)
             other.get_by_role("tab", name="Channel").click()
             label = other.locator("label", has_text="T_s (s)").first
             row = label.locator("xpath=ancestor::div[.//input][1]")

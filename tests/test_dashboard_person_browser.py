@@ -198,8 +198,8 @@ def _grab(rig: Rig) -> tuple[bool, bool, float]:
     towards = np.array([left + width / 2, top + height / 2]) - pixel  # into the view
     pull = PULL_PX * towards / max(1.0, float(np.linalg.norm(towards)))
     page.mouse.down()
-    for k in range(1, 9):
-        page.mouse.move(float(pixel[0] + pull[0] * k / 8), float(pixel[1] + pull[1] * k / 8))
+    for k in range(1, 5):
+        page.mouse.move(float(pixel[0] + pull[0] * k / 4), float(pixel[1] + pull[1] * k / 4))
         time.sleep(0.03)
     time.sleep(0.3)  # hold
     page.mouse.up()
