@@ -177,7 +177,8 @@ def test_scenario_with_another_arm_rebuilds_everything(rig: tuple[Dashboard, Fak
     wait_for(lambda: dash.info is not None and dash.info["n"] == 3)
     assert dash.scene is not old_scene
     assert dash.scene.n == 3 and len(dash.panel.fh) == 3
-    assert len(dash.plots.titles) == 2 * 3 + 3
+    # ||xi||, positions, e per side and joint, a torque chart per joint, delays
+    assert len(dash.plots.titles) == 1 + 1 + 2 * 3 + 3 + 1
     assert dash.panel.scenario.value == "wall_contact"
     time.sleep(0.3)  # 2-joint states keep coming: ignored by the 3-joint scene, no crash
     assert dash.scene.n == 3
@@ -259,3 +260,26 @@ def test_run_dashboard_serves_until_stopped() -> None:
     assert not thread.is_alive(), "run_dashboard did not return after stop_event"
     with pytest.raises(OSError):
         urllib.request.urlopen(f"http://127.0.0.1:{hport}/", timeout=1.0)
+
+
+def test_split_deployment_disables_what_it_cannot_do(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, sim = rig
+    panel = dash.panel
+    assert panel is not None and not panel.split and not panel.speed.disabled
+    sim.extra = {"link": {"m": "up", "s": "up"}}  # a split deployment's state
+    wait_for(lambda: panel.split)
+    assert panel.run.options == ("reset",)
+    for handle in (panel.speed, panel.steps, panel.step_button):
+        assert handle.disabled and "split deployment" in (handle.hint or "")
+    assert "pause and resume" in (panel.run.hint or "")
+    sim.extra = {}
+    wait_for(lambda: not panel.split)
+    assert not panel.split and panel.run.options == ("pause", "resume", "reset")
+    assert not panel.speed.disabled and panel.speed.hint is None
+
+
+def test_fh_sliders_span_the_limits_in_force(rig: tuple[Dashboard, FakeSim]) -> None:
+    dash, _ = rig
+    assert dash.panel is not None and dash.info is not None
+    assert dash.panel.limits_in_force.content.startswith("in force:")
+    assert all(s.max == -s.min > 0 for s in dash.panel.fh)

@@ -24,6 +24,7 @@ import zenoh
 
 from teleop_live import schema
 from teleop_live.commands import Command
+from teleop_live.dashboard.arm import limits_in_force
 from teleop_live.dashboard.config import DashboardConfig, load_config
 from teleop_live.dashboard.feedback import CommandFeedback
 from teleop_live.dashboard.gains import GainsPanel
@@ -31,24 +32,40 @@ from teleop_live.dashboard.handle import DragHandle
 from teleop_live.dashboard.history import History
 from teleop_live.dashboard.layout import Layout
 from teleop_live.dashboard.link import ZenohLink
+from teleop_live.dashboard.motion import drift_note
 from teleop_live.dashboard.panels import ControlPanel
 from teleop_live.dashboard.plots import PlotPanel
 from teleop_live.dashboard.recording import RecordPanel
 from teleop_live.dashboard.scene import (
     FOV_Y,
     REFERENCE_REACH,
+    VIEW_ASPECT,
     ArmScene,
     base_offsets,
     camera_pose,
+    frame_points,
     light_scene,
 )
-from teleop_live.dashboard.status import Color, connection_badge, format_status, violation_badge
+from teleop_live.dashboard.status import (
+    Color,
+    WarningBook,
+    connection_badge,
+    format_status,
+    violation_badge,
+)
 
 log = logging.getLogger(__name__)
 
 _STRUCTURE = ("n", "urdf_master", "urdf_slave", "base_offset", "joint_names")
 _INFO_RETRY = 1.0  # s between info queries while none has arrived
 _STATUS_PERIOD = 0.2  # s between status refreshes
+#: A new arm's parts replace the old ones this long after the old ones were last updated, s.
+#: viser's client applies the GUI updates it has received at the end of each batch of
+#: messages (a batch per rendered frame: up to half a second in a software-rendering
+#: browser), after any removal in it: an update sent just before its component is removed
+#: logs "Tried to update non-existent component". So the old charts and panels stop being
+#: updated first and are removed only once the browsers have applied the last updates.
+SWITCH_QUIET = 1.0
 
 
 class _Every:
@@ -105,6 +122,8 @@ class Dashboard:
         self._pending_info: dict[str, Any] | None = None
         self._events: list[dict[str, Any]] = []  # not yet shown
         self._last_event: dict[str, Any] | None = None
+        self.warnings = WarningBook()
+        """The simulation's warnings: the start-up transient summarised, the rest listed."""
         self.info: dict[str, Any] | None = None
         self.connected = False
         """True while state messages arrive."""
@@ -119,6 +138,10 @@ class Dashboard:
         """Scene updates sent to the browsers so far."""
         self.plot_updates = 0
         """Plot updates sent to the browsers so far."""
+        self._frame_due = False  # a new arm: frame it once its first pose is drawn
+        self._switch: tuple[dict[str, Any], float] | None = None  # (info, when) of a new arm
+        self.framings = 0
+        """Times the camera was set to frame a new arm (every open page's and a fresh one's)."""
         self._stop = threading.Event()
         self.feedback = CommandFeedback(self.send)
         """Sends the GUI's commands with ids and shows the simulation's answers."""
@@ -182,20 +205,36 @@ class Dashboard:
             self.handle.release()
 
     # --- refresh thread ------------------------------------------------------------------
-    def _apply_info(self, info: dict[str, Any]) -> None:
+    def _apply_info(self, info: dict[str, Any], now: float | None = None) -> None:
+        old = self.info
+        if old is not None and any(old.get(k) != info.get(k) for k in _STRUCTURE):
+            # Another arm: the old parts go quiet now and are replaced SWITCH_QUIET s later.
+            now = time.monotonic() if now is None else now
+            when = self._switch[1] if self._switch is not None else now + SWITCH_QUIET
+            self._switch = (info, when)
+            return
+        self._switch = None
+        self._install(info)
+
+    def _install(self, info: dict[str, Any]) -> None:
         old = self.info
         if old is None or any(old.get(k) != info.get(k) for k in _STRUCTURE):
             self._teardown()
             self._build(info)
             self._set_camera(info)
+            self._frame_due = True
         else:
             assert self.panel is not None and self.gains is not None and self.scene is not None
             self.panel.sync(info)
             self.gains.sync(info)
+            if self.plots is not None:
+                self.plots.set_limits(limits_in_force(info))
             if self.record is not None:
                 self.record.sync(info)
             if old.get("wall") != info.get("wall"):
                 self.scene.set_wall(info.get("wall"))
+            if old.get("scenario") != info.get("scenario"):
+                self._frame_due = True  # another scenario on the same arm: framed afresh
         self.info = info
         self.ready.set()
 
@@ -229,6 +268,7 @@ class Dashboard:
             cfg.handle_rate,
             stiffness=lambda: panel.stiffness.value,
             scale=0.24 * scene.reach,
+            zone_radius=cfg.grab_zone * scene.reach,
         )
         with tabs["Gains"]:
             gains = GainsPanel(self.server, self.feedback, info)
@@ -238,11 +278,23 @@ class Dashboard:
             cfg.plot_max_points,
             cfg.plot_height,
             tabs=tuple(self.layout.plots.values()),
+            limits=limits_in_force(info),
         )
         with self._lock:
             self.history = History(int(info["n"]), cfg.plot_window)
             self.scene, self.panel, self.handle = scene, panel, handle
             self.gains, self.plots, self.record = gains, plots, built["record"]
+
+    def _fit_plots(self) -> None:
+        """The torque charts share the height of the tallest open page's view."""
+        heights = []
+        for client in list(self.server.get_clients().values()):
+            try:
+                heights.append(int(client.camera.image_height))
+            except AssertionError:
+                continue
+        if heights and self.plots is not None:
+            self.plots.fit_height(max(heights))
 
     def _show_ghosts(self, visible: bool) -> None:
         if self.scene is not None:
@@ -255,6 +307,37 @@ class Dashboard:
         self.server.initial_camera.position = tuple(position)
         self.server.initial_camera.look_at = tuple(look_at)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
+
+    def _frame(self) -> None:
+        """Frame both arms as drawn now: the camera a fresh page opens with, and every open
+        page's, each for its own view's aspect. Only for a new arm or scenario: a reset, or
+        anything else, keeps the camera a user has orbited to."""
+        scene = self.scene
+        if scene is None:
+            return
+        points = scene.drawn_points()
+        fov = float(np.radians(FOV_Y))
+        position, look_at = frame_points(points, scene.offsets, VIEW_ASPECT, FOV_Y)
+        initial = self.server.initial_camera
+        initial.fov, initial.up = fov, (0.0, 0.0, 1.0)
+        initial.position, initial.look_at = tuple(position), tuple(look_at)
+        for client in list(self.server.get_clients().values()):
+            try:
+                camera = client.camera
+                width, height = camera.image_width, camera.image_height
+            except AssertionError:  # no camera reported yet: it opens with the initial one
+                continue
+            aspect = width / height if width > 0 and height > 0 else VIEW_ASPECT
+            if self.framings:  # a switch: framed for this page's own view
+                position, look_at = frame_points(points, scene.offsets, aspect, FOV_Y)
+            else:  # the first arm: the camera every fresh page opens with
+                position, look_at = initial.position, initial.look_at
+            with client.atomic():
+                camera.fov = fov
+                camera.up_direction = (0.0, 0.0, 1.0)
+                camera.position = position
+                camera.look_at = look_at
+        self.framings += 1
 
     def _teardown(self) -> None:
         with self._lock:
@@ -288,46 +371,97 @@ class Dashboard:
                     next_query = now + _INFO_RETRY
                     need_query = info is None and connected
                 if info is not None:
-                    self._apply_info(info)
+                    self._apply_info(info, now)
+                if self._switch is not None and now >= self._switch[1]:
+                    switch, self._switch = self._switch[0], None
+                    self._install(switch)
+                switching = self._switch is not None
                 self._handle_events(events)
                 if self.handle is not None and handle_tick.due(now):
                     self.handle.flush()
-                if state is not None and seq != drawn_seq and self.scene and scene_tick.due(now):
+                if (
+                    state is not None
+                    and seq != drawn_seq
+                    and self.scene
+                    and not switching
+                    and scene_tick.due(now)
+                ):
                     if len(state.get("qm", ())) == self.scene.n:
                         self.scene.update(state)
                         assert self.handle is not None
                         self.handle.follow(self.scene.ee_world["master"])
                         self.scene_updates += 1
+                        if self._frame_due:
+                            self._frame_due = False
+                            self._frame()
                     drawn_seq = seq
-                if self.plots is not None and self.history is not None and plot_tick.due(now):
+                if (
+                    self.plots is not None
+                    and self.history is not None
+                    and not switching
+                    and plot_tick.due(now)
+                ):
                     with self._lock:
                         history = self.history
                     if connected and self.plots.update(history):
                         self.plot_updates += 1
                 if status_tick.due(now):
-                    last_status = self._show_status(state, connected, now - state_wall, last_status)
+                    if not switching:
+                        self._fit_plots()
+                    last_status = self._show_status(
+                        state, connected, now - state_wall, last_status, switching
+                    )
             except Exception:
                 log.exception("dashboard refresh failed")
             wake = min(scene_tick.next, plot_tick.next, status_tick.next, handle_tick.next)
             self._stop.wait(min(0.05, max(0.0, wake - time.monotonic())))
 
     def _handle_events(self, events: list[dict[str, Any]]) -> None:
+        with self._lock:
+            state = self._state
+        sim_t = float(state["t"]) if state is not None and "t" in state else None
+        now = time.monotonic()
         for event in events:
             self.feedback.on_event(event)
+            if self.warnings.add(event, sim_t, now):
+                continue
             if event.get("kind") == "recording" and self.record is not None:
                 self.record.on_event(event)
             if event.get("kind") != "info":
                 self._last_event = event
 
     def _show_status(
-        self, state: dict[str, Any] | None, connected: bool, silent: float, last: str
+        self,
+        state: dict[str, Any] | None,
+        connected: bool,
+        silent: float,
+        last: str,
+        switching: bool = False,
     ) -> str:
-        if state is not None and self.panel is not None:
+        if state is not None and self.panel is not None and not switching:
             self.panel.show_state(state)
-        if state is not None and self.record is not None:
+        if state is not None and self.record is not None and not switching:
             self.record.show_state(state)
         silent_for = silent if np.isfinite(silent) else None
-        text = format_status(state, connected, self.info is not None, self._last_event, silent_for)
+        notes = []
+        with self._lock:
+            history = self.history
+            rows = history.window_rows() if history is not None else None
+        if connected and history is not None and rows is not None:
+            note = drift_note(rows, history.columns, history.n)
+            if note is not None:
+                notes.append(note)
+        if state is not None and "t" in state:
+            self.warnings.restarted(float(state["t"]))
+        text = format_status(
+            state,
+            connected,
+            self.info is not None,
+            self._last_event,
+            silent_for,
+            notes,
+            self.warnings.lines(time.monotonic()),
+        )
         if text != last:
             self.status.content = text
             self._set_badge(self.connection_badge, *connection_badge(state, connected))

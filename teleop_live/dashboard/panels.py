@@ -17,6 +17,7 @@ import viser
 
 from teleop_live import commands
 from teleop_live.commands import command_params
+from teleop_live.dashboard.arm import fh_span, limits_in_force, limits_text, slider_step
 from teleop_live.dashboard.feedback import CommandFeedback, Outcome
 from teleop_live.dashboard.sync import is_quiet, set_flag_quietly, set_quietly
 from teleop_live.params import Param
@@ -36,6 +37,13 @@ ANSWERS = {
     "Channel": ("delay",),
     "Setup": ("envelope", "torque_limit", "step", "publish", "scenario"),
 }
+
+
+#: Why a split deployment's controls are disabled (their hint).
+SPLIT_REASON = (
+    "not available in a split deployment: each node runs at its own wall clock, so these "
+    "cannot pause, step or change speed (the single-process server can)"
+)
 
 
 def label(name: str, spec: Param) -> str:
@@ -63,6 +71,8 @@ class ControlPanel:
         self._handles: list[Any] = []
         self._info = info
         self.results: dict[str, viser.GuiMarkdownHandle] = {}
+        self.split = False
+        """Whether the simulation is a split deployment (its state carries ``link``)."""
 
         with tabs["Run"]:
             self.run = self._keep(gui.add_button_group("simulation", ("pause", "resume", "reset")))
@@ -99,10 +109,22 @@ class ControlPanel:
             folder = self._keep(gui.add_folder("human force F_h"))
             with folder:
                 names = list(info.get("joint_names") or [f"joint{j + 1}" for j in range(self.n)])
-                low, high, inc = FH.gui_range()
-                assert low is not None and high is not None
+                spans = fh_span(info)
+                limits = limits_in_force(info)
                 self.fh = [
-                    gui.add_slider(label(f"F_h {name}", FH), low, high, inc, 0.0) for name in names
+                    gui.add_slider(
+                        label(f"F_h {name}", FH),
+                        -span,
+                        span,
+                        slider_step(span),
+                        0.0,
+                        hint=(
+                            f"+-{span:g} N m: this joint's torque limit in force"
+                            if limit is not None
+                            else f"+-{span:g} N m (this joint has no torque limit)"
+                        ),
+                    )
+                    for name, span, limit in zip(names, spans, limits, strict=True)
                 ]
                 for slider in self.fh:
                     slider.on_update(self._quiet_guard(self._fh_command, self._fh_text))
@@ -114,7 +136,11 @@ class ControlPanel:
                     float(handle_stiffness),
                     min=low,
                     max=high,
-                    hint="the drag handle's spring: F_h = J^T K (target - p)",
+                    hint=(
+                        "the drag handle's spring: F_h = J^T K (target - p); this arm's "
+                        f"default {float(info.get('handle_stiffness') or handle_stiffness):g}"
+                        f" N/m pulls {0.01 * float(handle_stiffness):.3g} N per cm of drag"
+                    ),
                 )
             self.results["Run"] = self._keep(gui.add_markdown(""))
 
@@ -158,9 +184,15 @@ class ControlPanel:
                         )
                     )
                     self.envelope[name] = number
+            folder = self._keep(gui.add_folder("torque limit"))
+            with folder:
                 low, high, _ = TORQUE_LIMIT.gui_range()
                 self.torque_limit = gui.add_number(
-                    "torque limit (N m)", 0.0, min=low, max=high, hint="0: none"
+                    "torque limit (N m)",
+                    0.0,
+                    min=low,
+                    max=high,
+                    hint="one limit on every joint, N m; 0: the URDF's per-joint effort limits",
                 )
                 self.torque_limit.on_update(
                     self._quiet_guard(
@@ -168,11 +200,14 @@ class ControlPanel:
                         lambda: f"torque limit {self.torque_limit.value:g} N m",
                     )
                 )
+                self.limits_in_force = gui.add_markdown(limits_text(info))
+                """Which limits the simulation applies, in N m per joint."""
             folder = self._keep(gui.add_folder("stepping"))
             with folder:
                 low, high, _ = STEPS.gui_range()
                 self.steps = gui.add_number("steps", 1, min=low, max=high, step=1)
                 step = gui.add_button("single step (paused)")
+                self.step_button = step
                 step.on_click(
                     lambda _: self._send(
                         commands.Step(n=int(self.steps.value)), f"{int(self.steps.value)} steps"
@@ -254,6 +289,9 @@ class ControlPanel:
                 set_quietly(number, float(envelope[name]))
         limit = info.get("torque_limit")
         set_quietly(self.torque_limit, float(limit) if limit else 0.0)
+        text = limits_text(info)
+        if self.limits_in_force.content != text:
+            self.limits_in_force.content = text
         if "speed" in info:
             set_quietly(self.speed, float(info["speed"]))
         demo = info.get("demo") or {}
@@ -266,8 +304,23 @@ class ControlPanel:
         if info.get("scenario") in presets:
             set_quietly(self.scenario, info["scenario"])
 
+    def deployment(self, split: bool) -> None:
+        """A split deployment (master and slave nodes, each on its own wall clock) refuses
+        pause, resume, single steps and speed: those controls are disabled, their hint says
+        why (reset still works)."""
+        if split == self.split:
+            return
+        self.split = split
+        self.run.options = ("reset",) if split else ("pause", "resume", "reset")
+        self.run.hint = SPLIT_REASON.replace("these", "pause and resume") if split else None
+        for handle in (self.speed, self.steps, self.step_button):
+            handle.disabled = split
+            handle.hint = SPLIT_REASON if split else None
+
     def show_state(self, state: dict[str, Any]) -> None:
-        """The delays being delivered (they slew towards the sliders' settings)."""
+        """The delays being delivered (they slew towards the sliders' settings); a split
+        deployment's state (it carries ``link``) disables what it cannot do."""
+        self.deployment("link" in state)
         parts = []
         for key, name in (("Tm", "T_m"), ("Ts", "T_s")):
             got, want = state.get(key), state.get(f"{key}_set")
