@@ -327,12 +327,12 @@ def test_drift_in_sight_at_long_and_short_delays(rig: Rig) -> None:
         t, q = np.asarray(data[0]), np.asarray(data[1:])  # (2n, points): q1m q1s q2m q2s
         recent = t >= t[-1] - 2.0
         ranges = np.ptp(q[:, recent], axis=1)
-        errors = [
-            _chart(rig, f"{side} e{j + 1} (rad) in [-k_a, k_b]").data[3]
-            for side in ("master", "slave")
-            for j in range(n)
-        ]
-        e_max = max(float(np.max(np.abs(np.asarray(e)[recent]))) for e in errors)
+        e_max = 0.0
+        for side in ("master", "slave"):
+            for j in range(n):  # each chart on its own time axis (they update one by one)
+                e_data = _chart(rig, f"{side} e{j + 1} (rad) in [-k_a, k_b]").data
+                e_t, e = np.asarray(e_data[0]), np.asarray(e_data[3])
+                e_max = max(e_max, float(np.max(np.abs(e[e_t >= e_t[-1] - 2.0]))))
         shot = SHOTS / f"dash_drift_T{T:g}.png"
         rig.page.screenshot(path=str(shot), timeout=SCREENSHOT_TIMEOUT_MS)
         print(
