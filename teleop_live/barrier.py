@@ -47,9 +47,11 @@ ends at 20 s.
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from teleop_live.numerics import rowdot
+from numba import njit
+
+from teleop_live.jit import JIT
 
 C_VELOCITY = 0.5
 """Largest dt times the velocity gain of the barrier and reaching terms."""
@@ -61,57 +63,61 @@ D_TINY = 1e-9
 """Absolute floor: D_eff never goes below this, whatever the state."""
 
 
-def barrier_floor(
-    xi: np.ndarray, dxi: np.ndarray, s: np.ndarray, dl: np.ndarray, K1: float, dt: float
-) -> np.ndarray:
-    """The smallest D at which one explicit step of ``dt`` integrates (16), per side, (2,).
+@njit(**JIT)
+def barrier_floor(xi, dxi, s, dl, K1, dt, c_vel=C_VELOCITY, c_pos=C_POSITION, d_tiny=D_TINY):
+    """The smallest D at which one explicit step of ``dt`` integrates (16), for one side.
 
-    ``xi``, ``dxi``, ``s`` and ``dl`` = lambda'(xi) are (2, n). Above the returned value the
+    ``xi``, ``dxi``, ``s`` and ``dl`` = lambda'(xi) are (n,). Above the returned value the
     sampled loop's gains satisfy a <= C_VELOCITY, b <= C_POSITION (module docstring).
     """
-    xx = rowdot(xi, dxi)  # xi^T xi'
-    xs = rowdot(xi, s)  # xi^T s
-    vs = np.abs(rowdot(dxi, s))  # |xi'^T s|
-    dl_max = dl.max(axis=1)
+    n = xi.size
+    xx = 0.0  # xi^T xi'
+    xs = 0.0  # xi^T s
+    vs = 0.0  # xi'^T s
+    dl_max = dl[0]
+    for j in range(n):
+        xx += xi[j] * dxi[j]
+        xs += xi[j] * s[j]
+        vs += dxi[j] * s[j]
+        dl_max = max(dl_max, dl[j])
+    vs = abs(vs)
     # Velocity: dt (K1 + lambda'_max + B / D) <= C_VELOCITY.
-    B = np.maximum(np.abs(xx), np.abs(xx + xs))
-    room = np.maximum(C_VELOCITY - dt * (K1 + dl_max), 0.1 * C_VELOCITY)
+    B = max(abs(xx), abs(xx + xs))
+    room = max(c_vel - dt * (K1 + dl_max), 0.1 * c_vel)
     d_vel = dt * B / room
     # Position: dt^2 (2 |xx| |xs| u^2 + (|xi'^T s| + |xx| lambda'_max) u) <= C_POSITION, u = 1/D.
-    qa = 2.0 * np.abs(xx) * np.abs(xs)
-    qb = vs + np.abs(xx) * dl_max
-    qc = C_POSITION / (dt * dt)
-    disc = np.sqrt(qb * qb + 4.0 * qa * qc)
+    qa = 2.0 * abs(xx) * abs(xs)
+    qb = vs + abs(xx) * dl_max
+    qc = c_pos / (dt * dt)
+    disc = math.sqrt(qb * qb + 4.0 * qa * qc)
     # D >= 1/u_max with u_max the positive root; written as D = (qb + disc) / (2 qc), which
     # needs no division by qa (zero when the arm is at rest).
     d_pos = (qb + disc) / (2.0 * qc)
-    return np.maximum(np.maximum(d_vel, d_pos), D_TINY)
+    return max(d_vel, d_pos, d_tiny)
 
 
-def velocity_gain(
-    xi: np.ndarray, dxi: np.ndarray, s: np.ndarray, dl: np.ndarray, K1: float, D: np.ndarray
-) -> np.ndarray:
-    """Upper bound of the velocity gain of (16) without the robust term, 1/s, (2,):
+@njit(**JIT)
+def velocity_gain(xi, dxi, s, dl, K1, D):
+    """Upper bound of the velocity gain of (16) without the robust term, 1/s, one side:
     K1 + lambda'_max + max(|xi^T xi'|, |xi^T xi' + xi^T s|) / D."""
-    xx = rowdot(xi, dxi)
-    xs = rowdot(xi, s)
-    B = np.maximum(np.abs(xx), np.abs(xx + xs))
-    return K1 + dl.max(axis=1) + B / D
+    xx = 0.0
+    xs = 0.0
+    dl_max = dl[0]
+    for j in range(xi.size):
+        xx += xi[j] * dxi[j]
+        xs += xi[j] * s[j]
+        dl_max = max(dl_max, dl[j])
+    B = max(abs(xx), abs(xx + xs))
+    return K1 + dl_max + B / D
 
 
-def robust_coefficient(
-    psi_coef: np.ndarray,
-    D: np.ndarray,
-    k_min: np.ndarray,
-    inv_m_max: np.ndarray,
-    dt: float,
-    used: np.ndarray,
-) -> np.ndarray:
+@njit(**JIT)
+def robust_coefficient(psi_coef, D, k_min, inv_m_max, dt, used, a_max=A_MAX):
     """psi_hat / (2 delta1) capped so that dt times the whole velocity gain stays <= A_MAX.
 
     The robust term's gain on s is psi_coef lambda_max(M_o^-1)^2 / (k_min^2 D); ``used`` is
-    the rest of the velocity gain (:func:`velocity_gain`). All arguments are (2,).
+    the rest of the velocity gain (:func:`velocity_gain`). Scalars, one side.
     """
-    room = np.maximum(A_MAX - dt * used, 0.0)
+    room = max(a_max - dt * used, 0.0)
     cap = room * D * k_min * k_min / (dt * inv_m_max * inv_m_max)
-    return np.minimum(psi_coef, cap)
+    return min(psi_coef, cap)

@@ -1,9 +1,11 @@
-"""``teleop-live bench``: step cost of every controller against the bare pinocchio loop.
+"""``teleop-live bench``: step cost of every law against the bare pinocchio loop.
 
 The *bare loop* is what product.md names: M, C, G and forward dynamics of both arms, nothing
 else (``crba``, ``computeCoriolisMatrix``, ``computeGeneralizedGravity``, ``aba``, twice).
 Every figure is measured in the same run, interleaved, best of several repeats (the machine
-is shared: ratios are what to read, not absolute microseconds). ``bench live`` measures the
+is shared: ratios are what to read, not absolute microseconds). ``--controllers`` adds a
+user's laws (``path/to/law.py:ClassName``); a numpy-style law is reported at its own speed,
+marked as such, and held to no target. ``bench live`` measures the
 live server (see :mod:`teleop_live.live.benchlive`).
 """
 
@@ -15,6 +17,7 @@ import dataclasses
 import io
 import json
 import pstats
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,13 +26,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from teleop_live.controllers import REGISTRY
+from teleop_live.controllers import DEFAULT, SHIPPED, load, spec_of
 from teleop_live.robot import RobotModel
 from teleop_live.scenario import URDF_DIR, InitialSection, PlantSection, RobotSection, load_scenario
 from teleop_live.sim import Simulation
 
-TARGET_RATIO = 3.0
-STRETCH_RATIO = 2.0
+TARGET_RATIO = 1.6
+"""The default law on the 2-DOF arm, at most this many times the bare loop."""
+EVERY_RATIO = 2.5
+"""Every shipped law on every arm, at most this many times the bare loop."""
 #: The arms measured: the paper's two and the two 6-DOF presets' (SO-101, UR5e).
 ARMS = ("planar_2dof", "phantom_3dof", "so101", "ur5e")
 
@@ -109,16 +114,18 @@ def _time(fn, steps: int) -> float:
 
 
 def measure(urdf: Path, controllers: list[str], steps: int, repeats: int) -> dict[str, float]:
-    """Best-of-repeats microseconds per step: 'bare' and each controller, interleaved."""
+    """Best-of-repeats microseconds per step: 'bare' and each law, interleaved (laws by
+    name; ``controllers`` are names or specs)."""
     bare = BareLoop(urdf)
-    sims = {name: Simulation(_scenario(urdf, name)) for name in controllers}
+    sims = {load(spec).name: Simulation(_scenario(urdf, spec)) for spec in controllers}
     for sim in sims.values():
         sim.run(200)  # warm-up (and past the first, trivial steps)
-    best = {"bare": np.inf, **{name: np.inf for name in controllers}}
+    best: dict[str, Any] = {"bare": np.inf, **{name: np.inf for name in sims}}
     for _ in range(repeats):
         best["bare"] = min(best["bare"], _time(bare.step, steps))
         for name, sim in sims.items():
             best[name] = min(best[name], _time(sim.step, steps))
+    best["numpy_style"] = [name for name, sim in sims.items() if not sim.compiled]  # type: ignore[assignment]
     return best
 
 
@@ -134,60 +141,71 @@ def profile(urdf: Path, controller: str, steps: int, top: int = 12) -> str:
     return out.getvalue()
 
 
-def run_core(steps: int, repeats: int, show_profile: bool) -> dict[str, Any]:
-    controllers = list(REGISTRY)
-    results: dict[str, Any] = {"arms": {}, "growth": {}}
-    for name in ARMS:
+def run_core(
+    steps: int,
+    repeats: int,
+    show_profile: bool,
+    extra: tuple[str, ...] = (),
+    arms: tuple[str, ...] = ARMS,
+) -> dict[str, Any]:
+    controllers = [cls.name for cls in SHIPPED] + [spec_of(load(s).name) for s in extra]
+    laws = [load(c).name for c in controllers]
+    results: dict[str, Any] = {"arms": {}, "growth": {}, "laws": laws}
+    for name in arms:
         results["arms"][name] = measure(URDF_DIR / f"{name}.urdf", controllers, steps, repeats)
     with tempfile.TemporaryDirectory() as tmp:
-        for n in range(2, 8):
+        for n in range(2, 8) if set(arms) == set(ARMS) else ():
             path = Path(tmp) / f"chain{n}.urdf"
             path.write_text(chain_urdf(n))
-            results["growth"][n] = measure(path, ["proposed"], max(steps // 2, 200), repeats)
+            results["growth"][n] = measure(path, [DEFAULT], max(steps // 2, 200), repeats)
         if show_profile:
-            results["profile"] = profile(URDF_DIR / "planar_2dof.urdf", "proposed", steps)
+            results["profile"] = profile(URDF_DIR / "planar_2dof.urdf", DEFAULT, steps)
     return results
 
 
 def report(results: dict[str, Any]) -> str:
     lines = ["step cost, microseconds per step (best of repeats; ratio = step / bare loop)", ""]
+    laws = results["laws"]
+    shipped = {cls.name for cls in SHIPPED}
     for arm, row in results["arms"].items():
         bare = row["bare"]
         n = RobotModel.from_urdf(URDF_DIR / f"{arm}.urdf").n
         lines.append(f"{arm} ({n} joints): bare pinocchio loop {bare:8.1f} us")
-        for name in REGISTRY:
-            lines.append(f"  {name:10s} {row[name]:8.1f} us   ratio {row[name] / bare:6.2f}")
-    r = results["arms"]["planar_2dof"]
-    ratio = r["proposed"] / r["bare"]
+        for name in laws:
+            style = ", numpy style" if name in row.get("numpy_style", []) else ""
+            mine = "" if name in shipped else f" (user law{style})"
+            lines.append(f"  {name:10s} {row[name]:8.1f} us   ratio {row[name] / bare:6.2f}{mine}")
+    r = results["arms"].get("planar_2dof")
+    ratio = r[DEFAULT] / r["bare"] if r is not None else float("nan")
     verdict = "met" if ratio <= TARGET_RATIO else "NOT met"
     worst = max(
         ((row[name] / row["bare"], f"{name} on {arm}") for arm, row in results["arms"].items()
-         for name in REGISTRY),
+         for name in laws if name in shipped),
     )  # fmt: skip
-    every = "met" if worst[0] <= TARGET_RATIO else "NOT met"
-    stretch = "met" if ratio <= STRETCH_RATIO else "not met"
+    every = "met" if worst[0] <= EVERY_RATIO else "NOT met"
     lines += [
         "",
-        f"target: proposed on 2-DOF <= {TARGET_RATIO:.1f}x bare: {ratio:.2f}x ({verdict}; "
-        f"stretch {STRETCH_RATIO:.1f}x {stretch})",
-        f"target: every law on every arm <= {TARGET_RATIO:.1f}x bare: worst {worst[0]:.2f}x, "
-        f"{worst[1]} ({every})",
+        f"target: {DEFAULT} on 2-DOF <= {TARGET_RATIO:.1f}x bare: {ratio:.2f}x ({verdict})",
+        f"target: every shipped law on every arm <= {EVERY_RATIO:.1f}x bare: worst "
+        f"{worst[0]:.2f}x, {worst[1]} ({every})",
     ]
     for arm in ("so101", "ur5e"):
         if arm in results["arms"]:
             r6 = results["arms"][arm]
             lines.append(
-                f"  6-DOF {arm}: proposed {r6['proposed'] / r6['bare']:.2f}x bare "
-                f"({r6['proposed']:.1f} us per step, both arms)"
+                f"  6-DOF {arm}: {DEFAULT} {r6[DEFAULT] / r6['bare']:.2f}x bare "
+                f"({r6[DEFAULT]:.1f} us per step, both arms)"
             )
     lines.append("")
     g = results["growth"]
-    lines.append("growth, serial chains of n revolute joints (proposed controller):")
+    if not g:
+        return "\n".join(lines)
+    lines.append(f"growth, serial chains of n revolute joints ({DEFAULT}):")
     lines.append(f"  {'n':>2s} {'bare us':>9s} {'step us':>9s} {'step/bare':>10s}")
     for n, row in g.items():
-        ratio_n = row["proposed"] / row["bare"]
-        lines.append(f"  {n:>2d} {row['bare']:9.1f} {row['proposed']:9.1f} {ratio_n:10.2f}")
-    step_growth = g[7]["proposed"] / g[2]["proposed"]
+        ratio_n = row[DEFAULT] / row["bare"]
+        lines.append(f"  {n:>2d} {row['bare']:9.1f} {row[DEFAULT]:9.1f} {ratio_n:10.2f}")
+    step_growth = g[7][DEFAULT] / g[2][DEFAULT]
     bare_growth = g[7]["bare"] / g[2]["bare"]
     verdict = "met" if step_growth <= bare_growth else "NOT met"
     lines.append(
@@ -197,7 +215,7 @@ def report(results: dict[str, Any]) -> str:
     if "profile" in results:
         lines += [
             "",
-            "where the time goes (cProfile, proposed, 2-DOF, by own time):",
+            f"where the time goes (cProfile, {DEFAULT}, 2-DOF, by own time):",
             results["profile"],
         ]
     return "\n".join(lines)
@@ -220,7 +238,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from teleop_live.live.benchencode import main as encode_main
 
         return encode_main(args)
-    results = run_core(args.steps, args.repeats, not args.json)
+    extra = tuple(c for c in (args.controllers or "").split(",") if c.strip())
+    arms = tuple(a for a in args.arms.split(",") if a.strip()) if args.arms else ARMS
+    unknown = sorted(set(arms) - set(ARMS))
+    if unknown:
+        print(f"bench: unknown arm {unknown[0]} (known: {', '.join(ARMS)})", file=sys.stderr)
+        return 2
+    results = run_core(args.steps, args.repeats, not args.json, extra, arms)
     if args.json:
         print(json.dumps(results, indent=2, default=str))
     else:
@@ -253,5 +277,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--ros2-rate", type=float, default=100.0, help="the --ros2 rate, Hz (live; default 100)"
     )
+    p.add_argument(
+        "--controllers", default="", metavar="SPECS",
+        help="core: comma-separated laws to measure beside the shipped ones "
+        "(path/to/law.py:ClassName, module:ClassName or a plugin's name)",
+    )  # fmt: skip
+    p.add_argument(
+        "--arms", default="", metavar="NAMES",
+        help=f"core: comma-separated arms (default all: {','.join(ARMS)}; the growth table "
+        "needs all)",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_bench)

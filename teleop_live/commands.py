@@ -160,7 +160,10 @@ class Delay(Command):
 class Controller(Command):
     """Switch the law (its adaptive state starts fresh), optionally with gain changes."""
 
-    name: str = param(doc="`proposed`, `nftsm`, `p_d`, `pd_d` (also `p+d`, `pd+d`)")
+    name: str = param(
+        doc="a law the server knows: the info message's `controllers` (the shipped ones, "
+        "installed plugins, and files the operator loaded)"
+    )
     gains: dict[str, Any] = param(default_factory=dict, doc="{field: value} of that controller")
     recovery: str | None = param(
         None, choices=("none", "reseed"), doc="at the barrier: `reseed` (safe law) or `none`"

@@ -5,42 +5,38 @@ paper's exponential form is
 
     k(t) = (k0 - k_inf) exp(-l t) + k_inf                                   (8)
 
-with analytic k' and k''. Arrays broadcast: parameters of shape (..., n) give envelopes of
-shape (..., n), e.g. (2, n) for master and slave at once.
+with analytic k' and k''; the active bound of (9) is k_b where e > 0, else k_a, and
+
+    xi = e / k,   xi' = e'/k - k' e / k^2                                   (10)-(11)
+
+|xi_j| < 1 holds exactly when the constraint on joint j holds. The paper's ``e/xi`` in
+(17)-(18) is this same k, used directly because e/xi is 0/0 at e = 0. Compiled scalar
+functions (numba), callable from Python; tests/oracle/envelope.py is the numpy reference.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from teleop_live.numerics import exp, rowdot
+from numba import njit
+
+from teleop_live.jit import JIT
 
 
-def exp_envelope(
-    t: float | np.ndarray, k0: np.ndarray, k_inf: np.ndarray, l: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """k, k', k'' of (8) at time ``t`` (seconds, or an array); all broadcast elementwise."""
-    decay: np.ndarray = (k0 - k_inf) * exp(-l * t)
+@njit(**JIT)
+def bound(t: float, k0: float, k_inf: float, l: float) -> tuple[float, float, float]:
+    """k, k', k'' of (8) at ``t`` s after the envelope's start."""
+    decay = (k0 - k_inf) * math.exp(-l * t)
     return decay + k_inf, -l * decay, l * l * decay
 
 
-def active_bound(e: np.ndarray, k_a: np.ndarray, k_b: np.ndarray) -> np.ndarray:
-    """The active bound of (9): k_b where e > 0 (p_j = 1), k_a elsewhere."""
-    return np.where(e > 0.0, k_b, k_a)
+@njit(**JIT)
+def active(e: float) -> int:
+    """Which bound of (9) is active: 1 (k_b) where e > 0, else 0 (k_a)."""
+    return 1 if e > 0.0 else 0
 
 
-def transformed_error(
-    e: np.ndarray, de: np.ndarray, k: np.ndarray, dk: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """xi = e / k and xi' = e'/k - k' e / k^2 of (10)-(11), with k the active bound.
-
-    |xi_j| < 1 holds exactly when the constraint on joint j holds. The paper's ``e/xi`` in
-    (17)-(18) is this same k, used directly because e/xi is 0/0 at e = 0.
-    """
-    xi = e / k
-    return xi, de / k - dk * e / (k * k)
-
-
-def barrier_margin(xi: np.ndarray) -> np.ndarray:
-    """D = 1 - xi^T xi over the last axis: the BLF keeps it in (0, 1]."""
-    return 1.0 - rowdot(xi, xi)
+@njit(**JIT)
+def transformed(e: float, de: float, k: float, dk: float) -> tuple[float, float]:
+    """xi and xi' of (10)-(11) with k the active bound."""
+    return e / k, de / k - dk * e / (k * k)

@@ -4,10 +4,13 @@
   bounded as (1) assumes; it enters the plant, never the controller.
 - :class:`HumanForce`: F_h on the master, in joint space: a scripted term from the scenario
   (constant, piecewise-linear profile, sine, or a virtual operator pulling q_m to q_d(t)).
-- :func:`wall_force`: a spring-damper wall at the slave end effector.
+- the wall: a spring-damper at the slave end effector ([environment]).
 - :class:`JointStops`: the URDF position limits as hard stops, a stiff one-sided
   spring-damper per joint whose stiffness follows the joint's inertia (see there).
 - :func:`effort_limits`: the URDF effort limits, the default torque saturation.
+
+The parameters are set up here; the forces themselves are computed in the compiled step
+(:mod:`teleop_live.kernel.step`), and tests/oracle/plant.py evaluates them in numpy.
 - :func:`handle_stiffness`: the drag handle's spring, from the arm's Cartesian inertia.
 """
 
@@ -19,8 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from teleop_live.numerics import interp, rowdot, sin, tanh
-from teleop_live.scenario import EnvironmentSection, HumanSection, PlantSection
+from teleop_live.scenario import HumanSection, PlantSection
 
 if TYPE_CHECKING:
     from teleop_live.robot import RobotModel
@@ -59,15 +61,6 @@ class Disturbance:
         self.phase = np.random.default_rng(seed + 1).uniform(0, 2 * math.pi, (2, n))
         self.active = bool(self.viscous.any() or self.coulomb.any() or self.amplitude.any())
 
-    def __call__(self, t: float, dq: np.ndarray) -> np.ndarray:
-        if not self.active:
-            return np.zeros_like(dq)
-        return (
-            self.viscous * dq
-            + self.coulomb * tanh(dq / 0.01)
-            + self.amplitude * sin(self.omega * t + self.phase)
-        )
-
 
 class HumanForce:
     """The scenario's scripted F_h (joint torques on the master), (n,)."""
@@ -81,37 +74,6 @@ class HumanForce:
         if spec.kind == "profile":
             self.times = np.asarray(spec.times, dtype=float)
             self.forces = np.stack([per_joint(f, n, "human.forces") for f in spec.forces])
-
-    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """operator: q_d(t) and q_d'(t) on every joint."""
-        s = self.spec
-        qd = s.offset + s.amplitude * math.sin(s.omega * t)
-        dqd = s.amplitude * s.omega * math.cos(s.omega * t)
-        return np.full(self.n, qd), np.full(self.n, dqd)
-
-    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        kind = self.kind
-        if kind == "none":
-            return np.zeros(self.n)
-        if kind == "constant":
-            return self.force.copy()
-        if kind == "sine":
-            return self.force * math.sin(2.0 * math.pi * self.spec.frequency * t)
-        if kind == "profile":
-            return np.array([interp(t, self.times, self.forces[:, j]) for j in range(self.n)])
-        qd, dqd = self.reference(t)
-        return self.spec.kp * (qd - q) + self.spec.kd * (dqd - dq)
-
-
-def wall_force(env: EnvironmentSection, p: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Cartesian force of the wall on the end effector at p with velocity v, (3,), N."""
-    normal = np.asarray(env.normal, dtype=float)
-    normal /= np.linalg.norm(normal)
-    depth = -float(rowdot(p - np.asarray(env.point), normal))
-    if depth <= 0.0:
-        return np.zeros(3)
-    push = env.stiffness * depth - env.damping * float(rowdot(v, normal))
-    return max(push, 0.0) * normal
 
 
 @dataclass(frozen=True)
@@ -159,29 +121,6 @@ class JointStops:
         k = np.where(limited, m * omega * omega, 0.0)
         c = np.where(limited, 2.0 * STOP_ZETA * m * omega, 0.0)
         return cls(lower, upper, k, c)
-
-    def __call__(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray | float:
-        """The stops' torques at (q, q'), (2, n) N m; the scalar 0.0 while every joint is
-        inside its limits (the common case, kept cheap)."""
-        if (q > self.upper).any() or (q < self.lower).any():
-            return stop_torque(q, dq, self.lower, self.upper, self.stiffness, self.damping)
-        return 0.0
-
-
-def stop_torque(
-    q: np.ndarray,
-    dq: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    stiffness: np.ndarray,
-    damping: np.ndarray,
-) -> np.ndarray:
-    """One-sided spring-damper at each limit: pushes back, never pulls (all arrays alike)."""
-    over = q - upper
-    under = lower - q
-    push_down = np.minimum(-stiffness * over - damping * dq, 0.0)
-    push_up = np.maximum(stiffness * under - damping * dq, 0.0)
-    return np.where(over > 0.0, push_down, 0.0) + np.where(under > 0.0, push_up, 0.0)
 
 
 def effort_limits(arms: list[RobotModel]) -> np.ndarray | None:

@@ -5,16 +5,21 @@
     W_hat'   = Gamma (phi(X) w^T - delta2 W_hat)                            (20)
     psi_hat' = Pi (|w|^2 / (2 delta1) - delta3 psi_hat)                     (20)
 
-Arrays carry the side axis first: X is (2, 3n), W_hat is (2, N, n). The paper does not give
-its centres (Table I is lost): here they are N points on the diagonal of the box
-[-scale, scale] of each input (q in rad, q' in rad/s, q'' in rad/s^2), a common choice.
+One side at a time: X is (3n,), W_hat is (N, n). The paper does not give its centres
+(Table I is lost): here they are N points on the diagonal of the box [-scale, scale] of each
+input (q in rad, q' in rad/s, q'' in rad/s^2), a common choice. :func:`rbf_centres` runs in
+Python when a law is built; the rest is compiled (numba) and runs in the step.
+tests/oracle/rbf.py is the numpy reference.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from teleop_live.numerics import exp, rowdot
+import numpy as np
+from numba import njit
+
+from teleop_live.jit import JIT
 
 
 def rbf_centres(n: int, neurons: int, q_range: float, dq_range: float, ddq_range: float):
@@ -24,28 +29,34 @@ def rbf_centres(n: int, neurons: int, q_range: float, dq_range: float, ddq_range
     return grid[:, None] * scale[None, :]
 
 
-def rbf_features(X: np.ndarray, centres: np.ndarray, inv_two_b2: np.ndarray) -> np.ndarray:
-    """phi(X) of (4): X (..., 3n), centres (N, 3n), 1/(2 b^2) per input (3n,) -> (..., N)."""
-    d = X[..., None, :] - centres
-    acc = np.zeros(d.shape[:-1])
-    for j in range(d.shape[-1]):
-        acc = acc + d[..., j] * d[..., j] * inv_two_b2[j]
-    return exp(-acc)
+@njit(**JIT)
+def features(X, centres, inv_two_b2, phi):
+    """phi(X) of (4) into ``phi`` (N,): X (3n,), centres (N, 3n), 1/(2 b^2) per input."""
+    for i in range(phi.size):
+        acc = 0.0
+        for j in range(X.size):
+            d = X[j] - centres[i, j]
+            acc += d * d * inv_two_b2[j]
+        phi[i] = math.exp(-acc)
 
 
-def adapt(
-    W: np.ndarray,
-    psi: np.ndarray,
-    phi: np.ndarray,
-    w: np.ndarray,
-    dt: float,
-    gamma: float | np.ndarray,
-    pi: float,
-    delta1: float | np.ndarray,
-    delta2: float,
-    delta3: float,
-) -> None:
-    """One explicit-Euler step of (20), in place. W (2, N, n), psi (2,), phi (2, N), w (2, n);
-    gamma broadcasts against W (e.g. (2, 1, 1)), delta1 against psi."""
-    W += dt * gamma * (phi[:, :, None] * w[:, None, :] - delta2 * W)
-    psi += dt * pi * (rowdot(w, w) / (2.0 * delta1) - delta3 * psi)
+@njit(**JIT)
+def output(W, phi, i):
+    """(W_hat^T phi)_i of (3), neuron by neuron."""
+    acc = 0.0
+    for m in range(phi.size):
+        acc += W[m, i] * phi[m]
+    return acc
+
+
+@njit(**JIT)
+def adapt(W, psi, phi, w, dt, gamma, pi, delta1, delta2, delta3):
+    """One explicit-Euler step of (20) for one side: W (N, n) in place; returns the new psi."""
+    a = dt * gamma
+    for m in range(phi.size):
+        for j in range(w.size):
+            W[m, j] += a * (phi[m] * w[j] - delta2 * W[m, j])
+    ww = 0.0
+    for j in range(w.size):
+        ww += w[j] * w[j]
+    return psi + dt * pi * (ww / (2.0 * delta1) - delta3 * psi)

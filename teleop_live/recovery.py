@@ -29,9 +29,9 @@ direction, and it gives no constraint at all while it is in charge.
 
 from __future__ import annotations
 
-import numpy as np
+from numba import njit
 
-from teleop_live.numerics import rowdot
+from teleop_live.jit import JIT
 
 METHODS = ("none", "reseed")
 """``[controller] recovery``: none (the paper's law as written) or reseed (the safe law + (R1))."""
@@ -45,25 +45,16 @@ DELAY_WINDOW = 0.25
 attributed to the delay change, s."""
 
 
-def reseed_bounds(
-    e: np.ndarray, k_a: np.ndarray, k_b: np.ndarray, margin: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """(R1): the re-seeded bounds of one side, (n,) each, from its error and bounds now."""
-    need = np.sqrt(e.size) * np.abs(e) / margin
-    return np.maximum(k_a, need), np.maximum(k_b, need)
+@njit(**JIT)
+def reseed(k: float, e: float, root_n: float, margin: float) -> float:
+    """(R1) for one bound of one joint: max(k(t), sqrt(n) |e| / margin)."""
+    return max(k, root_n * abs(e) / margin)
 
 
+@njit(**JIT)
 def hand_back(margin: float) -> float:
-    """The ||xi|| on the configured envelope below which a recovery ends, (1 + margin) / 2."""
+    """The ||xi|| on the configured envelope below which a recovery ends (R2), (1 + margin) / 2."""
     return 0.5 * (1.0 + margin)
-
-
-def fits(e: np.ndarray, k_a: np.ndarray, k_b: np.ndarray, margin: float) -> bool:
-    """(R2): whether ||e / k|| <= hand_back(margin) with the active bound of (9) of one side."""
-    k = np.where(e > 0.0, k_b, k_a)
-    xi = e / k
-    limit = hand_back(margin)
-    return bool(rowdot(xi, xi) <= limit * limit)
 
 
 def cause(delay_jumped: bool, clipped: bool) -> str:

@@ -46,6 +46,7 @@ def simulate(
     progress: bool = False,
     label: str = "",
     ros2: bool = False,
+    sim: Simulation | None = None,
 ) -> tuple[Simulation, Recorder, str | None]:
     """Run ``scenario`` for its duration. Returns (sim, recorder, error or None).
 
@@ -53,9 +54,10 @@ def simulate(
     the end, also when the run is interrupted (KeyboardInterrupt is re-raised after saving).
     An ``.mcap`` is streamed instead (:class:`~teleop_live.mcap_recording.McapRecorder`): a
     chunk a second, closed with its index at the end. With ``ros2`` the ``.mcap`` is a
-    rosbag2 recording of the ROS 2 topics (:mod:`teleop_live.ros2.bag`).
+    rosbag2 recording of the ROS 2 topics (:mod:`teleop_live.ros2.bag`). ``sim`` runs in
+    place of a new Simulation of ``scenario`` (e.g. one already prepared).
     """
-    sim = Simulation(scenario)
+    sim = Simulation(scenario) if sim is None else sim
     steps = int(math.floor(scenario.sim.duration / scenario.sim.dt + 1e-9))
     every = scenario.sim.record_every
     rec = Recorder(sim.n, sim.meta(), capacity=steps // every + 1)

@@ -20,6 +20,13 @@ from teleop_live.config import build, check, finite, in_range, non_negative, pos
 from teleop_live.errors import ConfigError
 from teleop_live.resources import presets_dir, urdf_dir
 
+
+def _default_law() -> str:
+    from teleop_live.controllers import DEFAULT
+
+    return DEFAULT
+
+
 PRESETS_DIR = presets_dir()
 """The shipped presets (web_config/scenarios/, inside the installed package)."""
 URDF_DIR = urdf_dir()
@@ -219,8 +226,10 @@ class EnvelopeSection:
 class ControllerSection:
     """[controller]: which law closes the loop."""
 
-    name: str = "proposed"
-    """proposed (16), nftsm (38), p_d (P+d) or pd_d (PD+d)."""
+    name: str = dataclasses.field(default_factory=_default_law)
+    """The law: a registry name (:mod:`teleop_live.controllers`; the default is the paper's
+    law), an installed plugin's name, ``path/to/law.py:ClassName`` (relative to the working
+    folder or to the scenario file) or ``module:ClassName``."""
     torque_limit: float = 0.0
     """Saturate every joint torque at +-torque_limit, N m (0: no limit)."""
     recovery: str = "reseed"
@@ -235,7 +244,8 @@ class ControllerSection:
         from teleop_live.controllers import resolve_name
         from teleop_live.recovery import METHODS
 
-        resolve_name(self.name)
+        if ":" not in self.name:  # a file or module is loaded with the scenario's folder known
+            resolve_name(self.name)
         non_negative("torque_limit", self.torque_limit)
         check(
             self.recovery in METHODS,
@@ -351,22 +361,28 @@ class Scenario:
         return resolve_urdf(name, Path(self.path).parent if self.path else None)
 
     def gains_for(self, name: str) -> Any:
-        """The gains of controller ``name`` (the file's, or defaults); nftsm falls back to
-        the proposed law's gains, as the paper compares them with equal gains."""
-        from teleop_live.controllers import REGISTRY, resolve_name
+        """The gains of controller ``name`` (the file's, or defaults); a law whose
+        ``gains_from`` names another falls back to that one's (the paper compares (38) with
+        (16) at equal gains)."""
+        from teleop_live.controllers import load
 
-        key = resolve_name(name)
-        if key in self.gains:
-            return self.gains[key]
-        if key == "nftsm" and "proposed" in self.gains:
-            return self.gains["proposed"]
-        return REGISTRY[key].Gains()
+        cls = load(name, self._folder)
+        if cls.name in self.gains:
+            return self.gains[cls.name]
+        if cls.gains_from is not None and cls.gains_from in self.gains:
+            return self.gains[cls.gains_from]
+        return cls.Gains()
+
+    @property
+    def _folder(self) -> Path | None:
+        return Path(self.path).parent if self.path else None
 
     def with_controller(self, name: str) -> Scenario:
-        from teleop_live.controllers import resolve_name
+        from teleop_live.controllers import resolve_name, spec_of
 
+        key = resolve_name(name, self._folder)
         return dataclasses.replace(
-            self, controller=dataclasses.replace(self.controller, name=resolve_name(name))
+            self, controller=dataclasses.replace(self.controller, name=spec_of(key))
         )
 
     def with_duration(self, duration: float) -> Scenario:
@@ -399,7 +415,7 @@ def _delay(value: Any, where: str) -> DelaySpec:
 
 def scenario_from_dict(data: dict[str, Any], path: str = "") -> Scenario:
     """Validate a parsed TOML document into a :class:`Scenario`."""
-    from teleop_live.controllers import REGISTRY, make_gains, resolve_name
+    from teleop_live.controllers import REGISTRY, load, make_gains, resolve_name
 
     unknown = sorted(set(data) - set(SECTIONS) - {"gains"})
     if unknown:
@@ -417,6 +433,9 @@ def scenario_from_dict(data: dict[str, Any], path: str = "") -> Scenario:
                 if key in table:
                     table[key] = _delay(table[key], f"channel.{key}")
         parts["sim" if name == "scenario" else name] = build(cls, table, name)
+    base = Path(path).parent if path else None
+    if ":" in parts["controller"].name:
+        load(parts["controller"].name, base)  # a user's law: its gains table may follow
     gains_table = data.get("gains", {})
     if not isinstance(gains_table, dict):
         raise ConfigError("[gains] must be a table of [gains.<controller>] tables")

@@ -22,11 +22,11 @@ scenario and seed. The loop never divides by D <= 0 (see the controllers), count
 outside the envelope, and stops with :class:`SimulationDiverged` before a non-finite value
 could be recorded.
 
-Two backends run the same loop on the same state (:mod:`teleop_live.state`): ``"numpy"``,
-the readable reference that calls the equations of :mod:`teleop_live.surface`,
-:mod:`teleop_live.envelope`, :mod:`teleop_live.controllers` etc. one by one, and
-``"compiled"`` (the default), where one numba kernel does steps 1-5 and 7-8 around the
-pinocchio calls (:mod:`teleop_live.kernel`). Tests hold the two equal.
+Steps 1-5 and 7-8 run compiled (:mod:`teleop_live.kernel`), around pinocchio's calls for
+steps 3 and 6. A law in the compiled style runs inside that step (one compiled step per
+law, :mod:`teleop_live.kernel.compose`); a numpy-style law runs in Python between its two
+halves (:mod:`teleop_live.controllers.base`). tests/oracle/ holds an independent numpy
+reference of the whole loop the tests hold the step equal to.
 
 **One side** (``side="master"`` or ``"slave"``): the half of the loop one node of a split
 deployment runs (teleop_live/live/node.py). The other arm is neither integrated nor
@@ -44,19 +44,34 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from teleop_live import __version__
 from teleop_live.channel import Channel, DelaySpec, capacity
 from teleop_live.config import to_dict
-from teleop_live.controllers import REGISTRY, ControlInput, Controller, make_gains, resolve_name
-from teleop_live.envelope import exp_envelope, transformed_error
+from teleop_live.controllers import (
+    REGISTRY,
+    SAFE_LAW_GAINS,
+    ControlInput,
+    Controller,
+    load,
+    make_gains,
+    spec_of,
+)  # fmt: skip
 from teleop_live.errors import ConfigError, TeleopError
-from teleop_live.kernel.layout import INT_BLOCKS, NN_MAX, float_blocks, offsets, pack
-from teleop_live.numerics import matvec, rowdot, tmatvec
+from teleop_live.kernel.layout import (
+    DELAY_KINDS,
+    HUMAN_KINDS,
+    INT_BLOCKS,
+    SCALARS,
+    float_blocks,
+    offsets,
+    param_blocks,
+)  # fmt: skip
 from teleop_live.plant import (
     Disturbance,
     HumanForce,
@@ -64,24 +79,35 @@ from teleop_live.plant import (
     effort_limits,
     handle_stiffness,
     per_joint,
-    wall_force,
 )
-from teleop_live.recovery import CAUSES, DELAY_WINDOW, cause, fits, reseed_bounds
+from teleop_live.recovery import CAUSES, DELAY_WINDOW, METHODS
 from teleop_live.robot import ModelPerturbation, RobotModel
 from teleop_live.samples import BLOCKS, RECORDED, SIDES, row_width, sample_layout
 
 __all__ = [
-    "BACKENDS", "BLOCKS", "RECORDED", "SIDES", "Simulation", "SimulationDiverged",
+    "BLOCKS", "RECORDED", "SIDES", "Simulation", "SimulationDiverged",
     "row_width", "sample_layout",
 ]  # fmt: skip
 from teleop_live.scenario import Scenario
 from teleop_live.state import DRAWS_PER_STEP, Layout
 
-BACKENDS = ("compiled", "numpy")
-DEFAULT_BACKEND = "compiled"
-"""The backend of a Simulation made without one."""
 LEAD = 1.0
 """s: how far ahead of a side's clock the other side's samples may be and still be kept."""
+
+
+class _Kernels(NamedTuple):
+    """The compiled functions a step calls (or their interpreted copies)."""
+
+    control: Any  # the law's composed control step (None: a numpy-style law)
+    begin: Any
+    recover: Any
+    safe: Any
+    end: Any
+    finish: Any
+
+
+_COMPILERS: dict[str, Any] = {}
+"""Law spec -> the process compiling its step (one per law, shared by every Simulation)."""
 
 
 class SimulationDiverged(TeleopError):
@@ -91,21 +117,14 @@ class SimulationDiverged(TeleopError):
 class Simulation:
     """The delayed master-slave loop. Not thread safe: drive it from one thread.
 
-    ``backend`` is "compiled" (default) or "numpy" (the reference); both step the same
-    state arrays, so a run may even switch between them. ``side`` ("master" or "slave")
-    restricts the loop to one arm (a node of a split deployment; see the module docstring).
+    ``side`` ("master" or "slave") restricts the loop to one arm (a node of a split
+    deployment; see the module docstring).
     """
 
-    def __init__(
-        self, scenario: Scenario, backend: str | None = None, side: str | None = None
-    ) -> None:
-        backend = DEFAULT_BACKEND if backend is None else backend
-        if backend not in BACKENDS:
-            raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}, got '{backend}'")
+    def __init__(self, scenario: Scenario, side: str | None = None) -> None:
         if side is not None and side not in SIDES:
             raise ConfigError(f"side must be master or slave, got '{side}'")
         self.scenario = scenario
-        self.backend = backend
         self.side: int | None = None if side is None else SIDES.index(side)
         """The arm this loop runs alone (0 master, 1 slave), or None for both."""
         self._sides = (0, 1) if self.side is None else (self.side,)
@@ -165,6 +184,7 @@ class Simulation:
         pairs = zip(self.nominal, self.q0, strict=True)
         self.inertia = np.array([np.linalg.eigvalsh(m.mass_matrix(q))[0] for m, q in pairs])
         self.gains = {name: sc.gains_for(name) for name in REGISTRY}
+        """Gains by law name: the scenario's, else the law's defaults."""
         self.recovery = sc.controller.recovery
         self.recovery_margin = sc.controller.recovery_margin
         self.torque_limit = sc.controller.torque_limit
@@ -192,7 +212,10 @@ class Simulation:
         self._script_on[0] = 1
         self._params: np.ndarray | None = None
         self._offsets: np.ndarray | None = None
-        self._stepper: Callable[[], np.ndarray] = self._step_numpy
+        self._control: Any = None  # the compiled control step of the current law
+        self._compiler: Any = None  # the process compiling it, while the steps run interpreted
+        self._compile_here = False
+        self._stepper: Callable[[], np.ndarray] = self._step_first
         self.controller: Controller = self._make_controller(sc.controller.name)
         self.reset()
 
@@ -224,21 +247,29 @@ class Simulation:
         self.k0, self.k_inf, self.l = (np.asarray(params[key]) for key in ("k0", "k_inf", "l"))
         self._changed()
 
+    def _law_gains(self, key: str) -> Any:
+        if key not in self.gains:
+            self.gains[key] = self.scenario.gains_for(key)
+        return self.gains[key]
+
     def _make_controller(self, name: str) -> Controller:
-        key = resolve_name(name)
+        cls = load(name, self._scenario_dir)
         safe = self.recovery != "none"
-        gains = self.gains[key]
-        neurons = getattr(gains, "neurons", 0)
-        if neurons > NN_MAX:
-            raise ConfigError(f"gains.{key}.neurons must be <= {NN_MAX}, got {neurons}")
-        ctl = REGISTRY[key](gains, self.n, self.dt, safe=safe, inertia=self.inertia)
-        ctl.bind_state(self._f, self._i)
+        ctl = cls(self._law_gains(cls.name), self.n, self.dt, safe=safe, inertia=self.inertia)
+        ctl.bind_state(self._i["law_counts"])
         self._changed()
         return ctl
 
+    @property
+    def _scenario_dir(self) -> Any:
+        from pathlib import Path
+
+        return Path(self.scenario.path).parent if self.scenario.path else None
+
     def _changed(self) -> None:
-        """The configuration changed: the compiled step repacks it before the next step."""
+        """The configuration changed: the step repacks it before the next step."""
         self._params = None
+        self._stepper = self._step_first
 
     @property
     def recovering_enabled(self) -> bool:
@@ -343,114 +374,12 @@ class Simulation:
     # --- the loop -------------------------------------------------------------------------
     def step(self) -> np.ndarray:
         """Advance one step; returns the flat sample row of the step just taken."""
-        if self.backend == "compiled":
-            return self._step_compiled()
-        return self._step_numpy()
+        return self._stepper()
 
-    def _step_numpy(self) -> np.ndarray:
-        """The reference: each equation from its own module, in numpy."""
-        n, dt, k = self.n, self.dt, self.k
-        t = k * dt
-        own = self.side  # one side of a split deployment, or None (both arms)
-        safe = own is not None and bool(self._link_safe[0])
-        q, dq = self.q, self.dq
-        other, ages = self.channel.deliver(k, t)  # (7)
-        q_d, dq_d, ddq_d = other[:, :n], other[:, n : 2 * n], other[:, 2 * n :]
-        e = q - q_d
-        de = dq - dq_d
-        kk, dk, ddk = self._envelope_in_force(t)  # (8)
-        inp = self._control_input(t, e, de, q_d, dq_d, ddq_d, kk, dk, ddk)
-        needs = self.controller.needs
-        nom = self.nominal
-        if "M" in needs:
-            inp.M = np.stack((nom[0].mass_matrix(q[0]), nom[1].mass_matrix(q[1])))
-        if "h" in needs:
-            inp.h = np.stack(
-                (nom[0].nonlinear_effects(q[0], dq[0]), nom[1].nonlinear_effects(q[1], dq[1]))
-            )
-        if "G" in needs or safe:
-            inp.G = np.stack((nom[0].gravity(q[0]), nom[1].gravity(q[1])))
-        self._started[:] = -1
-        if self.recovering_enabled and not safe:
-            self._track_delivery(t, ages)
-            if self._recover(inp, t, e, kk):
-                kk, dk, ddk = self._envelope_in_force(t)
-                inp = self._control_input(t, e, de, q_d, dq_d, ddq_d, kk, dk, ddk, inp)
-        xi = inp.xi
-        if safe:
-            assert inp.G is not None
-            tau = inp.G - self.safe_damping * dq  # the safe law: the link is down
-        elif own is not None:
-            tau = self._own_law(inp)
-        else:
-            tau = self.controller.torque(inp)
-        if own is not None:
-            tau[1 - own] = 0.0  # the other arm is not controlled here
-        if self.torque_limit > 0.0:
-            self._clipped[:] = (np.abs(tau) > self.torque_limit).any(axis=1)
-            tau = np.clip(tau, -self.torque_limit, self.torque_limit)
-        elif self.effort_limit is not None:
-            self._clipped[:] = (np.abs(tau) > self.effort_limit).any(axis=1)
-            tau = np.clip(tau, -self.effort_limit, self.effort_limit)
-        F = np.zeros((2, n))
-        if own != 1:
-            F[0] = self._human_force(t)
-        if own != 0:
-            F[1] = self._environment_force()
-        B = self.disturbance(t, dq) - self.stops(q, dq)  # the stops enter the plant as -B
-        act = self.actual
-        if own is None:
-            ddq = np.stack((
-                act[0].forward_dynamics(q[0], dq[0], tau[0] + F[0] - B[0]),
-                act[1].forward_dynamics(q[1], dq[1], tau[1] - F[1] - B[1]),
-            ))  # fmt: skip
-        else:
-            ddq = np.zeros((2, n))
-            u = tau[own] + F[own] - B[own] if own == 0 else tau[own] - F[own] - B[own]
-            ddq[own] = act[own].forward_dynamics(q[own], dq[own], u)
-        if not np.isfinite(ddq).all() or np.abs(ddq).max() > 1e8:
-            raise self._diverged(t)
-        outside = (np.abs(xi) >= 1.0).any(axis=1)
-        if own is not None:
-            outside = outside & (np.arange(2) == own)  # the other side is not counted here
-        self.violation_samples += outside
-        self.in_violation[:] = outside
-        np.concatenate(
-            ((t,), ages, q.ravel(), dq.ravel(), ddq.ravel(), e.ravel(), de.ravel(),
-             kk[0].ravel(), kk[1].ravel(), xi.ravel(), tau.ravel(), F.ravel(), q_d.ravel(),
-             self.recovering),
-            out=self.row,
-        )  # fmt: skip
-        if own is None:
-            self.ddq_sent += self.accel_alpha * (ddq - self.ddq_sent)
-            self.channel.push(k, q, dq, self.ddq_sent)
-            self.ddq[:] = ddq
-            dq += dt * ddq  # semi-implicit Euler (in place: q and dq are the state)
-            q += dt * dq
-        else:
-            self.row[self._remote_cols] = 0.0
-            self.ddq_sent[own] += self.accel_alpha * (ddq[own] - self.ddq_sent[own])
-            self.channel.push(k, q, dq, self.ddq_sent)  # the own arm's half only
-            self.ddq[own] = ddq[own]
-            dq[own] += dt * ddq[own]
-            q[own] += dt * dq[own]
-        self._k[0] = k + 1
-        return self.row
-
-    def _own_law(self, inp: ControlInput) -> np.ndarray:
-        """The law on the own side only: it is vectorised over both, so it runs on both and
-        the other side's law state (network, counters) is put back as it was."""
-        other = 1 - (self.side or 0)
-        ctl = self.controller
-        arrays = [ctl.barrier_clamps, ctl.robust_capped]
-        nn = getattr(ctl, "nn", None)
-        if nn is not None:
-            arrays += [nn.W, nn.psi]
-        held = [a[other].copy() for a in arrays]
-        tau = ctl.torque(inp)
-        for a, value in zip(arrays, held, strict=True):
-            a[other] = value
-        return tau
+    def _step_first(self) -> np.ndarray:
+        """The first step after a change of configuration: pack it, bind the step, take it."""
+        self._stepper = self._make_stepper()
+        return self._stepper()
 
     def _diverged(self, t: float) -> SimulationDiverged:
         return SimulationDiverged(
@@ -458,39 +387,235 @@ class Simulation:
             f"rad/s^2) under {self.controller.name}; lower the gains or set a torque limit"
         )
 
-    def prepare(self) -> None:
-        """Compile the kernel (or load it from numba's on-disk cache) and bind the compiled
-        step now, so a live loop's first steps never stall; the state is not touched."""
-        if self.backend != "compiled":
-            return
+    def prepare(self, wait: bool = True) -> None:
+        """Bind the compiled step of the current law now, so a live loop's first steps never
+        stall; the state is not touched. It is loaded from numba's on-disk cache; if it is not
+        there, ``wait`` compiles it here (about 40 s of CPU, once per law and install), else
+        the compile runs in another process and the steps run interpreted until it is done
+        (:mod:`teleop_live.kernel.warm`; :attr:`compiling` says so)."""
+        self._stepper = self._make_stepper(wait)
+
+    @property
+    def compiling(self) -> bool:
+        """Whether the step is being compiled in another process (the steps meanwhile run
+        interpreted: the same numbers, several times slower)."""
+        return self._compiler is not None
+
+    def _kernels(self, interpreted: bool = False) -> _Kernels:
         from teleop_live.kernel import step as kernel
+        from teleop_live.kernel.interpret import interpreted as python
 
-        self._stepper = self._make_stepper()
-        assert self._params is not None and self._offsets is not None
+        fns = _Kernels(
+            self._control, kernel.begin_step, kernel.recover_step, kernel.safe_torque,
+            kernel.end_step, kernel.finish_step,
+        )  # fmt: skip
+        if interpreted:
+            fns = _Kernels(*(None if f is None else python(f) for f in fns))
+        return fns
+
+    def _sample_calls(self, fns: _Kernels) -> list[tuple[Any, tuple[Any, ...]]]:
+        """Each compiled function this law's step calls, with arguments of the types the
+        step hands it (on scratch copies of the state)."""
         arm = self.nominal[0]
-        M = arm.mass_matrix(self.q0[0])  # the types pinocchio hands the step
+        M = arm.mass_matrix(self.q0[0])
         h = arm.nonlinear_effects(self.q0[0], self.dq0[0])
-        F, I = self.F.copy(), self.I.copy()  # a scratch copy: the real state stays as it is
-        kernel.control_step(F, I, self._params, self._offsets, M, M, h, h)
-        kernel.finish_step(F, I, self._params, self._offsets, h * 0.0, h * 0.0)
+        F, I = self.F.copy(), self.I.copy()
+        P, O = self._params, self._offsets
+        ctl = self.controller
+        calls: list[tuple[Any, tuple[Any, ...]]] = []
+        if fns.control is not None:
+            calls.append((fns.control, (F, I, P, O, M, M, h, h, ctl.z.copy(), ctl.work.copy())))
+        else:
+            calls += [
+                (fns.begin, (F, I, P, O)), (fns.recover, (F, I, P, O)),
+                (fns.safe, (F, P, O, h, h)), (fns.end, (F, I, P, O)),
+            ]  # fmt: skip
+        calls.append((fns.finish, (F, I, P, O, h * 0.0, h * 0.0)))
+        return calls
 
-    def _step_compiled(self) -> np.ndarray:
-        """Steps 1-5 and 7-8 in the kernel, the dynamics in pinocchio between them."""
-        if self._params is None:
-            self._stepper = self._make_stepper()
-        return self._stepper()
+    def _cached(self, fns: _Kernels) -> bool:
+        from teleop_live.kernel.warm import load_cached
 
-    def _make_stepper(self) -> Callable[[], np.ndarray]:
-        """Pack the configuration and bind everything one compiled step touches, so the
-        step itself is six pinocchio calls, two kernel calls and no lookups."""
+        return all(load_cached(fn, args) for fn, args in self._sample_calls(fns))
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the current law runs inside the compiled step (else in Python between
+        its halves: a numpy-style law)."""
+        kern = self.controller.kernel
+        return kern is not None and kern.torque is not None
+
+    def _pack(self) -> tuple[Layout, np.ndarray]:
+        """The configuration as (layout, P) for the step (teleop_live/kernel/layout.py)."""
+        n = self.n
+        ctl = self.controller
+        law = np.ascontiguousarray(ctl.params(), dtype=float)
+        if law.ndim != 2 or law.shape[0] != 2:
+            raise ConfigError(f"{ctl.name}.params() must be (2, m), got shape {law.shape}")
+        human = self.human
+        knots = len(human.spec.times) if human.kind == "profile" else 0
+        layout = Layout(param_blocks(n, law.shape[1], knots))
+        P = np.zeros(layout.size)
+        v = layout.views(P)
+        s: dict[str, float] = {name: 0.0 for name in SCALARS}
+        ch = self.channel
+        env = self.scenario.environment
+        dist = self.disturbance
+        stops = self.stops
+        limited = bool(np.isfinite(stops.lower).any() or np.isfinite(stops.upper).any())
+        s.update(
+            dt=self.dt, n=n, law_m=law.shape[1], recover=float(self.recovering_enabled),
+            margin=self.recovery_margin, env_t0=self.env_t0, torque_limit=self.torque_limit,
+            accel_alpha=self.accel_alpha,
+            dist_active=float(dist.active), dist_omega=dist.omega,
+            human_kind=HUMAN_KINDS.index(human.kind), human_frequency=human.spec.frequency,
+            op_offset=human.spec.offset, op_amplitude=human.spec.amplitude,
+            op_omega=human.spec.omega, op_kp=human.spec.kp, op_kd=human.spec.kd, knots=knots,
+            wall=float(env.wall), wall_stiffness=env.stiffness, wall_damping=env.damping,
+            max_delay=ch.max_delay, capacity=ch.capacity,
+            jitter_m=ch.jitter[0], jitter_s=ch.jitter[1], loss_m=ch.loss[0], loss_s=ch.loss[1],
+            rate_m=ch.max_rate[0], rate_s=ch.max_rate[1],
+            delay_window=DELAY_WINDOW, draws=DRAWS_PER_STEP,
+            effort_active=float(self.effort_limit is not None), stops_active=float(limited),
+            side=-1.0 if self.side is None else float(self.side), window=ch.window,
+            safe_B=self.safe_damping,
+        )  # fmt: skip
+        for d, tag in ((0, "m"), (1, "s")):
+            spec = ch.specs[d]
+            s[f"kind_{tag}"] = DELAY_KINDS.index(spec.kind)
+            for key in ("value", "amplitude", "frequency", "step", "lower", "upper"):
+                s[f"{key}_{tag}"] = getattr(spec, key)
+        v["scalars"][:] = [float(s[name]) for name in SCALARS]
+        v["k0"][:], v["k_inf"][:], v["l"][:] = self.k0, self.k_inf, self.l
+        v["law"][:, : law.shape[1]] = law
+        v["viscous"][:], v["coulomb"][:] = dist.viscous, dist.coulomb
+        v["dist_amplitude"][:], v["phase"][:] = dist.amplitude, dist.phase
+        if human.kind in ("constant", "sine"):
+            v["human_force"][:] = human.force
+        if human.kind == "profile":
+            v["times"][:] = human.times
+            v["forces"][:] = human.forces
+        v["wall_point"][:] = env.point
+        normal = np.asarray(env.normal, dtype=float)
+        v["wall_normal"][:] = normal / np.linalg.norm(normal)
+        v["rest"][:] = ch.rest
+        v["effort"][:] = np.inf if self.effort_limit is None else self.effort_limit
+        v["stop_lower"][:], v["stop_upper"][:] = stops.lower, stops.upper
+        v["stop_k"][:], v["stop_c"][:] = stops.stiffness, stops.damping
+        return layout, P
+
+    def _make_stepper(self, wait: bool | None = None) -> Callable[[], np.ndarray]:
+        """Pack the configuration and bind everything one step touches, so the step itself
+        is a few pinocchio calls, two kernel calls and no lookups. On a cold cache (see
+        :meth:`prepare`) the step runs interpreted while another process compiles it."""
+        from teleop_live.kernel import compose, warm
+
+        p_layout, self._params = self._pack()
+        self._offsets = offsets(self._f_layout, self._i_layout, p_layout)
+        kern = self.controller.kernel
+        self._control = None
+        if self.compiled:
+            assert kern is not None
+            self._control = compose.control_step(kern.torque, kern.floor)
+        fns = self._kernels()
+        if wait is None:
+            wait = not warm.background() or self._compile_here
+        if not wait and not self._cached(fns):
+            spec = spec_of(self.controller.name)
+            self._compiler = _COMPILERS.get(spec)
+            if self._compiler is not None and self._compiler.done() and not self._compiler.error():
+                wait = True  # it compiled, yet this step is not in the cache: compile it here
+            elif self._compiler is None or self._compiler.done():
+                self._compiler = _COMPILERS[spec] = warm.Compiler(spec)
+                print(
+                    f"compiling the step of {self.controller.name} (first run only, about a "
+                    "minute); running it interpreted meanwhile", file=sys.stderr, flush=True,
+                )  # fmt: skip
+            if not wait:
+                return self._while_compiling(self._bind(self._kernels(interpreted=True)))
+        self._compiler = None
+        for fn, args in self._sample_calls(fns):  # compile here what is not cached
+            fn(*args)
+        return self._bind(fns)
+
+    def _bind(self, fns: _Kernels) -> Callable[[], np.ndarray]:
+        if self.side is not None:
+            return self._make_side_stepper(fns)
+        return self._make_both_stepper(fns)
+
+    def _while_compiling(self, step: Callable[[], np.ndarray]) -> Callable[[], np.ndarray]:
+        """``step`` (interpreted) until the compile process is done, then the compiled step."""
+        compiler = self._compiler
+        assert compiler is not None
+
+        def stepping() -> np.ndarray:
+            row = step()
+            if self._k[0] % 64 == 0 and compiler.done():
+                error = compiler.error()
+                if error is not None:  # compile here instead (and say why)
+                    print(f"the compile process failed ({error}); compiling here",
+                          file=sys.stderr, flush=True)  # fmt: skip
+                    self._compile_here = True
+                self._stepper = self._make_stepper()
+            return row
+
+        return stepping
+
+    def _dynamics(self) -> tuple[Any, Any, Any, Any]:
+        """Pinocchio's M_o, h and G of the nominal arms, and the actual arms' q''."""
         import pinocchio as pin
 
-        from teleop_live.kernel import step as kernel
+        crba, nle, grav = pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity
+        if not all(m._crba_full for m in self.nominal):  # old pinocchio: upper triangle only
+            by_model = {id(m.model): m for m in self.nominal}
+            crba = lambda m, d, q: by_model[id(m)].mass_matrix(q)  # noqa: E731
+        return crba, nle, grav, pin.aba
 
-        p_layout, self._params = pack(self)
-        self._offsets = offsets(self._f_layout, self._i_layout, p_layout)
-        if self.side is not None:
-            return self._make_side_stepper()
+    def _numpy_law(self, kernel: _Kernels) -> Callable[[Any, Any, Any, Any, Any, Any], None]:
+        """The torque of a numpy-style law between the step's halves: tau into F["tau"]."""
+        f, n, ctl = self._f, self.n, self.controller
+        other = f["other"]
+        inp = ControlInput(
+            0.0, f["q"], f["dq"], f["ddq_sent"], other[:, :n], other[:, n : 2 * n],
+            other[:, 2 * n :], f["e"], f["de"], f["k_act"][0], f["k_act"][1], f["k_act"][2],
+            f["xi"], f["dxi"],
+        )  # fmt: skip
+        tau = f["tau"]
+        floors = f["floors"]
+        sides = self._sides
+        F, I, P, O = self.F, self.I, self._params, self._offsets
+        needs = ctl.needs
+        floor = ctl.kernel.floor if ctl.kernel is not None else None
+        recover = self.recovering_enabled and floor is not None
+        lp = np.ascontiguousarray(ctl.params(), dtype=float)
+        safe = self._link_safe
+        mats = np.zeros((2, n, n))
+
+        def law(M0: Any, M1: Any, h0: Any, h1: Any, g0: Any, g1: Any) -> None:
+            kernel.begin(F, I, P, O)
+            if recover and not safe[0]:
+                for s in sides:
+                    floors[s] = floor(self.dt, f["xi"][s], f["dxi"][s], lp[s], ctl.work[s])
+                kernel.recover(F, I, P, O)
+            if self.side is not None and safe[0]:
+                kernel.safe(F, P, O, g0, g1)
+            else:
+                inp.t = self.t
+                if "M" in needs:
+                    mats[0], mats[1] = M0, M1
+                    inp.M = mats
+                inp.h = np.stack((h0, h1)) if "h" in needs else None
+                inp.G = np.stack((g0, g1)) if "G" in needs else None
+                out = np.asarray(ctl.torque(inp), dtype=float)
+                if out.shape != (2, n):
+                    raise ConfigError(f"{ctl.name}.torque() must return (2, {n}), got {out.shape}")
+                for s in sides:
+                    tau[s] = out[s]
+            kernel.end(F, I, P, O)
+
+        return law
+
+    def _make_both_stepper(self, fns: _Kernels) -> Callable[[], np.ndarray]:
         F, I, P, O = self.F, self.I, self._params, self._offsets
         q, dq, u, row = self._f["q"], self._f["dq"], self._f["u"], self.row
         q0, q1, dq0, dq1, u0, u1 = q[0], q[1], dq[0], dq[1], u[0], u[1]
@@ -500,19 +625,41 @@ class Simulation:
             (lambda q, dq, u, m=m: m.forward_dynamics(q, dq, u)) if m._has_mimic else None
             for m in self.actual
         )
-        crba, nle, aba = pin.crba, pin.nonLinearEffects, pin.aba
-        if not all(m._crba_full for m in self.nominal):  # old pinocchio: upper triangle only
-            crba = lambda m, d, q: self.nominal[0 if m is m0 else 1].mass_matrix(q)  # noqa: E731
-        grav = pin.computeGeneralizedGravity
-        control, finish = kernel.control_step, kernel.finish_step
-        uses_m = "M" in self.controller.needs
-        dummy = self._f["Minv"][0]
+        crba, nle, grav, aba = self._dynamics()
+        finish = fns.finish
+        ctl = self.controller
+        Z, W = ctl.z, ctl.work
+        uses_m, uses_h = "M" in ctl.needs, "h" in ctl.needs
+        dummy = np.zeros((self.n, self.n))
         ee_p, ee_J = self._f["ee_p"], self._f["ee_J"]
         handle, wall = self._handle_active, self.scenario.environment.wall
         nom_m, act_s = self.nominal[0], self.actual[1]
         stream = self.channel.stream
-        rand = stream.index  # the channel's random blocks: refilled where the numpy path does
+        rand = stream.index  # the channel's random blocks, refilled between steps
         low_u, low_z = stream.U.size - DRAWS_PER_STEP, stream.Z.size - 2
+        control = fns.control
+        if control is None:  # a numpy-style law
+            law = self._numpy_law(fns)
+
+            def step() -> np.ndarray:
+                if rand[0] > low_u or rand[1] > low_z:
+                    stream.refill_if_low()
+                if handle[0]:
+                    ee_p[0], ee_J[0] = nom_m.ee_position(q0), nom_m.ee_jacobian(q0)
+                if wall:
+                    ee_p[1], ee_J[1] = act_s.ee_position(q1), act_s.ee_jacobian(q1)
+                M0 = crba(m0, d0, q0) if uses_m else dummy
+                M1 = crba(m1, d1, q1) if uses_m else dummy
+                h0 = nle(m0, d0, q0, dq0) if uses_h else None
+                h1 = nle(m1, d1, q1, dq1) if uses_h else None
+                law(M0, M1, h0, h1, grav(m0, d0, q0), grav(m1, d1, q1))
+                ddq0 = aba(a0, e0, q0, dq0, u0) if fd0 is None else fd0(q0, dq0, u0)
+                ddq1 = aba(a1, e1, q1, dq1, u1) if fd1 is None else fd1(q1, dq1, u1)
+                if finish(F, I, P, O, ddq0, ddq1):
+                    raise self._diverged(self.t)
+                return row
+
+            return step
 
         def step() -> np.ndarray:
             if rand[0] > low_u or rand[1] > low_z:
@@ -522,12 +669,13 @@ class Simulation:
             if wall:
                 ee_p[1], ee_J[1] = act_s.ee_position(q1), act_s.ee_jacobian(q1)
             if uses_m:
-                control(
-                    F, I, P, O, crba(m0, d0, q0), crba(m1, d1, q1),
-                    nle(m0, d0, q0, dq0), nle(m1, d1, q1, dq1),
-                )  # fmt: skip
+                M0, M1 = crba(m0, d0, q0), crba(m1, d1, q1)
             else:
-                control(F, I, P, O, dummy, dummy, grav(m0, d0, q0), grav(m1, d1, q1))
+                M0 = M1 = dummy
+            if uses_h:
+                control(F, I, P, O, M0, M1, nle(m0, d0, q0, dq0), nle(m1, d1, q1, dq1), Z, W)
+            else:
+                control(F, I, P, O, M0, M1, grav(m0, d0, q0), grav(m1, d1, q1), Z, W)
             ddq0 = aba(a0, e0, q0, dq0, u0) if fd0 is None else fd0(q0, dq0, u0)
             ddq1 = aba(a1, e1, q1, dq1, u1) if fd1 is None else fd1(q1, dq1, u1)
             if finish(F, I, P, O, ddq0, ddq1):
@@ -536,13 +684,9 @@ class Simulation:
 
         return step
 
-    def _make_side_stepper(self) -> Callable[[], np.ndarray]:
-        """The compiled step of one side: pinocchio for the own arm only (the kernel reads
-        nothing of the other arm's slots), G_o instead of C_o q' + G_o under the safe law."""
-        import pinocchio as pin
-
-        from teleop_live.kernel import step as kernel
-
+    def _make_side_stepper(self, fns: _Kernels) -> Callable[[], np.ndarray]:
+        """The step of one side: pinocchio for the own arm only (the kernel reads nothing of
+        the other arm's slots), G_o instead of h under the safe law."""
         assert self.side is not None and self._params is not None and self._offsets is not None
         own = self.side
         F, I, P, O = self.F, self.I, self._params, self._offsets
@@ -550,17 +694,16 @@ class Simulation:
         nominal, actual = self.nominal[own], self.actual[own]
         m, d = nominal.model, nominal.data
         a, ad = actual.model, actual.data
+        crba, nle, grav, aba = self._dynamics()
         if actual._has_mimic:  # pinocchio's ABA has no mimic joints: such an arm solves with M
             dynamics = actual.forward_dynamics
         else:
-            dynamics = lambda q, dq, u: pin.aba(a, ad, q, dq, u)  # noqa: E731
-        crba = pin.crba
-        if not nominal._crba_full:  # old pinocchio: upper triangle only
-            crba = lambda m, d, q: nominal.mass_matrix(q)  # noqa: E731
-        nle, grav = pin.nonLinearEffects, pin.computeGeneralizedGravity
-        control, finish = kernel.control_step, kernel.finish_step
-        uses_m = "M" in self.controller.needs
-        dummy = self._f["Minv"][0]
+            dynamics = lambda q, dq, u: aba(a, ad, q, dq, u)  # noqa: E731
+        finish = fns.finish
+        ctl = self.controller
+        Z, W = ctl.z, ctl.work
+        uses_m, uses_h = "M" in ctl.needs, "h" in ctl.needs
+        dummy = np.zeros((self.n, self.n))
         zeros = np.zeros(self.n)
         ee_p, ee_J = self._f["ee_p"], self._f["ee_J"]
         handle, wall = self._handle_active, self.scenario.environment.wall
@@ -568,6 +711,8 @@ class Simulation:
         stream = self.channel.stream
         rand = stream.index
         low_u, low_z = stream.U.size - DRAWS_PER_STEP, stream.Z.size - 2
+        control = fns.control
+        law = self._numpy_law(fns) if control is None else None
 
         def step() -> np.ndarray:
             if rand[0] > low_u or rand[1] > low_z:
@@ -576,113 +721,26 @@ class Simulation:
                 ee_p[0], ee_J[0] = nominal.ee_position(q), nominal.ee_jacobian(q)
             if own == 1 and wall:
                 ee_p[1], ee_J[1] = actual.ee_position(q), actual.ee_jacobian(q)
-            if uses_m and not safe[0]:
-                M, h = crba(m, d, q), nle(m, d, q, dq)
-                control(F, I, P, O, M, M, h, h)
-            else:
+            if safe[0]:
                 g = grav(m, d, q)
-                control(F, I, P, O, dummy, dummy, g, g)
+                if control is None:
+                    law(dummy, dummy, g, g, g, g)
+                else:
+                    control(F, I, P, O, dummy, dummy, g, g, Z, W)
+            else:
+                M = crba(m, d, q) if uses_m else dummy
+                h = nle(m, d, q, dq) if uses_h else grav(m, d, q)
+                if control is None:
+                    g = grav(m, d, q)
+                    law(M, M, h, h, g, g)
+                else:
+                    control(F, I, P, O, M, M, h, h, Z, W)
             ddq = dynamics(q, dq, u)
             if finish(F, I, P, O, ddq if own == 0 else zeros, zeros if own == 0 else ddq):
                 raise self._diverged(self.t)
             return row
 
         return step
-
-    def _envelope_in_force(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """k, k', k'' of (8) of the envelope in force, (2 bounds, 2 sides, n) each."""
-        if self.recovering.any():
-            return exp_envelope(t - self.t0_force, self.k0_force, self.k_inf, self.l)
-        return exp_envelope(t - self.env_t0, self.k0, self.k_inf, self.l)
-
-    def _control_input(
-        self,
-        t: float,
-        e: np.ndarray,
-        de: np.ndarray,
-        q_d: np.ndarray,
-        dq_d: np.ndarray,
-        ddq_d: np.ndarray,
-        kk: np.ndarray,
-        dk: np.ndarray,
-        ddk: np.ndarray,
-        previous: ControlInput | None = None,
-    ) -> ControlInput:
-        """The active bounds (9) and transformed errors (10)-(11) for the controller."""
-        upper = e > 0.0  # p_j of (9)
-        k_act = np.where(upper, kk[1], kk[0])
-        dk_act = np.where(upper, dk[1], dk[0])
-        ddk_act = np.where(upper, ddk[1], ddk[0])
-        xi, dxi = transformed_error(e, de, k_act, dk_act)  # (10)-(11)
-        inp = ControlInput(
-            t, self.q, self.dq, self.ddq_sent, q_d, dq_d, ddq_d, e, de, k_act, dk_act, ddk_act,
-            xi, dxi,
-        )  # fmt: skip
-        if previous is not None:
-            inp.M, inp.h, inp.G = previous.M, previous.h, previous.G
-        return inp
-
-    def _track_delivery(self, t: float, ages: np.ndarray) -> None:
-        """Notice changes of the delivered delay (by more than two steps since the last one
-        noticed, at once or while slewing), per receiver."""
-        moved = ~(np.abs(ages - self._ages) <= 2.0 * self.dt)  # the first call (NaN) too
-        if self.side is not None:
-            moved[1 - self.side] = False  # nothing is delivered to the other side here
-        self._age_jump_t[moved & np.isfinite(self._ages)] = t
-        self._ages[moved] = ages[moved]
-
-    def _recover(self, inp: ControlInput, t: float, e: np.ndarray, kk: np.ndarray) -> bool:
-        """Re-seed the envelope of a side at its barrier, hand it back once the error fits
-        the configured one (teleop_live/recovery.py). True if the envelope in force changed."""
-        margin = self.recovery_margin
-        D = 1.0 - rowdot(inp.xi, inp.xi)
-        at_barrier = D <= self.controller.barrier_floor(inp)
-        changed = False
-        conf = None
-        for side in self._sides:
-            if at_barrier[side]:
-                k_a, k_b = reseed_bounds(e[side], kk[0, side], kk[1, side], margin)  # (R1)
-                self.k0_force[0, side], self.k0_force[1, side] = k_a, k_b
-                self.t0_force[:, side] = t
-                if not self.recovering[side]:
-                    self.recovering[side] = 1
-                    self.recoveries[side] += 1
-                    jumped = t - self._age_jump_t[side] <= DELAY_WINDOW
-                    why = cause(bool(jumped), bool(self._clipped[side]))
-                    self._started[side] = CAUSES.index(why)
-                changed = True
-            elif self.recovering[side]:
-                if conf is None:
-                    conf = np.asarray(exp_envelope(t - self.env_t0, self.k0, self.k_inf, self.l)[0])
-                if fits(e[side], conf[0, side], conf[1, side], margin):  # (R2)
-                    self.k0_force[:, side] = self.k0[:, side]
-                    self.t0_force[:, side] = self.env_t0
-                    self.recovering[side] = 0
-                    changed = True
-        return changed
-
-    def _human_force(self, t: float) -> np.ndarray:
-        q, dq = self.q[0], self.dq[0]
-        scripted = self._script_on[0] and not self._handle_active[0]  # the handle overrides it
-        fh = (self.human(t, q, dq) if scripted else np.zeros(self.n)) + self.extra_fh
-        if self._handle_active[0]:
-            arm = self.nominal[0]
-            p = arm.ee_position(q)
-            J = arm.ee_jacobian(q)
-            self.fh_cart[:] = self.handle_stiffness * (self._f["handle_target"] - p)
-            fh = fh + tmatvec(J, self.fh_cart)
-        return fh
-
-    def _environment_force(self) -> np.ndarray:
-        env = self.scenario.environment
-        if not env.wall:
-            return np.zeros(self.n)
-        arm = self.actual[1]
-        q, dq = self.q[1], self.dq[1]
-        J = arm.ee_jacobian(q)
-        f = wall_force(env, arm.ee_position(q), matvec(J, dq))
-        self.fe_cart[:] = f
-        return -tmatvec(J, f)  # the slave's equation has -F_e; the wall pushes with +J^T f
 
     def run(self, steps: int) -> None:
         for _ in range(steps):
@@ -730,7 +788,8 @@ class Simulation:
     @property
     def safe_damping(self) -> float:
         """B of the safe law, N m s/rad: the scenario's P+d damping."""
-        return float(self.gains["p_d"].B)
+        law, field = SAFE_LAW_GAINS
+        return float(getattr(self._law_gains(law), field))
 
     def restart_envelope(self) -> None:
         """The configured envelope restarts now (as an ``envelope`` command without
@@ -800,16 +859,14 @@ class Simulation:
 
     def set_controller(self, name: str, gains: dict[str, Any] | None = None) -> None:
         """Switch the law (its adaptive state starts fresh); optional gain changes."""
-        key = resolve_name(name)
+        key = load(name, self._scenario_dir).name
         if gains:
-            self.gains[key] = make_gains(key, gains, self.gains[key])
+            self.gains[key] = make_gains(key, gains, self._law_gains(key))
         self.controller = self._make_controller(key)
         self._reset_recovery()
 
     def set_recovery(self, method: str, margin: float | None = None) -> None:
         """Recovery "none" or "reseed" (and its margin); the law is rebuilt (fresh state)."""
-        from teleop_live.recovery import METHODS
-
         if method not in METHODS:
             raise ConfigError(f"recovery must be one of {', '.join(METHODS)}, got '{method}'")
         if margin is not None and not 0.0 < margin < 1.0:
@@ -855,7 +912,7 @@ class Simulation:
         sc = self.scenario
         d = to_dict(dataclasses.replace(sc, gains={}))
         d["gains"] = {name: to_dict(g) for name, g in self.gains.items()}
-        d["controller"]["name"] = self.controller.name
+        d["controller"]["name"] = spec_of(self.controller.name)
         d["controller"]["torque_limit"] = self.torque_limit
         d["controller"]["recovery"] = self.recovery
         d["controller"]["recovery_margin"] = self.recovery_margin
@@ -870,7 +927,7 @@ class Simulation:
         d["joint_names"] = self.nominal[0].joint_names
         d["integrator"] = "semi-implicit Euler"
         d["package_version"] = __version__
-        d["backend"] = self.backend
+        d["law_style"] = "compiled" if self.compiled else "numpy"
         return d
 
 

@@ -12,13 +12,14 @@ import dataclasses
 
 import numpy as np
 import pytest
+from oracle.barrier import A_MAX, C_VELOCITY, barrier_floor, robust_coefficient
+from oracle.loop import ReferenceSimulation
+from oracle.surface import dlam, lam
 
 import teleop_live.controllers.proposed as proposed
-from teleop_live.barrier import A_MAX, C_VELOCITY, barrier_floor, robust_coefficient
 from teleop_live.controllers import make_gains
 from teleop_live.scenario import HumanSection, PlantSection, load_scenario
 from teleop_live.sim import Simulation
-from teleop_live.surface import dlam, lam
 
 T = 30.0  # late enough that the envelope is at k_inf (k' ~ 0)
 XI = np.array([0.8, 0.62])  # ||xi|| > 1: on the far side of the barrier, so D_eff = D_c
@@ -37,7 +38,7 @@ def rig():
         controller=dataclasses.replace(sc.controller, torque_limit=0.0, recovery="none"),
         human=HumanSection(),
     )
-    sim = Simulation(sc)
+    sim = ReferenceSimulation(sc)  # for its numpy envelope and ControlInput helpers
     q_d = np.array([0.5, 0.3])
     k_now = sim._envelope_in_force(T)[0][1, 0]
     x0 = np.concatenate([q_d + XI * k_now, np.zeros(2)])
@@ -58,10 +59,9 @@ def _step(sim: Simulation, q_d: np.ndarray, x: np.ndarray):
     inp.h = np.stack(
         [m.nonlinear_effects(qi, dqi) for m, qi, dqi in zip(sim.nominal, q, dq, strict=True)]
     )
-    nn = sim.controller.nn
-    saved = nn.W.copy(), nn.psi.copy()
-    tau = sim.controller.torque(inp)
-    nn.W[:], nn.psi[:] = saved
+    saved = sim.controller.z.copy()
+    tau = sim.controller.torque(inp)  # the product's compiled law, called from Python
+    sim.controller.z[:] = saved
     ddq = sim.actual[0].forward_dynamics(q[0], dq[0], tau[0])
     dq1 = dq[0] + dt * ddq
     return np.concatenate([q[0] + dt * dq1, dq1]), inp

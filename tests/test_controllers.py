@@ -6,13 +6,13 @@ import dataclasses
 
 import numpy as np
 import pytest
+from oracle.envelope import exp_envelope, transformed_error
+from oracle.surface import dlam, lam, sig
 
 from teleop_live.config import build
 from teleop_live.controllers import REGISTRY, ControlInput, make_gains
 from teleop_live.controllers.proposed import ProposedController, SlidingGains
-from teleop_live.envelope import exp_envelope, transformed_error
 from teleop_live.errors import ConfigError
-from teleop_live.surface import dlam, lam, sig
 
 
 def _input(rng, n=2, t=0.5):

@@ -7,9 +7,9 @@ import dataclasses
 
 import numpy as np
 import pytest
+from oracle.envelope import exp_envelope
 
 from teleop_live.channel import Channel, DelaySpec
-from teleop_live.envelope import exp_envelope
 from teleop_live.recording import Recorder
 from teleop_live.scenario import Scenario, load_scenario
 from teleop_live.sim import Simulation

@@ -1,6 +1,7 @@
-"""The compiled step against the numpy reference: per equation on random inputs (hypothesis,
-to 1e-12), per step from random states, and over whole runs (to 1e-9; they are in fact equal
-to the last bit, which the sliding-mode loop needs, see teleop_live/numerics.py)."""
+"""The compiled step against the numpy reference of tests/oracle/: per equation on random
+inputs (hypothesis, to 1e-12), per step from random states, and over whole runs (to 1e-9;
+they are in fact equal to the last bit, which the sliding-mode loop needs, see
+teleop_live/linalg.py)."""
 
 from __future__ import annotations
 
@@ -10,10 +11,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from oracle import barrier as ref_barrier
+from oracle import numerics
+from oracle import surface as ref_surface
+from oracle.loop import ReferenceSimulation
 
-from teleop_live import barrier, numerics, surface
+from teleop_live import barrier, linalg, surface
 from teleop_live.channel import DelaySpec
-from teleop_live.kernel import step as kernel
 from teleop_live.kernel.layout import SCRATCH
 from teleop_live.metrics import run_metrics
 from teleop_live.runner import simulate
@@ -42,12 +46,18 @@ def test_surface_functions(seed):
     x[:4] = rng.uniform(-0.05, 0.05, 4)  # inside the switch of (13)
     a1, a2, g1, g2, mu = rng.uniform(0.5, 3), rng.uniform(0.5, 3), 1.5, rng.uniform(0.3, 0.9), 0.05
     rho = rng.uniform(0.2, 0.9)
+    ref = ref_surface
     for i, v in enumerate(x):
-        assert kernel.sig(v, rho) == pytest.approx(float(surface.sig(x, rho)[i]), abs=1e-12)
-        close(kernel.beta(v, g2, mu), surface.beta(x, g2, mu)[i])
-        close(kernel.dbeta(v, g2, mu), surface.dbeta(x, g2, mu)[i])
-        close(kernel.lam(v, a1, a2, g1, g2, mu), surface.lam(x, a1, a2, g1, g2, mu)[i])
-        close(kernel.dlam(v, a1, a2, g1, g2, mu), surface.dlam(x, a1, a2, g1, g2, mu)[i])
+        assert surface.sig(v, rho) == pytest.approx(float(ref.sig(x, rho)[i]), abs=1e-12)
+        close(surface.beta(v, g2, mu), ref.beta(x, g2, mu)[i])
+        close(surface.dbeta(v, g2, mu), ref.dbeta(x, g2, mu)[i])
+        close(surface.lam(v, a1, a2, g1, g2, mu), ref.lam(x, a1, a2, g1, g2, mu)[i])
+        close(surface.dlam(v, a1, a2, g1, g2, mu), ref.dlam(x, a1, a2, g1, g2, mu)[i])
+    s, dl = np.zeros(16), np.zeros(16)
+    dx = rng.uniform(-2, 2, 16)
+    surface.surface(x, dx, a1, a2, g1, g2, mu, s, dl)
+    close(s, dx + ref.lam(x, a1, a2, g1, g2, mu))
+    close(dl, ref.dlam(x, a1, a2, g1, g2, mu))
 
 
 @FAST
@@ -57,18 +67,17 @@ def test_barrier_functions(seed, n):
     xi, dxi = rng.uniform(-1.2, 1.2, (2, n)), rng.uniform(-5, 5, (2, n))
     s, dl = rng.uniform(-5, 5, (2, n)), rng.uniform(0.5, 12, (2, n))
     K1, dt = rng.uniform(5, 300), 1e-3
-    floor = barrier.barrier_floor(xi, dxi, s, dl, K1, dt)
+    floor = ref_barrier.barrier_floor(xi, dxi, s, dl, K1, dt)
     D = rng.uniform(0.01, 1.0, 2)
-    gain = barrier.velocity_gain(xi, dxi, s, dl, K1, D)
+    gain = ref_barrier.velocity_gain(xi, dxi, s, dl, K1, D)
     raw, k_min, inv_m = rng.uniform(0, 1e-2, 2), rng.uniform(0.01, 1, 2), rng.uniform(1, 1e3, 2)
-    coef = barrier.robust_coefficient(raw, D, k_min, inv_m, dt, gain)
-    C = (barrier.C_VELOCITY, barrier.C_POSITION, barrier.D_TINY)
+    coef = ref_barrier.robust_coefficient(raw, D, k_min, inv_m, dt, gain)
     for side in range(2):
         args = (xi[side], dxi[side], s[side], dl[side], K1)
-        close(kernel.barrier_floor(*args, dt, *C), floor[side])
-        close(kernel.velocity_gain(*args, D[side]), gain[side])
-        got = kernel.robust_coefficient(
-            raw[side], D[side], k_min[side], inv_m[side], dt, gain[side], barrier.A_MAX
+        close(barrier.barrier_floor(*args, dt), floor[side])
+        close(barrier.velocity_gain(*args, D[side]), gain[side])
+        got = barrier.robust_coefficient(
+            raw[side], D[side], k_min[side], inv_m[side], dt, gain[side]
         )
         close(got, coef[side])
 
@@ -81,10 +90,10 @@ def test_linear_algebra(seed, n):
     M = A @ A.T + 0.1 * np.eye(n)  # SPD like an inertia matrix
     b = rng.uniform(-1, 1, n)
     out, work = np.zeros(n), np.zeros((n, n))
-    kernel.solve(M, b, out, work)
+    linalg.solve(M, b, out, work)
     close(out, numerics.solve(M, b))
     np.testing.assert_allclose(out, np.linalg.solve(M, b), rtol=1e-9, atol=1e-9)
-    got = kernel.inverse_norm(M, work, np.zeros(n), np.zeros(n))
+    got = linalg.inverse_norm(M, work, np.zeros(n), np.zeros(n))
     close(got, numerics.inverse_norm(M))
     assert got >= np.linalg.eigvalsh(np.linalg.inv(M)).max() * (1 - 1e-9)
 
@@ -96,7 +105,7 @@ def test_interpolation(seed):
     times = np.cumsum(rng.uniform(0.1, 2.0, 6))
     values = rng.uniform(-10, 10, 6)
     for t in rng.uniform(times[0] - 1, times[-1] + 1, 20):
-        close(kernel.interp(t, times, values), numerics.interp(t, times, values))
+        close(linalg.interp(t, times, values), numerics.interp(t, times, values))
         close(numerics.interp(t, times, values), np.interp(t, times, values), 1e-9)
 
 
@@ -125,18 +134,20 @@ def _full_scenario(controller: str, recovery: str = "reseed") -> Scenario:
 def test_one_step_from_a_random_state(controller, seed):
     rng = np.random.default_rng(seed)
     sc = _full_scenario(controller)
-    a, b = Simulation(sc, backend="numpy"), Simulation(sc, backend="compiled")
+    a, b = ReferenceSimulation(sc), Simulation(sc)
     a.run(rng.integers(1, 300))  # some history, adaptation, maybe a recovery
     a.q = a.q + rng.uniform(-0.5, 0.5, a.q.shape)
     a.dq = a.dq + rng.uniform(-1, 1, a.dq.shape)
     a.set_handle(rng.uniform(-0.5, 0.5, 3), float(rng.uniform(50, 400)))
-    nn = getattr(a.controller, "nn", None)
+    nn = getattr(a.ref, "nn", None)
+    # the same state in the compiled simulation: the loop's two arrays, the law's state
+    # (the reference keeps its own) and the generator that refills the channel's draws
+    b.F[:], b.I[:] = a.F, a.I
+    b.controller.counts[:] = np.stack([a.ref.barrier_clamps, a.ref.robust_capped], axis=1)
     if nn is not None:
         nn.W[:] = rng.uniform(-1, 1, nn.W.shape)
         nn.psi[:] = rng.uniform(0, 5, 2)
-    # the same state in the compiled simulation: the state is two arrays (and the
-    # generator that refills the channel's random blocks)
-    b.F[:], b.I[:] = a.F, a.I
+        b.controller.W[:], b.controller.psi[:] = nn.W, nn.psi
     b.channel.stream.rng.bit_generator.state = a.channel.stream.rng.bit_generator.state
     for _ in range(3):
         ra, rb = a.step().copy(), b.step().copy()
@@ -145,39 +156,40 @@ def test_one_step_from_a_random_state(controller, seed):
         if name not in SCRATCH:
             close(view, b._f[name])
     assert np.array_equal(a.I, b.I)
+    if nn is not None:
+        close(b.controller.W, nn.W)
+        close(b.controller.psi, nn.psi)
 
 
-def test_backends_share_the_state():
-    """Half a run in each backend equals the whole run in one: nothing lives outside F, I."""
+def test_the_state_is_the_loop_arrays_and_the_law_state():
+    """Half a run, its state (F, I, the law's z and the channel's generator) copied into a
+    fresh simulation, and the other half there: the whole run bit for bit."""
     sc = _full_scenario("proposed").with_duration(1.0)
-    whole = Simulation(sc, backend="compiled")
+    whole = Simulation(sc)
     whole.run(1000)
-    split = Simulation(sc, backend="numpy")
-    split.run(500)
-    split.backend = "compiled"
-    split.run(500)
-    assert np.array_equal(whole.I, split.I)
+    first = Simulation(sc)
+    first.run(500)
+    second = Simulation(sc)
+    second.F[:], second.I[:] = first.F, first.I
+    second.controller.z[:] = first.controller.z
+    second.channel.stream.rng.bit_generator.state = first.channel.stream.rng.bit_generator.state
+    second.run(500)
+    assert np.array_equal(whole.I, second.I)
+    assert np.array_equal(whole.controller.z, second.controller.z)
     for name, view in whole._f.items():
         if name not in SCRATCH:
-            assert np.array_equal(view, split._f[name]), name
+            assert np.array_equal(view, second._f[name], equal_nan=True), name
 
 
 # --- whole runs -----------------------------------------------------------------------------
-def _run(sc: Scenario, backend: str):
-    import teleop_live.sim as sim_module
-
-    old = sim_module.DEFAULT_BACKEND
-    sim_module.DEFAULT_BACKEND = backend
-    try:
-        sim, rec, err = simulate(sc)
-    finally:
-        sim_module.DEFAULT_BACKEND = old
+def _run(sc: Scenario, reference: bool):
+    sim, rec, err = simulate(sc, sim=ReferenceSimulation(sc) if reference else Simulation(sc))
     return rec.arrays(), rec.meta, err
 
 
 def _same_run(sc: Scenario) -> None:
-    a, meta_a, err_a = _run(sc, "numpy")
-    b, meta_b, err_b = _run(sc, "compiled")
+    a, meta_a, err_a = _run(sc, True)
+    b, meta_b, err_b = _run(sc, False)
     assert err_a == err_b
     for name in a:
         np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-9, err_msg=name)
@@ -233,7 +245,7 @@ def test_live_changes_mid_run_equal_the_reference():
     """The commands a user sends (delays, the demo motion off and on, the handle, gains,
     envelope, torque limit) applied at the same steps in both backends."""
     sc = load_scenario("sandbox").with_duration(4.0)
-    sims = [Simulation(sc, backend="numpy"), Simulation(sc, backend="compiled")]
+    sims = [ReferenceSimulation(sc), Simulation(sc)]
     rows = [[], []]
     for k in range(4000):
         for sim, out in zip(sims, rows, strict=True):
@@ -282,8 +294,8 @@ def test_one_side_equals_the_reference(controller, side):
     """Both backends on one side of a split: the delivery capped at the newest sample
     received, late, lost, duplicated and reordered samples, the safe law on and off."""
     sc = _full_scenario(controller).with_duration(1.5)
-    source = Simulation(sc, backend="compiled")
-    a, b = (Simulation(sc, backend=bk, side=side) for bk in ("numpy", "compiled"))
+    source = Simulation(sc)
+    a, b = ReferenceSimulation(sc, side=side), Simulation(sc, side=side)
     rng = np.random.default_rng(7)
     pending: list = []
     outcomes = set()
@@ -312,11 +324,11 @@ def test_two_sides_equal_the_single_process_run():
     """A master and a slave simulation exchanging their samples after each step (a link
     faster than the delays) give the single-process run bit for bit, in both backends."""
     sc = load_scenario("sandbox").with_duration(2.0)
-    full = Simulation(sc, backend="compiled")
+    full = Simulation(sc)
     ref = np.array([full.step().copy() for _ in range(2000)])
     layout = full.layout
-    for backend in ("numpy", "compiled"):
-        m, s = Simulation(sc, backend, side="master"), Simulation(sc, backend, side="slave")
+    for make in (ReferenceSimulation, Simulation):
+        m, s = make(sc, side="master"), make(sc, side="slave")
         cap = m.channel.capacity
         rows = []
         for k in range(2000):

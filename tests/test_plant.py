@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from oracle.plant import stop_torque
 
 from teleop_live.errors import ConfigError
 from teleop_live.plant import (
@@ -15,7 +16,6 @@ from teleop_live.plant import (
     JointStops,
     effort_limits,
     handle_stiffness,
-    stop_torque,
 )
 from teleop_live.robot import ModelPerturbation, RobotModel
 from teleop_live.scenario import ControllerSection, InitialSection, load_scenario

@@ -12,9 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from oracle.envelope import exp_envelope
+from oracle.recovery import fits, reseed_bounds
 
-from teleop_live.envelope import exp_envelope
-from teleop_live.recovery import cause, fits, reseed_bounds
+from teleop_live.recovery import cause
 from teleop_live.runner import simulate
 from teleop_live.scenario import HumanSection, Scenario, load_scenario, scenario_from_dict
 

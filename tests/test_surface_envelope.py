@@ -1,4 +1,7 @@
-"""Hand-written derivatives against finite differences; continuity of the switch at mu."""
+"""Hand-written derivatives against finite differences; continuity of the switch at mu.
+
+The product's functions are compiled scalars (teleop_live/surface.py, envelope.py); here they
+are vectorised with np.vectorize, element by element, the way the laws call them."""
 
 from __future__ import annotations
 
@@ -7,8 +10,21 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from teleop_live.envelope import active_bound, barrier_margin, exp_envelope, transformed_error
-from teleop_live.surface import beta, dbeta, dlam, lam, sig
+from teleop_live import envelope, surface
+
+sig, beta, dbeta = (np.vectorize(f) for f in (surface.sig, surface.beta, surface.dbeta))
+lam, dlam = np.vectorize(surface.lam), np.vectorize(surface.dlam)
+exp_envelope = np.vectorize(envelope.bound)
+transformed_error = np.vectorize(envelope.transformed)
+
+
+def active_bound(e, k_a, k_b):
+    return np.where(np.vectorize(envelope.active)(e) == 1, k_b, k_a)
+
+
+def barrier_margin(xi):
+    return 1.0 - np.sum(xi * xi, axis=-1)
+
 
 A1, A2, G1, G2, MU = 2.0, 1.5, 1.5, 0.6, 0.05
 

@@ -1,23 +1,70 @@
-"""The controller interface shared by every law, and the inputs the loop hands it.
+"""The interface every law implements, shipped or a user's: gains, state, torque.
 
-A controller computes both sides' torques at once: arrays carry a leading side axis of size
-2 (0 = master, 1 = slave), so ``q`` is (2, n). The loop computes the synchronization errors
-(7), the active envelope bounds (8)-(9) and the transformed errors (10)-(11) once per step and
-passes them in :class:`ControlInput`; a controller adds only its own law.
+A law is one class (usually one file) with
+
+- ``name`` and ``Gains``: a frozen dataclass whose fields are declared with
+  :func:`teleop_live.params.param` (default, bounds, unit, doc). The scenario's
+  ``[gains.<name>]``, the ``gains`` command, the dashboard's Gains tab and the docs' tables are
+  all derived from it;
+- ``needs``: which nominal-model terms the step computes for it, from ``"M"`` (M_o(q)),
+  ``"h"`` (C_o(q, q') q' + G_o(q)) and ``"G"`` (G_o(q));
+- its torque, in one of two styles:
+
+  * **compiled** (runs inside the step, at the kernel's speed): set ``kernel`` to a
+    :class:`Kernel` of numba functions (see below) and, if needed, override :meth:`params`,
+    :meth:`state_size` and :meth:`work_size`;
+  * **numpy** (runs in Python between two compiled halves of the step, at its own speed):
+    leave ``kernel`` None and implement :meth:`torque` on a :class:`ControlInput`.
+
+The compiled torque is called once per side per step (side 0 master, 1 slave)::
+
+    torque(side, t, dt, q, dq, ddq, q_d, dq_d, ddq_d, e, de, k, dk, ddk, xi, dxi,
+           M, h, p, z, c, work, tau)
+
+with (n,) float arrays unless noted: the own side's ``q``, ``dq`` and ``ddq`` (the low-passed
+q'' it sends); the other side's delayed ``q_d``, ``dq_d``, ``ddq_d``; the errors (7) ``e``,
+``de``; the active envelope bound of (9) ``k`` and its derivatives; the transformed errors
+(10)-(11) ``xi``, ``dxi``; ``M`` (n, n) M_o(q) (zeros unless the law needs "M"); ``h`` the
+nominal C_o q' + G_o when the law needs "h", else G_o(q); ``p`` the side's row of
+:meth:`params`; ``z`` the side's law state (:meth:`state_size` floats, kept between steps);
+``c`` (2,) int64 counters the loop reports (0: steps at which the law departed from its
+equation at a barrier, 1: steps at which it capped an adaptive gain); ``work``
+(:meth:`work_size` floats of scratch); ``tau`` the output torque, N m. It must not allocate.
+A law with ``uses_barrier`` also gives ``floor(dt, xi, dxi, p, work) -> float``: the smallest
+barrier margin D its sampled loop integrates at, which the envelope recovery of
+:mod:`teleop_live.recovery` uses.
+
+Options every law accepts (and may ignore): ``safe`` asks for the discrete-time-safe form of
+a barrier law (:mod:`teleop_live.barrier`); ``inertia`` is the smallest eigenvalue of each
+arm's nominal M_o at its initial pose, (2,), for laws whose constants scale with it.
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+import dataclasses
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
+
+NEEDS = frozenset({"M", "h", "G"})
+"""The nominal-model terms a law may ask for."""
+
+
+class Kernel(NamedTuple):
+    """The compiled functions of a law (numba dispatchers), see the module docstring."""
+
+    torque: Any
+    """torque(side, t, dt, q, dq, ddq, q_d, dq_d, ddq_d, e, de, k, dk, ddk, xi, dxi, M, h,
+    p, z, c, work, tau) -> None."""
+    floor: Any = None
+    """floor(dt, xi, dxi, p, work) -> float, for a law that uses the barrier; else None."""
 
 
 @dataclass(slots=True)
 class ControlInput:
-    """What a controller sees at one step, (2, n) arrays unless noted (side 0 master, 1 slave)."""
+    """What a numpy-style law sees at one step, (2, n) arrays unless noted (side 0 master,
+    1 slave). The arrays are views of the loop's state: read them, do not keep them."""
 
     t: float
     """Simulated time, s."""
@@ -26,7 +73,7 @@ class ControlInput:
     dq: np.ndarray
     """Own joint velocities, rad/s."""
     ddq: np.ndarray
-    """Own joint accelerations of the previous step, rad/s^2 (the NN input of (3))."""
+    """Own joint accelerations as sent (low-passed), rad/s^2."""
     q_d: np.ndarray
     """The other side's delayed positions: q_s(t - T_s) at the master, q_m(t - T_m) at the
     slave."""
@@ -49,33 +96,29 @@ class ControlInput:
     dxi: np.ndarray
     """xi' (11), 1/s."""
     M: np.ndarray | None = None
-    """Nominal inertia M_o(q), (2, n, n); set when the controller needs 'M'."""
+    """Nominal inertia M_o(q), (2, n, n); set when the law needs 'M'."""
     h: np.ndarray | None = None
-    """Nominal C_o(q, q') q' + G_o(q); set when the controller needs 'h'."""
+    """Nominal C_o(q, q') q' + G_o(q); set when the law needs 'h'."""
     G: np.ndarray | None = None
-    """Nominal gravity G_o(q); set when the controller needs 'G'."""
+    """Nominal gravity G_o(q); set when the law needs 'G'."""
 
 
-class Controller(ABC):
-    """A bilateral teleoperation law for both sides.
-
-    Subclasses set ``name``, ``Gains`` (a frozen, validated dataclass) and ``needs`` (which
-    nominal-model terms of 'M', 'h', 'G' the loop must compute), and implement :meth:`torque`.
-    Stateful laws (adaptation) integrate their state inside :meth:`torque` with step ``dt``.
-
-    Options every law accepts (and may ignore): ``safe`` asks for the discrete-time-safe form
-    of a barrier law (:mod:`teleop_live.barrier`); ``inertia`` is the smallest eigenvalue of
-    each arm's nominal M_o at its initial pose, (2,), for laws whose constants scale with it.
-    A law that uses the envelope's barrier sets ``uses_barrier`` and implements
-    :meth:`barrier_floor`; only such a law gets the envelope recovery of
-    :mod:`teleop_live.recovery`.
-    """
+class Controller:
+    """A bilateral teleoperation law for both sides (see the module docstring)."""
 
     name: ClassVar[str]
     Gains: ClassVar[type]
     needs: ClassVar[frozenset[str]] = frozenset()
     equation: ClassVar[str] = ""
+    """Where the law comes from (the paper's equation numbers, a reference)."""
     uses_barrier: ClassVar[bool] = False
+    """Whether the law has a barrier (and ``kernel.floor``): only such a law gets the envelope
+    recovery."""
+    kernel: ClassVar[Kernel | None] = None
+    """The compiled style's functions; None for a numpy-style law."""
+    gains_from: ClassVar[str | None] = None
+    """Another law whose scenario gains this one takes when the scenario gives none of its
+    own."""
 
     def __init__(
         self,
@@ -93,39 +136,120 @@ class Controller(ABC):
         self.dt = dt
         self.safe = safe
         self.inertia = inertia
-        self.barrier_clamps = np.zeros(2, dtype=np.int64)
-        """Steps at which the law departed from its equation at the barrier, per side: D <= 0
-        clamped (paper form) or D below the sampled loop's floor (safe form)."""
-        self.robust_capped = np.zeros(2, dtype=np.int64)
+        self.z = np.zeros((2, max(self.state_size(), 1)))
+        """The law's state of both sides (the compiled torque's ``z``)."""
+        self.counts = np.zeros((2, 2), dtype=np.int64)
+        """Per side: steps at which the law departed from its equation at the barrier (D
+        clamped), steps at which it capped an adaptive gain (the compiled torque's ``c``)."""
+        self.work = np.zeros((2, max(self.work_size(), 1)))
+        self.reset()
+
+    @property
+    def barrier_clamps(self) -> np.ndarray:
+        """Steps at which the law departed from its equation at the barrier, per side."""
+        return self.counts[:, 0]
+
+    @property
+    def robust_capped(self) -> np.ndarray:
         """Steps at which the safe form capped the adaptive robust gain, per side."""
+        return self.counts[:, 1]
+
+    def bind_state(self, counts: np.ndarray) -> None:
+        """Keep the counters in the loop's state (a (2, 2) int64 view); they start at zero."""
+        self.counts = counts
         self.reset()
 
     def reset(self) -> None:
-        """Forget adaptive state (called on construction and on simulation reset)."""
-        self.barrier_clamps[:] = 0
-        self.robust_capped[:] = 0
-
-    def bind_state(self, floats: dict[str, np.ndarray], ints: dict[str, np.ndarray]) -> None:
-        """Keep the law's state in the loop's state arrays (views, teleop_live/state.py), so
-        the compiled step and the numpy path share it; the state starts fresh."""
-        self.barrier_clamps = ints["barrier_clamps"]
-        self.robust_capped = ints["robust_capped"]
-        self.reset()
+        """Forget the law's state (on construction and on simulation reset)."""
+        self.z[:] = 0.0
+        self.counts[:] = 0
 
     def set_gains(self, gains: Any) -> bool:
-        """Take new gains, keeping the adaptive state; False if the law must be rebuilt
-        instead (e.g. the network changed size)."""
+        """Take new gains, keeping the law's state; False if the law must be rebuilt instead
+        (e.g. its state changes size)."""
+        size = self.state_size()
         self.gains = gains
+        if self.state_size() != size or self.work_size() > self.work.shape[1]:
+            return False
         return True
+
+    # --- the compiled style -------------------------------------------------------------
+    def params(self) -> np.ndarray:
+        """The compiled torque's ``p``, (2, m): by default the gains' numeric fields in
+        declaration order, the same on both sides."""
+        g = self.gains
+        try:
+            row = [float(getattr(g, f.name)) for f in dataclasses.fields(g)]
+        except (TypeError, ValueError):
+            raise TypeError(
+                f"{self.name}: the default params() packs numeric gains only; override "
+                "params() to pack the others"
+            ) from None
+        return np.array([row, row], dtype=float).reshape(2, len(row))
+
+    def state_size(self) -> int:
+        """Floats of law state per side (``z``)."""
+        return 0
+
+    def work_size(self) -> int:
+        """Floats of scratch per side (``work``)."""
+        return 0
+
+    # --- the numpy style ----------------------------------------------------------------
+    def torque(self, inp: ControlInput) -> np.ndarray:
+        """Control torques tau of both sides, (2, n), N m, integrating the law's state.
+
+        A numpy-style law implements this. For a compiled law it calls the law's compiled
+        torque on each side from Python: the same code as in the step, at Python's speed
+        (for tests, notebooks and checks)."""
+        kern = self.kernel
+        if kern is None or kern.torque is None:
+            raise NotImplementedError(f"{self.name} has neither a kernel nor a torque()")
+        n = self.n
+        p = np.ascontiguousarray(self.params(), dtype=float)
+        M = np.zeros((2, n, n)) if inp.M is None else inp.M
+        h = inp.h if "h" in self.needs else inp.G
+        h = np.zeros((2, n)) if h is None else h
+        tau = np.zeros((2, n))
+        c = np.ascontiguousarray
+        for s in range(2):
+            kern.torque(
+                s, float(inp.t), self.dt, c(inp.q[s]), c(inp.dq[s]), c(inp.ddq[s]),
+                c(inp.q_d[s]), c(inp.dq_d[s]), c(inp.ddq_d[s]), c(inp.e[s]), c(inp.de[s]),
+                c(inp.k[s]), c(inp.dk[s]), c(inp.ddk[s]), c(inp.xi[s]), c(inp.dxi[s]),
+                c(M[s]), c(h[s]), p[s], self.z[s], self.counts[s], self.work[s], tau[s],
+            )  # fmt: skip
+        return tau
 
     def barrier_floor(self, inp: ControlInput) -> np.ndarray:
         """The smallest barrier margin D the sampled loop integrates the law at, (2,)."""
-        raise NotImplementedError(f"{self.name} has no barrier")
-
-    @abstractmethod
-    def torque(self, inp: ControlInput) -> np.ndarray:
-        """Control torques tau, (2, n), N m."""
+        kern = self.kernel
+        if not self.uses_barrier or kern is None or kern.floor is None:
+            raise NotImplementedError(f"{self.name} has no barrier")
+        p = np.ascontiguousarray(self.params(), dtype=float)
+        c = np.ascontiguousarray
+        return np.array([
+            kern.floor(self.dt, c(inp.xi[s]), c(inp.dxi[s]), p[s], self.work[s]) for s in range(2)
+        ])  # fmt: skip
 
     def state(self) -> dict[str, np.ndarray]:
-        """Adaptive state for display and checkpoints (empty for static laws)."""
+        """The law's state for display and checkpoints (empty for static laws)."""
         return {}
+
+
+def check_law(cls: Any, where: str = "") -> None:
+    """TypeError naming what a law class lacks (a loaded user law is checked on load)."""
+    what = f"{where}: " if where else ""
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise TypeError(f"{what}{cls!r} is not a teleop_live Controller subclass")
+    for attr in ("name", "Gains"):
+        if not hasattr(cls, attr):
+            raise TypeError(f"{what}{cls.__name__} has no '{attr}'")
+    if not dataclasses.is_dataclass(cls.Gains):
+        raise TypeError(f"{what}{cls.__name__}.Gains must be a dataclass")
+    if not set(cls.needs) <= NEEDS:
+        raise TypeError(f"{what}{cls.__name__}.needs must be a subset of {sorted(NEEDS)}")
+    if cls.kernel is None and cls.torque is Controller.torque:
+        raise TypeError(f"{what}{cls.__name__} has neither a kernel nor a torque()")
+    if cls.uses_barrier and (cls.kernel is None or cls.kernel.floor is None):
+        raise TypeError(f"{what}{cls.__name__} uses the barrier but gives no kernel.floor")

@@ -14,12 +14,42 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-import numpy as np
+from numba import njit
 
-from teleop_live.controllers.base import ControlInput
-from teleop_live.controllers.proposed import NetworkLaw, SlidingGains
-from teleop_live.numerics import matvec, solve_sides
-from teleop_live.surface import dlam, lam, sig
+from teleop_live.controllers.base import Kernel
+from teleop_live.controllers.proposed import (
+    A1,
+    A2,
+    DELTA1,
+    G1,
+    G2,
+    K1,
+    K2,
+    MU,
+    NEURONS,
+    RHO,
+    NetworkLaw,
+    _scratch,
+    network_step,
+)  # fmt: skip
+from teleop_live.jit import JIT
+from teleop_live.linalg import solve
+from teleop_live.surface import sig, surface
+
+
+@njit(**JIT)
+def nftsm_torque(side, t, dt, q, dq, ddq, q_d, dq_d, ddq_d, e, de, k, dk, ddk, xi, dxi,
+                 M, h, p, z, c, work, tau):  # fmt: skip
+    """(38) for one side."""
+    n = q.size
+    N = int(p[NEURONS])
+    s, dl, v, w, _, _, _, _, _, mat = _scratch(work, n, N)
+    surface(e, de, p[A1], p[A2], p[G1], p[G2], p[MU], s, dl)  # (12) on the raw error
+    for j in range(n):
+        v[j] = -dl[j] * de[j] - p[K1] * s[j] - p[K2] * sig(s[j], p[RHO])
+    solve(M, s, w, mat)  # w = M_o^-1 s
+    coef = z[N * n] / (2.0 * p[DELTA1])
+    network_step(dt, q, dq, ddq, ddq_d, M, h, p, z, work, v, w, coef, False, tau)
 
 
 class NftsmController(NetworkLaw):
@@ -27,15 +57,5 @@ class NftsmController(NetworkLaw):
 
     name: ClassVar[str] = "nftsm"
     equation: ClassVar[str] = "(38)"
-
-    def torque(self, inp: ControlInput) -> np.ndarray:
-        g: SlidingGains = self.gains
-        assert inp.M is not None and inp.h is not None
-        e, de = inp.e, inp.de
-        s = de + lam(e, g.a1, g.a2, g.g1, g.g2, g.mu)
-        v = -dlam(e, g.a1, g.a2, g.g1, g.g2, g.mu) * de - g.K1 * s - g.K2 * sig(s, g.rho)
-        w = solve_sides(inp.M, s)
-        phi = self.nn.features(inp)
-        tau = matvec(inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w)
-        self.nn.adapt(phi, w, self.dt)
-        return tau
+    kernel: ClassVar[Kernel] = Kernel(nftsm_torque)
+    gains_from: ClassVar[str | None] = "proposed"

@@ -11,9 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numpy as np
+from numba import njit
 
-from teleop_live.controllers.base import ControlInput, Controller
+from teleop_live.controllers.base import Controller, Kernel
+from teleop_live.jit import JIT
 from teleop_live.params import check_params, param
 
 
@@ -30,6 +31,14 @@ class PDampingGains:
         check_params(self)  # the bounds declared above
 
 
+@njit(**JIT)
+def p_d_torque(side, t, dt, q, dq, ddq, q_d, dq_d, ddq_d, e, de, k, dk, ddk, xi, dxi,
+               M, h, p, z, c, work, tau):  # fmt: skip
+    """P+d for one side; p = [Kp, B] (the gains' fields), h = G_o(q)."""
+    for j in range(q.size):
+        tau[j] = -p[0] * e[j] - p[1] * dq[j] + h[j]
+
+
 class PDampingController(Controller):
     """P+d with gravity compensation from the nominal model."""
 
@@ -37,8 +46,4 @@ class PDampingController(Controller):
     Gains: ClassVar[type] = PDampingGains
     needs: ClassVar[frozenset[str]] = frozenset({"G"})
     equation: ClassVar[str] = "P+d (Nuno et al. 2011)"
-
-    def torque(self, inp: ControlInput) -> np.ndarray:
-        g: PDampingGains = self.gains
-        assert inp.G is not None
-        return -g.Kp * inp.e - g.B * inp.dq + inp.G
+    kernel: ClassVar[Kernel] = Kernel(p_d_torque)

@@ -12,9 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numpy as np
+from numba import njit
 
-from teleop_live.controllers.base import ControlInput, Controller
+from teleop_live.controllers.base import Controller, Kernel
+from teleop_live.jit import JIT
 from teleop_live.params import check_params, param
 
 
@@ -35,6 +36,14 @@ class PDDampingGains:
         check_params(self)  # the bounds declared above
 
 
+@njit(**JIT)
+def pd_d_torque(side, t, dt, q, dq, ddq, q_d, dq_d, ddq_d, e, de, k, dk, ddk, xi, dxi,
+                M, h, p, z, c, work, tau):  # fmt: skip
+    """PD+d for one side; p = [Kp, Kd, Kdis, Peps] (the gains' fields), h = G_o(q)."""
+    for j in range(q.size):
+        tau[j] = -p[1] * de[j] - p[0] * e[j] - (p[2] + p[3]) * dq[j] + h[j]
+
+
 class PDDampingController(Controller):
     """PD+d with gravity compensation from the nominal model."""
 
@@ -42,8 +51,4 @@ class PDDampingController(Controller):
     Gains: ClassVar[type] = PDDampingGains
     needs: ClassVar[frozenset[str]] = frozenset({"G"})
     equation: ClassVar[str] = "PD+d (Lee and Spong 2006)"
-
-    def torque(self, inp: ControlInput) -> np.ndarray:
-        g: PDDampingGains = self.gains
-        assert inp.G is not None
-        return -g.Kd * inp.de - g.Kp * inp.e - (g.Kdis + g.Peps) * inp.dq + inp.G
+    kernel: ClassVar[Kernel] = Kernel(pd_d_torque)

@@ -30,13 +30,23 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+from numba import njit
 
-from teleop_live.barrier import barrier_floor, robust_coefficient, velocity_gain
-from teleop_live.controllers.base import ControlInput, Controller
-from teleop_live.numerics import inverse_norm, matvec, power, rowdot, solve_sides
+from teleop_live.barrier import (
+    A_MAX,
+    C_POSITION,
+    C_VELOCITY,
+    D_TINY,
+    barrier_floor,
+    robust_coefficient,
+    velocity_gain,
+)  # fmt: skip
+from teleop_live.controllers.base import Controller, Kernel
+from teleop_live.jit import JIT
+from teleop_live.linalg import inverse_norm, solve
 from teleop_live.params import check_params, param
-from teleop_live.rbf import adapt, rbf_centres, rbf_features
-from teleop_live.surface import dlam, lam, sig
+from teleop_live.rbf import adapt, features, output, rbf_centres
+from teleop_live.surface import sig, surface
 
 D_MIN = 1e-3
 """The barrier margin D is never taken below this (a clamp, counted)."""
@@ -109,104 +119,116 @@ class SlidingGains:
         return gamma, delta1
 
 
-class AdaptiveNN:
-    """The RBF network state of both sides: W_hat (2, N, n) and psi_hat (2,).
-
-    ``gamma`` and ``delta1`` are per side ((2,), from :meth:`SlidingGains.adaptive_constants`).
-    """
-
-    def __init__(self, gains: SlidingGains, n: int, inertia: np.ndarray | None = None) -> None:
-        self.centres = rbf_centres(n, gains.neurons, gains.q_range, gains.dq_range, gains.ddq_range)
-        spread = gains.width * np.abs(self.centres[-1])  # (3n,) widths b_j
-        self.inv_two_b2 = 1.0 / (2.0 * spread * spread)
-        self.W = np.zeros((2, gains.neurons, n))
-        self.psi = np.zeros(2)
-        self.phi = np.zeros((2, gains.neurons))
-        self.inertia = inertia
-        self.set_gains(gains)
-
-    def bind(self, W_block: np.ndarray, psi: np.ndarray) -> None:
-        """Keep W_hat in the first 2 N n values of ``W_block`` and psi_hat in ``psi``."""
-        N, n = self.W.shape[1], self.W.shape[2]
-        self.W = W_block[: 2 * N * n].reshape(2, N, n)
-        self.psi = psi
-        self.reset()
-
-    def set_gains(self, gains: SlidingGains) -> None:
-        """New rates and constants (same network size); the learned state is kept."""
-        self.g = gains
-        self.gamma, self.delta1 = gains.adaptive_constants(self.inertia)
-
-    def reset(self) -> None:
-        self.W[:] = 0.0
-        self.psi[:] = 0.0
-
-    def features(self, inp: ControlInput) -> np.ndarray:
-        """phi(X), X = [q, q', q''] of the own side (q'' from the previous step), (2, N)."""
-        X = np.concatenate((inp.q, inp.dq, inp.ddq), axis=1)
-        self.phi = rbf_features(X, self.centres, self.inv_two_b2)
-        return self.phi
-
-    def robust_coefficient(self) -> np.ndarray:
-        """psi_hat / (2 delta1) of (19), (2,)."""
-        return self.psi / (2.0 * self.delta1)
-
-    def torque(self, phi: np.ndarray, w: np.ndarray, coef: np.ndarray | None = None) -> np.ndarray:
-        """tau2 of (19): -W_hat^T phi - psi_hat / (2 delta1) w, (2, n).
-
-        ``coef`` replaces psi_hat / (2 delta1) (the safe law's capped value).
-        """
-        c = self.robust_coefficient() if coef is None else coef
-        nn = np.zeros(w.shape)
-        for i in range(phi.shape[1]):  # W_hat^T phi, neuron by neuron
-            nn = nn + self.W[:, i, :] * phi[:, i, None]
-        return -nn - c[:, None] * w
-
-    def adapt(
-        self, phi: np.ndarray, w: np.ndarray, dt: float, hold: np.ndarray | None = None
-    ) -> None:
-        """One step of (20). ``hold`` (2,): sides whose robust gain is capped; their psi_hat
-        may decrease but not grow (anti-windup: the cap would hide the growth, and psi_hat
-        decays only at the rate Pi delta3, hours at the defaults)."""
-        g = self.g
-        before = self.psi.copy() if hold is not None and hold.any() else None
-        adapt(
-            self.W, self.psi, phi, w, dt, self.gamma[:, None, None], g.Pi, self.delta1,
-            g.delta2, g.delta3,
-        )  # fmt: skip
-        if before is not None:
-            assert hold is not None
-            grew = hold & (self.psi > before)
-            self.psi[grew] = before[grew]
+# --- the packed parameters p of one side (NetworkLaw.params) -------------------------------
+A1, A2, G1, G2, MU, K1, K2, RHO, PI, DELTA2, DELTA3 = range(11)
+SAFE, C_VEL, C_POS, DTINY, AMAX, DMIN, GAMMA, DELTA1, NEURONS = range(11, 20)
+HEAD = 20
+"""p = [the 20 scalars above, 1/(2 b^2) (3n), the centres (N, 3n) row by row]."""
 
 
-def proposed_tau1_direction(
-    s: np.ndarray,
-    xi: np.ndarray,
-    dxi: np.ndarray,
-    dl: np.ndarray,
-    D: np.ndarray,
-    k: np.ndarray,
-    dk: np.ndarray,
-    ddk: np.ndarray,
-    e: np.ndarray,
-    de: np.ndarray,
-    K1: float,
-    K2: float,
-    rho: float,
-) -> np.ndarray:
-    """v of tau1 = M_o v (17)-(18): the commanded e'' correction, (2, n). D is (2,)."""
-    Dc = D[:, None]
-    xi_dxi = rowdot(xi, dxi)[:, None]
-    r = (-2.0 * dk * de - ddk * e) / k + 2.0 * dk * dk * e / (k * k)
+@njit(**JIT)
+def _scratch(work, n, N):
+    """One side's scratch: s, lambda', v, w, tmp, col, unit (n each), X (3n), phi (N), and an
+    (n, n) work matrix."""
+    X = work[7 * n : 10 * n]
+    phi = work[10 * n : 10 * n + N]
+    mat = work[10 * n + N : 10 * n + N + n * n].reshape((n, n))
     return (
-        -k * (s * xi_dxi / Dc + dl * dxi + K1 * s + K2 * sig(s, rho) / power(Dc, (rho - 1.0) / 2.0))
-        - r
-    )
+        work[0:n], work[n : 2 * n], work[2 * n : 3 * n], work[3 * n : 4 * n],
+        work[4 * n : 5 * n], work[5 * n : 6 * n], work[6 * n : 7 * n], X, phi, mat,
+    )  # fmt: skip
+
+
+@njit(**JIT)
+def network_step(dt, q, dq, ddq, ddq_d, M, h, p, z, work, v, w, coef, hold, tau):
+    """tau = M_o (q''_d + v) + h - W_hat^T phi(X) - coef w ((16) with (19), or (38)), then one
+    explicit-Euler step of (20); psi_hat is held (not grown) while ``hold`` (the safe form
+    capped the robust gain)."""
+    n = q.size
+    N = int(p[NEURONS])
+    inv = p[HEAD : HEAD + 3 * n]
+    centres = p[HEAD + 3 * n : HEAD + 3 * n + N * 3 * n].reshape((N, 3 * n))
+    X = work[7 * n : 10 * n]
+    phi = work[10 * n : 10 * n + N]
+    for j in range(n):  # X = [q, q', q''_sent] (3)
+        X[j] = q[j]
+        X[n + j] = dq[j]
+        X[2 * n + j] = ddq[j]
+    features(X, centres, inv, phi)  # (4)
+    W = z[: N * n].reshape((N, n))
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += M[i, j] * (ddq_d[j] + v[j])
+        tau[i] = acc + h[i] + (-output(W, phi, i) - coef * w[i])
+    before = z[N * n]
+    after = adapt(W, before, phi, w, dt, p[GAMMA], p[PI], p[DELTA1], p[DELTA2], p[DELTA3])
+    z[N * n] = before if hold and after > before else after
+
+
+@njit(**JIT)
+def proposed_floor(dt, xi, dxi, p, work):
+    """The smallest D the sampled loop integrates (16) at, one side (:mod:`teleop_live.barrier`)."""
+    n = xi.size
+    s, dl = work[0:n], work[n : 2 * n]
+    surface(xi, dxi, p[A1], p[A2], p[G1], p[G2], p[MU], s, dl)  # (12)
+    return barrier_floor(xi, dxi, s, dl, p[K1], dt, p[C_VEL], p[C_POS], p[DTINY])
+
+
+@njit(**JIT)
+def proposed_torque(side, t, dt, q, dq, ddq, q_d, dq_d, ddq_d, e, de, k, dk, ddk, xi, dxi,
+                    M, h, p, z, c, work, tau):  # fmt: skip
+    """(16)-(20) for one side, in the paper's form or the discrete-time-safe one."""
+    n = q.size
+    N = int(p[NEURONS])
+    s, dl, v, w, tmp, col, unit, _, _, mat = _scratch(work, n, N)
+    surface(xi, dxi, p[A1], p[A2], p[G1], p[G2], p[MU], s, dl)  # (12) on xi
+    Kr1, Kr2, rho = p[K1], p[K2], p[RHO]
+    coef = z[N * n] / (2.0 * p[DELTA1])  # psi_hat / (2 delta1) of (19)
+    hold = False
+    acc = 0.0
+    for j in range(n):
+        acc += xi[j] * xi[j]
+    D = 1.0 - acc  # the barrier margin of the BLF
+    if p[SAFE] != 0.0:
+        floor = barrier_floor(xi, dxi, s, dl, Kr1, dt, p[C_VEL], p[C_POS], p[DTINY])
+        if D < floor:
+            c[0] += 1
+        D = max(D, floor)
+        inv_m = inverse_norm(M, mat, col, unit)  # >= lambda_max(M_o^-1)
+        k_min = k[0]
+        for j in range(n):
+            k_min = min(k_min, k[j])
+        used = velocity_gain(xi, dxi, s, dl, Kr1, D)
+        capped = robust_coefficient(coef, D, k_min, inv_m, dt, used, p[AMAX])
+        hold = capped < coef
+        if hold:
+            c[1] += 1
+        coef = capped
+    else:
+        if D <= p[DMIN]:
+            c[0] += 1
+        D = max(D, p[DMIN])
+    for j in range(n):
+        tmp[j] = s[j] / k[j]
+    solve(M, tmp, w, mat)
+    for j in range(n):
+        w[j] = w[j] / D  # w = M_o^-1 (s / k) / D
+    xi_dxi = 0.0
+    for j in range(n):
+        xi_dxi += xi[j] * dxi[j]
+    Dp = D ** ((rho - 1.0) / 2.0)
+    for j in range(n):  # v of tau1 = M_o v (17)-(18)
+        kj = k[j]
+        r = (-2.0 * dk[j] * de[j] - ddk[j] * e[j]) / kj + 2.0 * dk[j] * dk[j] * e[j] / (kj * kj)
+        inner = s[j] * xi_dxi / D + dl[j] * dxi[j] + Kr1 * s[j] + Kr2 * sig(s[j], rho) / Dp
+        v[j] = -kj * inner - r
+    network_step(dt, q, dq, ddq, ddq_d, M, h, p, z, work, v, w, coef, hold, tau)
 
 
 class NetworkLaw(Controller):
-    """What (16) and (38) share: the adaptive RBF network of (3)-(4), (19)-(20), both sides."""
+    """What (16) and (38) share: the sliding gains and the adaptive RBF network of (3)-(4),
+    (19)-(20). The state of a side is W_hat (N, n) then psi_hat."""
 
     Gains: ClassVar[type] = SlidingGains
     needs: ClassVar[frozenset[str]] = frozenset({"M", "h"})
@@ -220,26 +242,47 @@ class NetworkLaw(Controller):
         safe: bool = False,
         inertia: np.ndarray | None = None,
     ) -> None:
-        self.nn = AdaptiveNN(gains, n, inertia)
+        self._centres(gains, n)
         super().__init__(gains, n, dt, safe=safe, inertia=inertia)
 
-    def reset(self) -> None:
-        super().reset()
-        self.nn.reset()
+    def _centres(self, gains: SlidingGains, n: int) -> None:
+        self.centres = rbf_centres(n, gains.neurons, gains.q_range, gains.dq_range, gains.ddq_range)
+        spread = gains.width * np.abs(self.centres[-1])  # (3n,) widths b_j
+        self.inv_two_b2 = 1.0 / (2.0 * spread * spread)
 
-    def bind_state(self, floats: dict[str, np.ndarray], ints: dict[str, np.ndarray]) -> None:
-        self.nn.bind(floats["W_hat"], floats["psi"])
-        super().bind_state(floats, ints)
+    def params(self) -> np.ndarray:
+        g: SlidingGains = self.gains
+        self._centres(g, self.n)
+        gamma, delta1 = g.adaptive_constants(self.inertia)
+        head = [g.a1, g.a2, g.g1, g.g2, g.mu, g.K1, g.K2, g.rho, g.Pi, g.delta2, g.delta3,
+                float(self.safe), C_VELOCITY, C_POSITION, D_TINY, A_MAX, D_MIN]  # fmt: skip
+        rows = [
+            np.concatenate(([*head, gamma[s], delta1[s], g.neurons], self.inv_two_b2,
+                            self.centres.ravel()))
+            for s in range(2)
+        ]  # fmt: skip
+        return np.stack(rows)
 
-    def set_gains(self, gains: SlidingGains) -> bool:
-        if gains.neurons != self.gains.neurons:
-            return False  # a network of another size: the law is rebuilt
-        self.gains = gains
-        self.nn.set_gains(gains)
-        return True
+    def state_size(self) -> int:
+        return self.gains.neurons * self.n + 1
+
+    def work_size(self) -> int:
+        n = self.n
+        return 10 * n + self.gains.neurons + n * n
+
+    @property
+    def W(self) -> np.ndarray:
+        """W_hat of both sides, (2, N, n) (a view of the state)."""
+        N, n = self.gains.neurons, self.n
+        return self.z[:, : N * n].reshape(2, N, n)
+
+    @property
+    def psi(self) -> np.ndarray:
+        """psi_hat of both sides, (2,) (a view of the state)."""
+        return self.z[:, self.gains.neurons * self.n]
 
     def state(self) -> dict[str, np.ndarray]:
-        return {"W_hat": self.nn.W.copy(), "psi_hat": self.nn.psi.copy()}
+        return {"W_hat": self.W.copy(), "psi_hat": self.psi.copy()}
 
 
 class ProposedController(NetworkLaw):
@@ -248,47 +291,4 @@ class ProposedController(NetworkLaw):
     name: ClassVar[str] = "proposed"
     equation: ClassVar[str] = "(16)-(20)"
     uses_barrier: ClassVar[bool] = True
-
-    def surface(self, inp: ControlInput) -> tuple[np.ndarray, np.ndarray]:
-        """s of (12) and lambda'(xi), (2, n) each."""
-        g: SlidingGains = self.gains
-        s = inp.dxi + lam(inp.xi, g.a1, g.a2, g.g1, g.g2, g.mu)  # (12)
-        return s, dlam(inp.xi, g.a1, g.a2, g.g1, g.g2, g.mu)
-
-    def barrier_floor(self, inp: ControlInput) -> np.ndarray:
-        """The smallest D the sampled loop can integrate (16) at, per side (2,); see
-        :mod:`teleop_live.barrier`."""
-        s, dl = self.surface(inp)
-        return barrier_floor(inp.xi, inp.dxi, s, dl, self.gains.K1, self.dt)
-
-    def torque(self, inp: ControlInput) -> np.ndarray:
-        g: SlidingGains = self.gains
-        assert inp.M is not None and inp.h is not None
-        D = 1.0 - rowdot(inp.xi, inp.xi)
-        s, dl = self.surface(inp)
-        coef = hold = None
-        if self.safe:
-            floor = barrier_floor(inp.xi, inp.dxi, s, dl, g.K1, self.dt)
-            low = D < floor
-            if low.any():
-                self.barrier_clamps += low
-                D = np.maximum(D, floor)
-            inv_m_max = np.array([inverse_norm(M) for M in inp.M])  # >= lambda_max(M_o^-1)
-            raw = self.nn.robust_coefficient()
-            used = velocity_gain(inp.xi, inp.dxi, s, dl, g.K1, D)
-            coef = robust_coefficient(raw, D, inp.k.min(axis=1), inv_m_max, self.dt, used)
-            hold = coef < raw
-            self.robust_capped += hold
-        else:
-            low = D <= D_MIN
-            if low.any():
-                self.barrier_clamps += low
-                D = np.maximum(D, D_MIN)
-        w = solve_sides(inp.M, s / inp.k) / D[:, None]
-        v = proposed_tau1_direction(
-            s, inp.xi, inp.dxi, dl, D, inp.k, inp.dk, inp.ddk, inp.e, inp.de, g.K1, g.K2, g.rho
-        )
-        phi = self.nn.features(inp)
-        tau = matvec(inp.M, inp.ddq_d + v) + inp.h + self.nn.torque(phi, w, coef)
-        self.nn.adapt(phi, w, self.dt, hold)  # (20)
-        return tau
+    kernel: ClassVar[Kernel] = Kernel(proposed_torque, proposed_floor)

@@ -59,6 +59,11 @@ def format_status(
         lines.append("no info from the simulation yet")
     if state is not None:
         paused = " (paused)" if state.get("paused") else ""
+        if state.get("compiling"):
+            lines.append(
+                "**compiling the step (first run only)**: running interpreted meanwhile, "
+                "slower than real time"
+            )
         lines.append(
             f"t = {state.get('t', 0.0):.2f} s{paused} · RTF {state.get('rtf', 0.0):.2f} · "
             f"lag {1e3 * state.get('lag', 0.0):.1f} ms · {state.get('speed', 1.0):g}x"

@@ -1,28 +1,36 @@
-"""The compiled step: one numba kernel for everything around the pinocchio calls.
+"""The compiled step: everything around the pinocchio calls, in numba, for any law.
 
-:func:`control_step` does steps 1-5 of :mod:`teleop_live.sim` for both sides at once: the
-channel's delivery (7), the errors, the envelope in force (8), the transformed errors
-(9)-(11), the recovery of :mod:`teleop_live.recovery`, the law ((16)-(20), (38), P+d or PD+d,
-with the safe form of :mod:`teleop_live.barrier`), the network and its adaptation (3)-(4),
-(20), the torque limit, F_h, F_e and B(q', t), and the recorded row; it leaves the plant's
-input torque in ``u``. Pinocchio's forward dynamics follows, then :func:`finish_step` checks
-the accelerations, counts violations, pushes the sample into the channel and integrates.
+A step is :func:`begin_step` (the channel's delivery (7), the errors, the envelope in force
+(8), the transformed errors (9)-(11)), :func:`recover_step` (the envelope recovery of
+:mod:`teleop_live.recovery`, for a barrier law), the law's torque of each side (or
+:func:`safe_torque` while a split node's link is down), and :func:`end_step` (the torque
+limit, F_h, F_e, B(q', t) and the recorded row); it leaves the plant's input torque in
+``u``. Pinocchio's forward dynamics follows, then :func:`finish_step` checks the
+accelerations, counts violations, pushes the sample into the channel and integrates.
 
-The arithmetic follows the numpy reference (the modules named above) operation for
-operation where it can; linear solves and library exp/pow may differ in the last bits, and
-tests hold the two paths equal to 1e-12 per function and 1e-9 over whole runs. State lives
-in F and I (teleop_live/state.py), parameters in P, offsets in O (teleop_live/kernel/layout.py);
-nothing is allocated. Compiled code is cached on disk (numba ``cache=True``).
+:func:`control_step_template` composes these with a law's compiled torque (and floor);
+:mod:`teleop_live.kernel.compose` makes one compiled ``control_step`` per law from it, so the
+law runs inside the step with no call back to Python. A numpy-style law runs between
+:func:`begin_step` and :func:`end_step` from Python instead (teleop_live/sim.py).
+
+The maths each piece uses is written once, in its own module (surface, envelope, barrier,
+rbf, recovery, linalg, the laws'); tests/oracle/ holds the independent numpy reference they
+are checked against. State lives in F and I (teleop_live/state.py), parameters in P, offsets
+in O (teleop_live/kernel/layout.py); nothing is allocated. Compiled code is cached on disk
+(numba ``cache=True``).
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
-from teleop_live.kernel.layout import NN_MAX, f_slot, i_slot, p_slot, scalar
+from teleop_live.envelope import bound, transformed
+from teleop_live.jit import JIT
+from teleop_live.kernel.layout import f_slot, i_slot, p_slot, scalar
+from teleop_live.linalg import interp
+from teleop_live.recovery import hand_back, reseed
 
 F_Q = f_slot("q")
 F_DQ = f_slot("dq")
@@ -38,8 +46,6 @@ F_FE_CART = f_slot("fe_cart")
 F_EXTRA_FH = f_slot("extra_fh")
 F_HANDLE_TARGET = f_slot("handle_target")
 F_HANDLE_STIFFNESS = f_slot("handle_stiffness")
-F_W_HAT = f_slot("W_hat")
-F_PSI = f_slot("psi")
 F_EE_P = f_slot("ee_p")
 F_EE_J = f_slot("ee_J")
 F_U = f_slot("u")
@@ -58,20 +64,10 @@ F_KC = f_slot("kc")
 F_K_ACT = f_slot("k_act")
 F_XI = f_slot("xi")
 F_DXI = f_slot("dxi")
-F_S = f_slot("s")
-F_DL = f_slot("dl")
-F_LAM = f_slot("lam")
-F_V = f_slot("v")
-F_W = f_slot("w")
 F_TAU = f_slot("tau")
 F_EXT = f_slot("ext")
 F_B = f_slot("B")
-F_PHI = f_slot("phi")
-F_X = f_slot("X")
-F_MINV = f_slot("Minv")
-F_CHOL = f_slot("chol")
-F_VEC = f_slot("vec")
-F_VEC2 = f_slot("vec2")
+F_FLOORS = f_slot("floors")
 F_SIDE_SCALARS = f_slot("side_scalars")
 F_STAMP = f_slot("stamp")
 I_K = i_slot("k")
@@ -81,8 +77,7 @@ I_RECOVERIES = i_slot("recoveries")
 I_RECOVERING = i_slot("recovering")
 I_CLIPPED = i_slot("clipped")
 I_STARTED = i_slot("started")
-I_BARRIER_CLAMPS = i_slot("barrier_clamps")
-I_ROBUST_CAPPED = i_slot("robust_capped")
+I_LAW_COUNTS = i_slot("law_counts")
 I_HANDLE_ACTIVE = i_slot("handle_active")
 I_SCRIPT_ON = i_slot("script_on")
 I_LAST = i_slot("last")
@@ -93,10 +88,7 @@ P_SCALARS = p_slot("scalars")
 P_K0 = p_slot("k0")
 P_K_INF = p_slot("k_inf")
 P_L = p_slot("l")
-P_CENTRES = p_slot("centres")
-P_INV_TWO_B2 = p_slot("inv_two_b2")
-P_GAMMA = p_slot("gamma")
-P_DELTA1 = p_slot("delta1")
+P_LAW = p_slot("law")
 P_VISCOUS = p_slot("viscous")
 P_COULOMB = p_slot("coulomb")
 P_DIST_AMPLITUDE = p_slot("dist_amplitude")
@@ -114,31 +106,12 @@ P_STOP_K = p_slot("stop_k")
 P_STOP_C = p_slot("stop_c")
 S_DT = scalar("dt")
 S_N = scalar("n")
-S_LAW = scalar("law")
-S_SAFE = scalar("safe")
+S_LAW_M = scalar("law_m")
 S_RECOVER = scalar("recover")
 S_MARGIN = scalar("margin")
 S_ENV_T0 = scalar("env_t0")
 S_TORQUE_LIMIT = scalar("torque_limit")
 S_ACCEL_ALPHA = scalar("accel_alpha")
-S_A1 = scalar("a1")
-S_A2 = scalar("a2")
-S_G1 = scalar("g1")
-S_G2 = scalar("g2")
-S_MU = scalar("mu")
-S_K1 = scalar("K1")
-S_K2 = scalar("K2")
-S_RHO = scalar("rho")
-S_PI = scalar("Pi")
-S_DELTA2 = scalar("delta2")
-S_DELTA3 = scalar("delta3")
-S_NEURONS = scalar("neurons")
-S_PD_KP = scalar("pd_Kp")
-S_PD_B = scalar("pd_B")
-S_PDD_KP = scalar("pdd_Kp")
-S_PDD_KD = scalar("pdd_Kd")
-S_PDD_KDIS = scalar("pdd_Kdis")
-S_PDD_PEPS = scalar("pdd_Peps")
 S_DIST_ACTIVE = scalar("dist_active")
 S_DIST_OMEGA = scalar("dist_omega")
 S_HUMAN_KIND = scalar("human_kind")
@@ -174,11 +147,6 @@ S_FREQUENCY_S = scalar("frequency_s")
 S_STEP_S = scalar("step_s")
 S_LOWER_S = scalar("lower_s")
 S_UPPER_S = scalar("upper_s")
-S_C_VELOCITY = scalar("c_velocity")
-S_C_POSITION = scalar("c_position")
-S_A_MAX = scalar("a_max")
-S_D_TINY = scalar("d_tiny")
-S_D_MIN = scalar("d_min")
 S_DELAY_WINDOW = scalar("delay_window")
 S_DRAWS = scalar("draws")
 S_EFFORT_ACTIVE = scalar("effort_active")
@@ -186,110 +154,7 @@ S_STOPS_ACTIVE = scalar("stops_active")
 S_SIDE = scalar("side")
 S_WINDOW = scalar("window")
 S_SAFE_B = scalar("safe_B")
-NN_MAX_SLOT = NN_MAX  # stride of F["phi"] per side
 NEVER = -(10**9)
-JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
-
-
-# --- the surface (6), (12)-(14) -----------------------------------------------------------
-@njit(**JIT)
-def sig(x: float, a: float) -> float:
-    """sig(x)^a = |x|^a sign(x) (6)."""
-    return abs(x) ** a * np.sign(x)
-
-
-@njit(**JIT)
-def beta(x: float, g2: float, mu: float) -> float:
-    """beta(x) of (13) with the switch coefficients of (14)."""
-    k1 = (2.0 - g2) * mu ** (g2 - 1.0)
-    k2 = (g2 - 1.0) * mu ** (g2 - 2.0)
-    ax = abs(x)
-    if ax > mu:
-        return max(ax, mu) ** g2 * np.sign(x)
-    return k1 * x + k2 * np.sign(x) * x * x
-
-
-@njit(**JIT)
-def dbeta(x: float, g2: float, mu: float) -> float:
-    k1 = (2.0 - g2) * mu ** (g2 - 1.0)
-    k2 = (g2 - 1.0) * mu ** (g2 - 2.0)
-    ax = abs(x)
-    if ax > mu:
-        return g2 * max(ax, mu) ** (g2 - 1.0)
-    return k1 + 2.0 * k2 * ax
-
-
-@njit(**JIT)
-def lam(x: float, a1: float, a2: float, g1: float, g2: float, mu: float) -> float:
-    """lambda(x) of (12)."""
-    return a1 * sig(x, g1) + a2 * beta(x, g2, mu)
-
-
-@njit(**JIT)
-def dlam(x: float, a1: float, a2: float, g1: float, g2: float, mu: float) -> float:
-    """lambda'(x)."""
-    return a1 * g1 * abs(x) ** (g1 - 1.0) + a2 * dbeta(x, g2, mu)
-
-
-# --- small linear algebra (no allocation) -------------------------------------------------
-@njit(**JIT)
-def solve(A: np.ndarray, b: np.ndarray, out: np.ndarray, work: np.ndarray) -> None:
-    """out = A^-1 b by Gaussian elimination with partial pivoting (A (n, n) untouched;
-    ``work`` (n, n) scratch)."""
-    n = b.size
-    for i in range(n):
-        out[i] = b[i]
-        for j in range(n):
-            work[i, j] = A[i, j]
-    for c in range(n):
-        p = c
-        for r in range(c + 1, n):
-            if abs(work[r, c]) > abs(work[p, c]):
-                p = r
-        if p != c:
-            for j in range(n):
-                work[c, j], work[p, j] = work[p, j], work[c, j]
-            out[c], out[p] = out[p], out[c]
-        for r in range(c + 1, n):
-            f = work[r, c] / work[c, c]
-            for j in range(c, n):
-                work[r, j] -= f * work[c, j]
-            out[r] -= f * out[c]
-    for c in range(n - 1, -1, -1):
-        acc = out[c]
-        for j in range(c + 1, n):
-            acc -= work[c, j] * out[j]
-        out[c] = acc / work[c, c]
-
-
-@njit(**JIT)
-def inverse_norm(A: np.ndarray, work: np.ndarray, col: np.ndarray, e: np.ndarray) -> float:
-    """||A^-1||_F (>= lambda_max(A^-1)), column by column."""
-    n = col.size
-    total = 0.0
-    for c in range(n):
-        for i in range(n):
-            e[i] = 0.0
-        e[c] = 1.0
-        solve(A, e, col, work)
-        for i in range(n):
-            total += col[i] * col[i]
-    return math.sqrt(total)
-
-
-@njit(**JIT)
-def interp(t, times, values):
-    """teleop_live.numerics.interp: linear between knots, held outside them."""
-    K = times.size
-    if t <= times[0]:
-        return values[0]
-    if t >= times[K - 1]:
-        return values[K - 1]
-    i = 0
-    while times[i + 1] < t:
-        i += 1
-    w = (t - times[i]) / (times[i + 1] - times[i])
-    return values[i] + w * (values[i + 1] - values[i])
 
 
 # --- the channel (7) ----------------------------------------------------------------------
@@ -406,11 +271,9 @@ def _envelope(F, P, O, t, n, in_force):
                 else:
                     tt = t - env_t0
                     k0 = k0c[b, s, j]
-                l = ll[b, s, j]
-                decay = (k0 - kinf[b, s, j]) * math.exp(-l * tt)
-                kk[0, b, s, j] = decay + kinf[b, s, j]
-                kk[1, b, s, j] = -l * decay
-                kk[2, b, s, j] = l * l * decay
+                kk[0, b, s, j], kk[1, b, s, j], kk[2, b, s, j] = bound(
+                    tt, k0, kinf[b, s, j], ll[b, s, j]
+                )
 
 
 @njit(**JIT)
@@ -424,86 +287,20 @@ def _transform(F, O, n):
     dxi = F[O[F_DXI] : O[F_DXI] + 2 * n].reshape((2, n))
     for s in range(2):
         for j in range(n):
-            b = 1 if e[s, j] > 0.0 else 0
+            b = 1 if e[s, j] > 0.0 else 0  # (9)
             for m in range(3):
                 ka[m, s, j] = kk[m, b, s, j]
-            k = ka[0, s, j]
-            xi[s, j] = e[s, j] / k
-            dxi[s, j] = de[s, j] / k - ka[1, s, j] * e[s, j] / (k * k)
-
-
-@njit(**JIT)
-def _surface(F, P, O, n, use_e):
-    """s of (12) and lambda' into F["s"], F["dl"]; on xi (16) or on the raw error (38)."""
-    sc = O[P_SCALARS]
-    a1, a2, g1, g2, mu = (
-        P[sc + S_A1], P[sc + S_A2], P[sc + S_G1], P[sc + S_G2], P[sc + S_MU]
-    )  # fmt: skip
-    x = F[O[F_E] : O[F_E] + 2 * n] if use_e else F[O[F_XI] : O[F_XI] + 2 * n]
-    dx = F[O[F_DE] : O[F_DE] + 2 * n] if use_e else F[O[F_DXI] : O[F_DXI] + 2 * n]
-    s = F[O[F_S] : O[F_S] + 2 * n]
-    dl = F[O[F_DL] : O[F_DL] + 2 * n]
-    for i in range(2 * n):
-        s[i] = dx[i] + lam(x[i], a1, a2, g1, g2, mu)
-        dl[i] = dlam(x[i], a1, a2, g1, g2, mu)
-
-
-@njit(**JIT)
-def barrier_floor(xi, dxi, s, dl, K1, dt, c_vel, c_pos, d_tiny):
-    """teleop_live.barrier.barrier_floor for one side ((n,) arrays)."""
-    n = xi.size
-    xx = 0.0
-    xs = 0.0
-    vs = 0.0
-    dl_max = dl[0]
-    for j in range(n):
-        xx += xi[j] * dxi[j]
-        xs += xi[j] * s[j]
-        vs += dxi[j] * s[j]
-        dl_max = max(dl_max, dl[j])
-    vs = abs(vs)
-    B = max(abs(xx), abs(xx + xs))
-    room = max(c_vel - dt * (K1 + dl_max), 0.1 * c_vel)
-    d_vel = dt * B / room
-    qa = 2.0 * abs(xx) * abs(xs)
-    qb = vs + abs(xx) * dl_max
-    qc = c_pos / (dt * dt)
-    disc = math.sqrt(qb * qb + 4.0 * qa * qc)
-    d_pos = (qb + disc) / (2.0 * qc)
-    return max(d_vel, d_pos, d_tiny)
-
-
-@njit(**JIT)
-def velocity_gain(xi, dxi, s, dl, K1, D):
-    """teleop_live.barrier.velocity_gain for one side."""
-    xx = 0.0
-    xs = 0.0
-    dl_max = dl[0]
-    for j in range(xi.size):
-        xx += xi[j] * dxi[j]
-        xs += xi[j] * s[j]
-        dl_max = max(dl_max, dl[j])
-    B = max(abs(xx), abs(xx + xs))
-    return K1 + dl_max + B / D
-
-
-@njit(**JIT)
-def robust_coefficient(psi_coef, D, k_min, inv_m_max, dt, used, a_max):
-    """teleop_live.barrier.robust_coefficient for one side."""
-    room = max(a_max - dt * used, 0.0)
-    cap = room * D * k_min * k_min / (dt * inv_m_max * inv_m_max)
-    return min(psi_coef, cap)
+            xi[s, j], dxi[s, j] = transformed(e[s, j], de[s, j], ka[0, s, j], ka[1, s, j])
 
 
 @njit(**JIT)
 def _recover(F, I, P, O, t, n):
     """Re-seed / hand back the envelope of each side (teleop_live/recovery.py); returns
-    whether the envelope in force changed. Needs F["xi"], F["dxi"] and F["kk"] in force."""
+    whether the envelope in force changed. Needs F["xi"], F["kk"] in force and the law's
+    barrier floor of each side in F["floors"]."""
     sc = O[P_SCALARS]
-    dt = P[sc + S_DT]
     margin = P[sc + S_MARGIN]
     xi = F[O[F_XI] : O[F_XI] + 2 * n].reshape((2, n))
-    dxi = F[O[F_DXI] : O[F_DXI] + 2 * n].reshape((2, n))
     e = F[O[F_E] : O[F_E] + 2 * n].reshape((2, n))
     kk = F[O[F_KK] : O[F_KK] + 3 * 4 * n].reshape((3, 2, 2, n))
     k0f = F[O[F_K0_FORCE] : O[F_K0_FORCE] + 4 * n].reshape((2, 2, n))
@@ -512,12 +309,9 @@ def _recover(F, I, P, O, t, n):
     kinf = P[O[P_K_INF] : O[P_K_INF] + 4 * n].reshape((2, 2, n))
     ll = P[O[P_L] : O[P_L] + 4 * n].reshape((2, 2, n))
     env_t0 = P[sc + S_ENV_T0]
-    _surface(F, P, O, n, False)
-    s = F[O[F_S] : O[F_S] + 2 * n].reshape((2, n))
-    dl = F[O[F_DL] : O[F_DL] + 2 * n].reshape((2, n))
     changed = False
     root_n = math.sqrt(n)
-    limit = 0.5 * (1.0 + margin)
+    limit = hand_back(margin)
     own = int(P[sc + S_SIDE])
     for side in range(2):
         if own >= 0 and side != own:
@@ -526,16 +320,11 @@ def _recover(F, I, P, O, t, n):
         for j in range(n):
             acc += xi[side, j] * xi[side, j]
         D = 1.0 - acc
-        floor = barrier_floor(
-            xi[side], dxi[side], s[side], dl[side], P[sc + S_K1], dt,
-            P[sc + S_C_VELOCITY], P[sc + S_C_POSITION], P[sc + S_D_TINY],
-        )  # fmt: skip
         rec = O[I_RECOVERING] + side
-        if D <= floor:
+        if D <= F[O[F_FLOORS] + side]:
             for j in range(n):  # (R1)
-                need = root_n * abs(e[side, j]) / margin
-                k0f[0, side, j] = max(kk[0, 0, side, j], need)
-                k0f[1, side, j] = max(kk[0, 1, side, j], need)
+                k0f[0, side, j] = reseed(kk[0, 0, side, j], e[side, j], root_n, margin)
+                k0f[1, side, j] = reseed(kk[0, 1, side, j], e[side, j], root_n, margin)
                 t0f[0, side, j] = t
                 t0f[1, side, j] = t
             if I[rec] == 0:
@@ -553,9 +342,7 @@ def _recover(F, I, P, O, t, n):
             total = 0.0
             for j in range(n):  # (R2) on the configured envelope
                 b = 1 if e[side, j] > 0.0 else 0
-                kc = (k0c[b, side, j] - kinf[b, side, j]) * math.exp(
-                    -ll[b, side, j] * (t - env_t0)
-                ) + kinf[b, side, j]
+                kc = bound(t - env_t0, k0c[b, side, j], kinf[b, side, j], ll[b, side, j])[0]
                 x = e[side, j] / kc
                 total += x * x
             if total <= limit * limit:
@@ -566,146 +353,6 @@ def _recover(F, I, P, O, t, n):
                 I[rec] = 0
                 changed = True
     return changed
-
-
-# --- the laws -----------------------------------------------------------------------------
-@njit(**JIT)
-def _features(F, P, O, n, side, N):
-    """phi(X) of (4) for one side into F["phi"][side]; X = [q, q', q''_sent] (3)."""
-    X = F[O[F_X] + side * 3 * n : O[F_X] + (side + 1) * 3 * n]
-    for j in range(n):
-        X[j] = F[O[F_Q] + side * n + j]
-        X[n + j] = F[O[F_DQ] + side * n + j]
-        X[2 * n + j] = F[O[F_DDQ_SENT] + side * n + j]
-    centres = P[O[P_CENTRES] : O[P_CENTRES] + N * 3 * n].reshape((N, 3 * n))
-    inv = P[O[P_INV_TWO_B2] : O[P_INV_TWO_B2] + 3 * n]
-    phi = F[O[F_PHI] + side * NN_MAX_SLOT : O[F_PHI] + side * NN_MAX_SLOT + N]
-    for i in range(N):
-        acc = 0.0
-        for j in range(3 * n):
-            d = X[j] - centres[i, j]
-            acc += d * d * inv[j]
-        phi[i] = math.exp(-acc)
-    return phi
-
-
-@njit(**JIT)
-def _sliding_torque(F, I, P, O, M, h, side, n, proposed):
-    """(16)-(20) (``proposed``) or (38) for one side: F["tau"][side], adaptation (20)."""
-    sc = O[P_SCALARS]
-    dt = P[sc + S_DT]
-    K1, K2, rho = P[sc + S_K1], P[sc + S_K2], P[sc + S_RHO]
-    N = int(P[sc + S_NEURONS])
-    o = side * n
-    s = F[O[F_S] + o : O[F_S] + o + n]
-    dl = F[O[F_DL] + o : O[F_DL] + o + n]
-    v = F[O[F_V] + o : O[F_V] + o + n]
-    w = F[O[F_W] + o : O[F_W] + o + n]
-    tmp = F[O[F_VEC] : O[F_VEC] + n]
-    work = F[O[F_CHOL] : O[F_CHOL] + n * n].reshape((n, n))
-    e = F[O[F_E] + o : O[F_E] + o + n]
-    de = F[O[F_DE] + o : O[F_DE] + o + n]
-    xi = F[O[F_XI] + o : O[F_XI] + o + n]
-    dxi = F[O[F_DXI] + o : O[F_DXI] + o + n]
-    k = F[O[F_K_ACT] + o : O[F_K_ACT] + o + n]
-    dk = F[O[F_K_ACT] + 2 * n + o : O[F_K_ACT] + 2 * n + o + n]
-    ddk = F[O[F_K_ACT] + 4 * n + o : O[F_K_ACT] + 4 * n + o + n]
-    ddq_d = F[O[F_OTHER] + side * 3 * n + 2 * n : O[F_OTHER] + side * 3 * n + 3 * n]
-    psi_i = O[F_PSI] + side
-    delta1 = P[O[P_DELTA1] + side]
-    coef = F[psi_i] / (2.0 * delta1)
-    hold = False
-    if proposed:
-        acc = 0.0
-        for j in range(n):
-            acc += xi[j] * xi[j]
-        D = 1.0 - acc
-        if P[sc + S_SAFE] != 0.0:
-            floor = barrier_floor(
-                xi, dxi, s, dl, K1, dt, P[sc + S_C_VELOCITY], P[sc + S_C_POSITION],
-                P[sc + S_D_TINY],
-            )  # fmt: skip
-            if D < floor:
-                I[O[I_BARRIER_CLAMPS] + side] += 1
-            D = max(D, floor)
-            col = F[O[F_VEC2] : O[F_VEC2] + n]
-            unit = F[O[F_MINV] + side * n * n : O[F_MINV] + side * n * n + n]
-            inv_m = inverse_norm(M, work, col, unit)
-            k_min = k[0]
-            for j in range(n):
-                k_min = min(k_min, k[j])
-            used = velocity_gain(xi, dxi, s, dl, K1, D)
-            capped = robust_coefficient(coef, D, k_min, inv_m, dt, used, P[sc + S_A_MAX])
-            hold = capped < coef
-            if hold:
-                I[O[I_ROBUST_CAPPED] + side] += 1
-            coef = capped
-        else:
-            if D <= P[sc + S_D_MIN]:
-                I[O[I_BARRIER_CLAMPS] + side] += 1
-            D = max(D, P[sc + S_D_MIN])
-        for j in range(n):
-            tmp[j] = s[j] / k[j]
-        solve(M, tmp, w, work)
-        for j in range(n):
-            w[j] = w[j] / D
-        xi_dxi = 0.0
-        for j in range(n):
-            xi_dxi += xi[j] * dxi[j]
-        Dp = D ** ((rho - 1.0) / 2.0)
-        for j in range(n):
-            kj = k[j]
-            r = (-2.0 * dk[j] * de[j] - ddk[j] * e[j]) / kj + 2.0 * dk[j] * dk[j] * e[j] / (kj * kj)
-            inner = s[j] * xi_dxi / D + dl[j] * dxi[j] + K1 * s[j] + K2 * sig(s[j], rho) / Dp
-            v[j] = -kj * inner - r
-    else:
-        for j in range(n):
-            v[j] = -dl[j] * de[j] - K1 * s[j] - K2 * sig(s[j], rho)
-        solve(M, s, w, work)
-    phi = _features(F, P, O, n, side, N)
-    W = F[O[F_W_HAT] + side * N * n : O[F_W_HAT] + (side + 1) * N * n].reshape((N, n))
-    tau = F[O[F_TAU] + o : O[F_TAU] + o + n]
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += M[i, j] * (ddq_d[j] + v[j])
-        nn = 0.0
-        for m in range(N):
-            nn += W[m, i] * phi[m]
-        tau[i] = acc + h[i] + (-nn - coef * w[i])
-    # (20), explicit Euler; psi_hat is held (not grown) while the robust gain is capped
-    gamma = P[O[P_GAMMA] + side]
-    a = dt * gamma
-    delta2 = P[sc + S_DELTA2]
-    for m in range(N):
-        for j in range(n):
-            W[m, j] += a * (phi[m] * w[j] - delta2 * W[m, j])
-    ww = 0.0
-    for j in range(n):
-        ww += w[j] * w[j]
-    before = F[psi_i]
-    F[psi_i] += dt * P[sc + S_PI] * (ww / (2.0 * delta1) - P[sc + S_DELTA3] * F[psi_i])
-    if hold and F[psi_i] > before:
-        F[psi_i] = before
-
-
-@njit(**JIT)
-def _damping_torque(F, P, O, G, side, n, law):
-    """P+d (law 2) or PD+d (law 3) for one side: F["tau"][side]."""
-    sc = O[P_SCALARS]
-    o = side * n
-    for j in range(n):
-        e = F[O[F_E] + o + j]
-        dq = F[O[F_DQ] + o + j]
-        if law == 2:
-            t = -P[sc + S_PD_KP] * e - P[sc + S_PD_B] * dq + G[j]
-        else:
-            de = F[O[F_DE] + o + j]
-            t = (
-                -P[sc + S_PDD_KD] * de - P[sc + S_PDD_KP] * e
-                - (P[sc + S_PDD_KDIS] + P[sc + S_PDD_PEPS]) * dq + G[j]
-            )  # fmt: skip
-        F[O[F_TAU] + o + j] = t
 
 
 # --- what acts on the arms ----------------------------------------------------------------
@@ -839,24 +486,16 @@ def _disturbance(F, P, O, t, n):
 
 # --- the step -----------------------------------------------------------------------------
 @njit(**JIT)
-def control_step(F, I, P, O, M0, M1, h0, h1):
-    """Steps 1-5: from the state and pinocchio's M_o, C_o q' + G_o (or G_o) of both arms to
-    the plant's input torque F["u"], and the row (but q'') of this step.
-
-    One side of a split (scalar ``side`` >= 0) steps its own arm only: the other arm's M and
-    h are not read, its torque and force are zero, its law state is untouched and its half
-    of the row is zero; while ``link_safe`` is set, h is G_o and the safe law acts."""
+def begin_step(F, I, P, O):
+    """Steps 1-2: the delivery (7), e and e', the envelope in force (8) and the transformed
+    errors (9)-(11) of both sides."""
     sc = O[P_SCALARS]
     n = int(P[sc + S_N])
-    dt = P[sc + S_DT]
     k = I[O[I_K]]
-    t = k * dt
-    side = int(P[sc + S_SIDE])
-    safe = side >= 0 and I[O[I_LINK_SAFE]] != 0
+    t = k * P[sc + S_DT]
     I[O[I_STARTED]] = -1
     I[O[I_STARTED] + 1] = -1
     _deliver(F, I, P, O, k, t)  # (7)
-    ages = F[O[F_SIDE_SCALARS] : O[F_SIDE_SCALARS] + 2]
     other = F[O[F_OTHER] : O[F_OTHER] + 6 * n].reshape((2, 3 * n))
     for s in range(2):
         for j in range(n):
@@ -865,38 +504,57 @@ def control_step(F, I, P, O, M0, M1, h0, h1):
     in_force = I[O[I_RECOVERING]] != 0 or I[O[I_RECOVERING] + 1] != 0
     _envelope(F, P, O, t, n, in_force)  # (8)
     _transform(F, O, n)  # (9)-(11)
-    if P[sc + S_RECOVER] != 0.0 and not safe:
-        for r in range(2):  # notice a moving delivered delay
-            if side >= 0 and r != side:
-                continue
-            prev = F[O[F_AGES] + r]
-            moved = not (abs(ages[r] - prev) <= 2.0 * dt)
-            if moved and math.isfinite(prev):
-                F[O[F_AGE_JUMP_T] + r] = t
-            if moved:
-                F[O[F_AGES] + r] = ages[r]
-        if _recover(F, I, P, O, t, n):
-            in_force = I[O[I_RECOVERING]] != 0 or I[O[I_RECOVERING] + 1] != 0
-            _envelope(F, P, O, t, n, in_force)
-            _transform(F, O, n)
-    law = int(P[sc + S_LAW])
+
+
+@njit(**JIT)
+def recover_step(F, I, P, O):
+    """The envelope recovery, once the law's floors are in F["floors"]: notice a moving
+    delivered delay, re-seed or hand back (teleop_live/recovery.py), and redo (8)-(11) if the
+    envelope in force changed."""
+    sc = O[P_SCALARS]
+    n = int(P[sc + S_N])
+    dt = P[sc + S_DT]
+    t = I[O[I_K]] * dt
+    side = int(P[sc + S_SIDE])
+    ages = F[O[F_SIDE_SCALARS] : O[F_SIDE_SCALARS] + 2]
+    for r in range(2):  # notice a moving delivered delay
+        if side >= 0 and r != side:
+            continue
+        prev = F[O[F_AGES] + r]
+        moved = not (abs(ages[r] - prev) <= 2.0 * dt)
+        if moved and math.isfinite(prev):
+            F[O[F_AGE_JUMP_T] + r] = t
+        if moved:
+            F[O[F_AGES] + r] = ages[r]
+    if _recover(F, I, P, O, t, n):
+        in_force = I[O[I_RECOVERING]] != 0 or I[O[I_RECOVERING] + 1] != 0
+        _envelope(F, P, O, t, n, in_force)
+        _transform(F, O, n)
+
+
+@njit(**JIT)
+def safe_torque(F, P, O, g0, g1):
+    """The safe law of a split node whose link is down: tau = G_o(q) - B q', own side."""
+    sc = O[P_SCALARS]
+    n = int(P[sc + S_N])
+    side = int(P[sc + S_SIDE])
+    for j in range(n):
+        g = g0[j] if side == 0 else g1[j]
+        F[O[F_TAU] + side * n + j] = g - P[sc + S_SAFE_B] * F[O[F_DQ] + side * n + j]
+
+
+@njit(**JIT)
+def end_step(F, I, P, O):
+    """Steps 4-5 once F["tau"] holds the law's torques: the other arm of a split node zeroed,
+    the torque limit, F_h, F_e, B(q', t), the plant's input ``u`` and the row (but q'')."""
+    sc = O[P_SCALARS]
+    n = int(P[sc + S_N])
+    k = I[O[I_K]]
+    t = k * P[sc + S_DT]
+    side = int(P[sc + S_SIDE])
+    ages = F[O[F_SIDE_SCALARS] : O[F_SIDE_SCALARS] + 2]
+    other = F[O[F_OTHER] : O[F_OTHER] + 6 * n].reshape((2, 3 * n))
     tau = F[O[F_TAU] : O[F_TAU] + 2 * n].reshape((2, n))
-    if safe:  # the safe law of a node whose link is down: G_o(q) - B q'
-        for j in range(n):
-            tau[side, j] = (h0[j] if side == 0 else h1[j]) - P[sc + S_SAFE_B] * F[
-                O[F_DQ] + side * n + j
-            ]
-    elif law < 2:
-        _surface(F, P, O, n, law == 1)
-        if side != 1:
-            _sliding_torque(F, I, P, O, M0, h0, 0, n, law == 0)
-        if side != 0:
-            _sliding_torque(F, I, P, O, M1, h1, 1, n, law == 0)
-    else:
-        if side != 1:
-            _damping_torque(F, P, O, h0, 0, n, law)
-        if side != 0:
-            _damping_torque(F, P, O, h1, 1, n, law)
     if side >= 0:
         for j in range(n):
             tau[1 - side, j] = 0.0  # the other arm is not controlled here
@@ -945,6 +603,63 @@ def control_step(F, I, P, O, M0, M1, h0, h1):
         for b in range(11):
             for j in range(n):
                 F[row + 3 + b * m + r * n + j] = 0.0
+
+
+@njit(**JIT)
+def no_floor(dt, xi, dxi, p, work):
+    """The floor of a law without a barrier (never called: such a law gets no recovery)."""
+    return 0.0
+
+
+def control_step_template(F, I, P, O, M0, M1, h0, h1, Z, W):
+    """Steps 1-5 for the law ``LAW_TORQUE`` (floor ``LAW_FLOOR``): not compiled as it stands;
+    :mod:`teleop_live.kernel.compose` binds the two names to a law's compiled functions and
+    compiles one copy per law.
+
+    From the state and pinocchio's M_o and h (C_o q' + G_o if the law needs "h", else G_o) of
+    both arms to the plant's input torque F["u"] and the row (but q'') of this step. ``Z``
+    (2, state) is the law's state, ``W`` (2, work) its scratch. One side of a split (scalar
+    ``side`` >= 0) steps its own arm only: the other arm's M and h are not read, its torque
+    and force are zero, its law state is untouched and its half of the row is zero; while
+    ``link_safe`` is set, h is G_o and the safe law acts."""
+    sc = O[P_SCALARS]
+    n = int(P[sc + S_N])
+    dt = P[sc + S_DT]
+    t = I[O[I_K]] * dt
+    side = int(P[sc + S_SIDE])
+    safe = side >= 0 and I[O[I_LINK_SAFE]] != 0
+    begin_step(F, I, P, O)
+    m = int(P[sc + S_LAW_M])
+    lp = P[O[P_LAW] : O[P_LAW] + 2 * m].reshape((2, m))
+    xi = F[O[F_XI] : O[F_XI] + 2 * n].reshape((2, n))
+    dxi = F[O[F_DXI] : O[F_DXI] + 2 * n].reshape((2, n))
+    if P[sc + S_RECOVER] != 0.0 and not safe:
+        for s in range(2):
+            if side < 0 or s == side:
+                F[O[F_FLOORS] + s] = LAW_FLOOR(dt, xi[s], dxi[s], lp[s], W[s])  # noqa: F821
+        recover_step(F, I, P, O)
+    if safe:
+        safe_torque(F, P, O, h0, h1)
+    else:
+        q = F[O[F_Q] : O[F_Q] + 2 * n].reshape((2, n))
+        dq = F[O[F_DQ] : O[F_DQ] + 2 * n].reshape((2, n))
+        ddq = F[O[F_DDQ_SENT] : O[F_DDQ_SENT] + 2 * n].reshape((2, n))
+        other = F[O[F_OTHER] : O[F_OTHER] + 6 * n].reshape((2, 3 * n))
+        e = F[O[F_E] : O[F_E] + 2 * n].reshape((2, n))
+        de = F[O[F_DE] : O[F_DE] + 2 * n].reshape((2, n))
+        ka = F[O[F_K_ACT] : O[F_K_ACT] + 6 * n].reshape((3, 2, n))
+        tau = F[O[F_TAU] : O[F_TAU] + 2 * n].reshape((2, n))
+        c = I[O[I_LAW_COUNTS] : O[I_LAW_COUNTS] + 4].reshape((2, 2))
+        for s in range(2):
+            if side >= 0 and s != side:
+                continue
+            od = other[s]
+            LAW_TORQUE(  # noqa: F821
+                s, t, dt, q[s], dq[s], ddq[s], od[:n], od[n : 2 * n], od[2 * n :], e[s], de[s],
+                ka[0, s], ka[1, s], ka[2, s], xi[s], dxi[s], M0 if s == 0 else M1,
+                h0 if s == 0 else h1, lp[s], Z[s], c[s], W[s], tau[s],
+            )  # fmt: skip
+    end_step(F, I, P, O)
 
 
 @njit(**JIT)

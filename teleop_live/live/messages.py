@@ -159,6 +159,7 @@ def build_state(sim: Simulation, status: LoopStatus) -> dict[str, Any]:
         "lag": float(status.lag),
         "speed": float(status.speed),
         "paused": bool(status.paused),
+        "compiling": bool(sim.compiling),
         "controller": sim.controller.name,
         "deadline_misses": int(status.deadline_misses),
         "commands": {

@@ -365,7 +365,7 @@ class NodeServer(SimServer):
             self._pubs[HELLO] = s.declare_publisher(key(HELLO))
             self._pubs[ROWS] = s.declare_publisher(key(ROWS))
             self._decls.append(s.declare_subscriber(key(CLOCK), self._on_clock))
-        self.sim.prepare()
+        self.sim.prepare(wait=False)
         self._publish_info()
         self._start_ros2()
         import gc

@@ -29,7 +29,7 @@ import numpy as np
 import zenoh
 
 from teleop_live import commands, schema
-from teleop_live.errors import TeleopError
+from teleop_live.errors import ConfigError, TeleopError
 from teleop_live.live.access import allowed_path, preset_path
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.guard import ID_MARKER, Budget, CommandGuard, Refusal
@@ -186,7 +186,9 @@ class SimServer:
             self.session.declare_queryable(self.key(schema.INFO), self._on_query),
             self.session.declare_queryable(self.key(schema.RECORDING), self._on_recording_query),
         ]
-        self.sim.prepare()  # compile (or load) the kernel before the clock starts
+        # load the step before the clock starts (on a cold cache it compiles in another
+        # process, and the loop runs it interpreted meanwhile: the state says "compiling")
+        self.sim.prepare(wait=False)
         self._started = time.monotonic()
         self._publish_info()
         self._start_ros2()
@@ -561,6 +563,14 @@ class SimServer:
         return True
 
     def _on_controller(self, cmd: commands.Controller) -> bool:
+        from teleop_live.controllers import REGISTRY, loaded
+
+        if not loaded(cmd.name):
+            raise ConfigError(
+                f"controller '{cmd.name}' is not loaded here: a law from a file or module is "
+                "loaded by the operator (--controller, a scenario file), not by a command; "
+                f"known: {', '.join(REGISTRY)}"
+            )
         if cmd.recovery is not None:
             self.sim.recovery = cmd.recovery
         self.sim.set_controller(cmd.name, dict(cmd.gains))
@@ -611,7 +621,7 @@ class SimServer:
             assert cmd.path is not None  # the command's own check: exactly one of the two
             source = allowed_path(cmd.path, self.scenario_dirs)
         sim = self._make_simulation(load_scenario(source))
-        sim.prepare()  # compile (or load) the kernel before the loop takes it
+        sim.prepare(wait=False)  # load the step before the loop takes it
         self._stop_recording("another scenario was loaded")
         self.sim = sim
         self._n = self.guard.n = self.sim.n

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from teleop_live.controllers import resolve_name
+from teleop_live.controllers import resolve_name, spec_of
 from teleop_live.errors import ConfigError
 from teleop_live.scenario import load_scenario, scenario_from_dict
 from teleop_live.sweep.values import Axis, cell
@@ -172,7 +172,8 @@ def plan_sweep(
             here = seed_list
         for name in names:
             for i, seed in enumerate(here):
-                run = apply(apply(doc, ("controller", "name"), name), ("scenario", "seed"), seed)
+                law = spec_of(name)  # what a worker process loads the law from
+                run = apply(apply(doc, ("controller", "name"), law), ("scenario", "seed"), seed)
                 if i == 0:  # seeds s0 + i are as valid as s0
                     _validate(run, base.path, what or "the scenario")
                 points.append(Point(len(points), tuple(combo), name, seed, run))

@@ -1,18 +1,8 @@
-"""Elementary operations with one defined result, for the numpy reference path.
+"""The numpy reference of teleop_live/linalg.py.
 
-The sliding-mode loop is not Lipschitz at s = 0 (the terminal term sig(s)^rho) and chatters
-against the torque limit, so a difference in the last bit of one step can grow to a
-different trajectory within a second. For the numpy reference and the compiled kernel to
-give the same run, both must compute every step with the same floating-point operations in
-the same order. numpy's own array exp, tanh and power are SIMD implementations that differ
-from the C library's in the last bit for 5-25 % of inputs (seen here with AVX-512), and its
-reductions and linear solves pick their own summation order; so the reference uses these
-helpers, which the kernel (:mod:`teleop_live.kernel.step`) mirrors loop for loop:
-
-- :func:`exp`, :func:`tanh`, :func:`sin`, :func:`power`: the C library, elementwise;
-- :func:`rowdot`, :func:`matvec`, :func:`tmatvec`: sums in index order, starting at 0.0;
-- :func:`solve`: Gaussian elimination with partial pivoting;
-- :func:`interp`: linear interpolation between knots, held outside them.
+Elementary operations with one defined result, for the numpy reference path, in numpy over both
+sides at once: the independent version the compiled code is held equal to. The derivation is
+documented there.
 """
 
 from __future__ import annotations

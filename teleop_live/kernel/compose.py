@@ -1,0 +1,73 @@
+"""One compiled step per law: :func:`teleop_live.kernel.step.control_step_template` with the
+law's compiled torque (and floor) bound in.
+
+numba resolves a function's globals when it compiles it, and inlines what they call; so a
+copy of the template whose globals ``LAW_TORQUE`` and ``LAW_FLOOR`` name a law's functions
+compiles to one machine-code step for that law, with no call back to Python and no
+function-pointer indirection. (Passing the law's dispatcher as an argument instead would
+work too, but numba cannot cache a function specialised on a dispatcher argument: every
+process would compile the step again.)
+
+The copy's qualified name carries a digest of the law's source and of the maths modules it
+may call, so numba's on-disk cache keeps one entry per law and version; the template's own
+file is part of numba's cache key already.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import sys
+import types
+from typing import Any
+
+from numba import njit
+
+from teleop_live.jit import JIT
+from teleop_live.kernel import step
+
+_STEPS: dict[tuple[Any, Any], Any] = {}
+
+#: The package's modules the laws' compiled code may call: a change to any of them makes
+#: every composed step compile again.
+_MATHS = ("surface", "envelope", "barrier", "rbf", "recovery", "linalg")
+
+
+def _source(obj: Any) -> str:
+    module = inspect.getmodule(obj)
+    try:
+        return inspect.getsource(module) if module is not None else ""
+    except (OSError, TypeError):
+        return ""
+
+
+def _digest(torque: Any, floor: Any) -> str:
+    h = hashlib.sha1()
+    for fn in (torque, floor):
+        h.update(getattr(fn, "__qualname__", "").encode())
+        h.update(_source(getattr(fn, "py_func", fn)).encode())
+    for name in _MATHS:
+        module = sys.modules.get(f"teleop_live.{name}")
+        if module is not None:
+            h.update(_source(module).encode())
+    return h.hexdigest()[:12]
+
+
+def control_step(torque: Any, floor: Any = None) -> Any:
+    """The compiled control step for a law's torque (and floor) dispatchers."""
+    floor = step.no_floor if floor is None else floor
+    key = (torque, floor)
+    found = _STEPS.get(key)
+    if found is not None:
+        return found
+    template = step.control_step_template
+    scope = dict(template.__globals__)
+    scope["LAW_TORQUE"] = torque
+    scope["LAW_FLOOR"] = floor
+    fn = types.FunctionType(template.__code__, scope, template.__name__)
+    name = getattr(torque, "__name__", "law")
+    fn.__qualname__ = f"control_step__{name}__{_digest(torque, floor)}"
+    fn.__doc__ = template.__doc__
+    compiled = njit(**JIT)(fn)
+    _STEPS[key] = compiled
+    return compiled

@@ -1,0 +1,174 @@
+"""A law that is not shipped, in one file outside the package (docs/examples/pi_damping.py,
+the one docs/controllers.md walks through), runs everywhere a shipped one does: run, a
+sweep of two gains, serve (chosen and tuned by commands), bench, and one side of a split."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zenoh
+from test_live_support import PlainClient, plain_peer
+
+from teleop_live.controllers import REGISTRY, load
+from teleop_live.errors import ConfigError
+from teleop_live.live import bus
+from teleop_live.live.config import ServerConfig
+from teleop_live.live.server import SimServer
+from teleop_live.scenario import load_scenario
+from teleop_live.sim import Simulation
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = ROOT / "docs" / "examples" / "pi_damping.py"
+CLI = [sys.executable, "-m", "teleop_live"]
+
+
+@pytest.fixture(scope="module")
+def law_file(tmp_path_factory) -> Path:
+    """The example copied into a folder outside the package (nothing else changed)."""
+    folder = tmp_path_factory.mktemp("my_laws")
+    path = folder / "pi_damping.py"
+    shutil.copy(EXAMPLE, path)
+    return path
+
+
+def _cli(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    out = subprocess.run(
+        [*CLI, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, check=False
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    return out
+
+
+def test_run_from_the_file_and_both_styles_agree_bit_for_bit(law_file):
+    """`run --controller path:Class` from another folder; the numpy-style copy of the law
+    gives the compiled one's run bit for bit (same operations, same order)."""
+    spec = f"{law_file}:PIDamping"
+    out = _cli("run", "paper_sim", "--controller", spec, "--duration", "1", "--json",
+               cwd=law_file.parent)  # fmt: skip
+    metrics = json.loads(out.stdout)
+    assert metrics["controller"] == "pi_d"
+    sc = load_scenario("paper_sim").with_duration(0.5)
+    rows = {}
+    for cls in ("PIDamping", "PIDampingNumpy"):
+        sim = Simulation(sc.with_controller(f"{law_file}:{cls}"))
+        rows[cls] = np.array([sim.step().copy() for _ in range(500)])
+        assert sim.compiled == (cls == "PIDamping")
+        assert np.abs(sim.controller.state()["sigma"]).max() > 0.0  # the integral moved
+    np.testing.assert_array_equal(rows["PIDamping"], rows["PIDampingNumpy"])
+
+
+def test_a_scenario_names_the_law_by_a_path_relative_to_itself(law_file, tmp_path):
+    scenario = law_file.parent / "pi.toml"
+    base = (ROOT / "web_config" / "scenarios" / "paper_sim.toml").read_text()
+    base = base.replace("../../urdf/", f"{ROOT}/urdf/")
+    base = re.sub(r'(?m)^name = "proposed"$', 'name = "pi_damping.py:PIDamping"', base)
+    if "pi_damping.py:PIDamping" not in base:
+        base += '\n[controller]\nname = "pi_damping.py:PIDamping"\n'
+    scenario.write_text(base + "\n[gains.pi_d]\nKi = 2.5\n")
+    sc = load_scenario(scenario)
+    sim = Simulation(sc)
+    assert sim.controller.name == "pi_d" and sim.controller.gains.Ki == 2.5
+    with pytest.raises(ConfigError, match="no such file"):
+        load("nowhere/law.py:Nope")
+    with pytest.raises(ConfigError, match="has no 'Nope'"):
+        load(f"{law_file}:Nope")
+    with pytest.raises(ConfigError, match="must be in"):
+        sim.set_gains({"Kp": -1.0})
+
+
+def test_sweep_of_two_gains_on_worker_processes(law_file, tmp_path):
+    out_dir = tmp_path / "sweep"
+    _cli("sweep", "paper_sim", "--controllers", f"{law_file}:PIDamping",
+         "--set", "gains.pi_d.Ki=0,10", "--duration", "0.5", "--jobs", "2",
+         "--speedup-sample", "0", "--out", str(out_dir), cwd=tmp_path)  # fmt: skip
+    with open(out_dir / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2
+    assert {r["controller"] for r in rows} == {"pi_d"}
+    assert all(r["status"] == "ok" for r in rows), rows
+    # the integral changes the run: the two points differ
+    metric = next(k for k in rows[0] if k.startswith("master.") and "e" in k)
+    assert rows[0][metric] != rows[1][metric], metric
+
+
+def test_bench_reports_both_styles(law_file):
+    specs = f"{law_file}:PIDamping,{law_file}:PIDampingNumpy"
+    out = _cli("bench", "--arms", "planar_2dof", "--steps", "200", "--repeats", "1",
+               "--controllers", specs, cwd=law_file.parent)  # fmt: skip
+    compiled = re.search(r"pi_d\s+([\d.]+) us\s+ratio\s+([\d.]+) \(user law\)", out.stdout)
+    numpy = re.search(
+        r"pi_d_numpy\s+([\d.]+) us\s+ratio\s+([\d.]+) \(user law, numpy style\)", out.stdout
+    )
+    assert compiled and numpy, out.stdout
+    assert float(numpy[1]) > float(compiled[1])  # Python between the halves costs
+
+
+def test_serve_chooses_and_tunes_the_law_by_command(law_file):
+    spec = f"{law_file}:PIDamping"
+    load(spec)
+    endpoint = bus.free_endpoint()
+    with SimServer.open(plain_peer(listen=endpoint), "sandbox", ServerConfig()) as server:
+        with zenoh.open(plain_peer(connect=endpoint)) as session:
+            client = PlainClient(session)
+            client.state(timeout=10.0)
+            # a command never imports code: a file the operator did not load is refused
+            other = law_file.parent / "other_law.py"
+            other.write_text("raise SystemExit('imported')\n")
+            client.send({"type": "controller", "name": f"{other}:Law", "id": "c0"})
+            refusal = client.event(lambda e: e.get("id") == "c0")
+            assert refusal["kind"] == "error" and "not loaded here" in refusal["message"]
+            client.send({"type": "controller", "name": spec, "id": "c1"})
+            client.event(lambda e: e.get("id") == "c1" and e["kind"] == "info")
+            client.send({"type": "gains", "gains": {"Ki": 3.0}, "id": "c2"})
+            client.event(lambda e: e.get("id") == "c2" and e["kind"] == "info")
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline:
+                if client.states and client.states[-1]["controller"] == "pi_d":
+                    break
+                time.sleep(0.05)
+            assert client.states[-1]["controller"] == "pi_d"
+            info = client.query_info()
+            laws = info["controllers"]
+            assert "pi_d" in laws and laws["pi_d"]["Ki"]["unit"] == "N m/(rad s)"
+            client.close()
+        assert server.running, server.error
+        assert server.sim.controller.gains.Ki == 3.0
+    assert REGISTRY["pi_d"].name == "pi_d"
+
+
+def test_headless_serve_with_the_law_in_the_scenario(law_file):
+    scenario = law_file.parent / "sandbox_pi.toml"
+    text = (ROOT / "web_config" / "scenarios" / "sandbox.toml").read_text()
+    text = text.replace("../../urdf/", f"{ROOT}/urdf/")
+    text = re.sub(r'(?m)^name = "proposed"$', 'name = "pi_damping.py:PIDamping"', text)
+    if "pi_damping.py:PIDamping" not in text:
+        text = text.replace("[controller]", '[controller]\nname = "pi_damping.py:PIDamping"')
+    scenario.write_text(text)
+    out = _cli("serve", str(scenario), "--headless", "--duration", "2",
+               "--zenoh-listen", bus.free_endpoint(), cwd=law_file.parent, timeout=180)  # fmt: skip
+    assert re.search(r"sim: \d+ steps", out.stdout), out.stdout
+
+
+def test_one_side_of_a_split_runs_the_law(law_file):
+    sc = load_scenario("sandbox").with_controller(f"{law_file}:PIDamping").with_duration(1.0)
+    full = Simulation(sc)
+    ref = np.array([full.step().copy() for _ in range(500)])
+    m, s = Simulation(sc, side="master"), Simulation(sc, side="slave")
+    cap = m.channel.capacity
+    rows = []
+    for k in range(500):
+        rows.append(m.step().copy())
+        s.step()
+        assert s.receive(k, m.channel.ring[k % cap, 0]) == "ok"
+        assert m.receive(k, s.channel.ring[k % cap, 1]) == "ok"
+    q = full.layout["qm"]
+    np.testing.assert_array_equal(np.array(rows)[:, q], ref[:, q])
