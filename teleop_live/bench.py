@@ -119,6 +119,8 @@ def measure(urdf: Path, controllers: list[str], steps: int, repeats: int) -> dic
     bare = BareLoop(urdf)
     sims = {load(spec).name: Simulation(_scenario(urdf, spec)) for spec in controllers}
     for sim in sims.values():
+        sim.prepare()  # compiled (here, if it is not cached): bench measures the compiled step
+    for sim in sims.values():
         sim.run(200)  # warm-up (and past the first, trivial steps)
     best: dict[str, Any] = {"bare": np.inf, **{name: np.inf for name in sims}}
     for _ in range(repeats):
@@ -148,7 +150,9 @@ def run_core(
     extra: tuple[str, ...] = (),
     arms: tuple[str, ...] = ARMS,
 ) -> dict[str, Any]:
-    controllers = [cls.name for cls in SHIPPED] + [spec_of(load(s).name) for s in extra]
+    # with --controllers: the default law (the reference) and those; else every shipped law
+    shipped = [DEFAULT] if extra else [cls.name for cls in SHIPPED]
+    controllers = shipped + [spec_of(load(s).name) for s in extra if load(s).name not in shipped]
     laws = [load(c).name for c in controllers]
     results: dict[str, Any] = {"arms": {}, "growth": {}, "laws": laws}
     for name in arms:
@@ -186,9 +190,12 @@ def report(results: dict[str, Any]) -> str:
     lines += [
         "",
         f"target: {DEFAULT} on 2-DOF <= {TARGET_RATIO:.1f}x bare: {ratio:.2f}x ({verdict})",
-        f"target: every shipped law on every arm <= {EVERY_RATIO:.1f}x bare: worst "
-        f"{worst[0]:.2f}x, {worst[1]} ({every})",
     ]
+    if shipped <= set(laws):
+        lines.append(
+            f"target: every shipped law on every arm <= {EVERY_RATIO:.1f}x bare: worst "
+            f"{worst[0]:.2f}x, {worst[1]} ({every})"
+        )
     for arm in ("so101", "ur5e"):
         if arm in results["arms"]:
             r6 = results["arms"][arm]
@@ -279,8 +286,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--controllers", default="", metavar="SPECS",
-        help="core: comma-separated laws to measure beside the shipped ones "
-        "(path/to/law.py:ClassName, module:ClassName or a plugin's name)",
+        help="core: comma-separated laws to measure beside the default one (instead of "
+        "every shipped law): path/to/law.py:ClassName, module:ClassName or a plugin's name",
     )  # fmt: skip
     p.add_argument(
         "--arms", default="", metavar="NAMES",

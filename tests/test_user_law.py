@@ -37,6 +37,10 @@ def law_file(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("my_laws")
     path = folder / "pi_damping.py"
     shutil.copy(EXAMPLE, path)
+    # compile both styles' steps once here (the CLI runs below then load them from the cache)
+    sc = load_scenario("paper_sim")
+    for cls in ("PIDamping", "PIDampingNumpy"):
+        Simulation(sc.with_controller(f"{path}:{cls}")).prepare()
     return path
 
 
@@ -81,7 +85,7 @@ def test_a_scenario_names_the_law_by_a_path_relative_to_itself(law_file, tmp_pat
         load("nowhere/law.py:Nope")
     with pytest.raises(ConfigError, match="has no 'Nope'"):
         load(f"{law_file}:Nope")
-    with pytest.raises(ConfigError, match="must be in"):
+    with pytest.raises(ConfigError, match=r"gains.pi_d.Kp must be > 0, got -1.0"):
         sim.set_gains({"Kp": -1.0})
 
 

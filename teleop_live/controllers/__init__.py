@@ -50,10 +50,11 @@ SPECS: dict[str, str] = {}
 
 
 def _from_file(path: Path, attr: str) -> Any:
-    """The attribute ``attr`` of the Python file ``path``, imported under a stable name (so
-    numba's on-disk cache of its compiled functions is found again by the next process)."""
+    """The attribute ``attr`` of the Python file ``path``, imported under a name made from its
+    content: numba's on-disk cache of a step compiled with this law names the law's module,
+    and the next process (or a copy of the file elsewhere) imports it under the same name."""
     path = path.resolve()
-    tag = hashlib.sha1(str(path).encode()).hexdigest()[:10]
+    tag = hashlib.sha1(path.read_bytes()).hexdigest()[:12]
     modname = f"teleop_live_law_{path.stem}_{tag}"
     module = sys.modules.get(modname)
     if module is None:

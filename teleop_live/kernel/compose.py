@@ -8,9 +8,11 @@ function-pointer indirection. (Passing the law's dispatcher as an argument inste
 work too, but numba cannot cache a function specialised on a dispatcher argument: every
 process would compile the step again.)
 
-The copy's qualified name carries a digest of the law's source and of the maths modules it
-may call, so numba's on-disk cache keeps one entry per law and version; the template's own
-file is part of numba's cache key already.
+The copy's qualified name carries a digest of the law's module name and source and of the
+maths modules it may call, so numba's on-disk cache keeps one entry per law and version (a
+law loaded from a file has a module name made from its content,
+:func:`teleop_live.controllers.load`); the template's own file is part of numba's cache key
+already.
 """
 
 from __future__ import annotations
@@ -44,7 +46,9 @@ def _source(obj: Any) -> str:
 def _digest(torque: Any, floor: Any) -> str:
     h = hashlib.sha1()
     for fn in (torque, floor):
-        h.update(getattr(fn, "__qualname__", "").encode())
+        py = getattr(fn, "py_func", fn)
+        # the module's name too: a cached step names the module its law came from
+        h.update(f"{py.__module__}.{py.__qualname__}".encode())
         h.update(_source(getattr(fn, "py_func", fn)).encode())
     for name in _MATHS:
         module = sys.modules.get(f"teleop_live.{name}")
