@@ -183,12 +183,12 @@ def test_any_json_object_is_answered_not_raised(kind, body):
         msgspec.json.encode({"id": out.id, "message": out.message})
 
 
-def test_the_readme_states_the_limits_in_force():
+def test_the_docs_state_the_limits_in_force():
     from teleop_live.live import guard
     from teleop_live.live.config import ServerConfig
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    section = text[text.index("**Limits and budget**") :]
+    text = (Path(__file__).resolve().parents[1] / "docs" / "zenoh.md").read_text(encoding="utf-8")
+    section = text[text.index("## Limits and budget") :]
     config = ServerConfig()
     assert f"{config.command_rate:.0f} commands a second, bursts of {config.command_burst}" in (
         section

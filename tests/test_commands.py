@@ -1,5 +1,5 @@
 """Commands defined once (teleop_live/commands.py): the parser, the server's dispatch, the
-dashboard's ranges, the info message's bounds and the README table all derive from them.
+dashboard's ranges, the info message's bounds and the table in docs/zenoh.md all derive from them.
 
 Hypothesis fuzzes the parser with arbitrary JSON (it raises nothing but CommandError), and the
 server's command path with near-valid commands (a refused command changes nothing). The
@@ -34,16 +34,16 @@ ROOT = Path(__file__).resolve().parent.parent
 N = 2
 
 
-# --- the README table ---------------------------------------------------------------------------
-def _readme_table() -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+# --- the table in docs/zenoh.md -----------------------------------------------------------------
+def _docs_table() -> str:
+    text = (ROOT / "docs" / "zenoh.md").read_text(encoding="utf-8")
     start = text.index("<!-- command table:")
     start = text.index("\n", start) + 1
     return text[start : text.index("<!-- end of command table -->")]
 
 
-def test_readme_command_table_is_the_derived_one():
-    assert _readme_table() == command_table()
+def test_docs_command_table_is_the_derived_one():
+    assert _docs_table() == command_table()
 
 
 def test_every_command_is_in_the_table_with_its_bounds():
