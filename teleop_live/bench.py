@@ -1,6 +1,6 @@
 """``teleop-live bench``: step cost of every controller against the bare pinocchio loop.
 
-The *bare loop* is what product.md names: M, C, G and forward dynamics of both arms, nothing
+The *bare loop* is what docs/benchmarks.md names: M, C, G and forward dynamics of both arms, nothing
 else (``crba``, ``computeCoriolisMatrix``, ``computeGeneralizedGravity``, ``aba``, twice).
 Every figure is measured in the same run, interleaved, best of several repeats (the machine
 is shared: ratios are what to read, not absolute microseconds). ``bench live`` measures the

@@ -7,11 +7,11 @@ doc once (:func:`~teleop_live.params.param`). From these definitions derive:
 - the server's dispatch: a handler registered per command class
   (:class:`~teleop_live.live.server.SimServer`);
 - the dashboard's input ranges (``command_params(Delay)["T_s"].gui_range()``);
-- the README's command table, :func:`command_table` (a test keeps the README equal to it).
+- the command table of docs/zenoh.md, :func:`command_table` (a test keeps the two equal).
 
 Adding a field is one line here plus its handling in the server (or the simulation), e.g.
 ``recovery: str | None = param(None, choices=("none", "reseed"), doc="...")``. A field's doc is
-its ``doc=`` (what the README table and the GUI show), not a docstring repeating it. Like
+its ``doc=`` (what the docs' table and the GUI show), not a docstring repeating it. Like
 :mod:`teleop_live.schema`, this module imports neither the simulation nor the dashboard.
 """
 
@@ -37,11 +37,11 @@ class CommandError(ValueError):
 C = TypeVar("C", bound="Command")
 
 COMMAND_TYPES: dict[str, type[Command]] = {}
-"""Wire ``type`` -> command class, in the README's order."""
+"""Wire ``type`` -> command class, in the order of docs/zenoh.md."""
 
 
 def command(kind: str, example: dict[str, Any]) -> Any:
-    """Register a command class under wire type ``kind``, with an example for the README."""
+    """Register a command class under wire type ``kind``, with an example for docs/zenoh.md."""
 
     def register(cls: type[C]) -> type[C]:
         cls.type = kind
@@ -98,7 +98,7 @@ def command_params(cls: type[Command]) -> dict[str, Param]:
     return {name: spec for name, spec in params(cls).items() if name != "id"}
 
 
-# --- the commands, in the README's order ----------------------------------------------------
+# --- the commands, in the order of docs/zenoh.md ---------------------------------------------
 @command("human_force", {"fh": [1.0, 0.5]})
 @dataclass(frozen=True, kw_only=True)
 class HumanForce(Command):
@@ -312,7 +312,7 @@ def parse_command(obj: dict[str, Any], n: int) -> Command:
     return from_json(cls, body, n=n, error=CommandError, label=kind, skip=("id",), id=obj.get("id"))
 
 
-# --- the README's table ---------------------------------------------------------------------
+# --- the table of docs/zenoh.md --------------------------------------------------------------
 def _field_cell(name: str, spec: Param, required: bool, default: Any) -> str:
     words = [spec.doc] if spec.doc else []
     if spec.describe():
@@ -325,7 +325,7 @@ def _field_cell(name: str, spec: Param, required: bool, default: Any) -> str:
 
 
 def command_fields(cls: type[Command]) -> list[str]:
-    """One description per field of ``cls`` (as the README's table shows them)."""
+    """One description per field of ``cls`` (as the table of docs/zenoh.md shows them)."""
     out = []
     for f in dataclasses.fields(cls):
         if f.name == "id":
@@ -336,7 +336,7 @@ def command_fields(cls: type[Command]) -> list[str]:
 
 
 def command_table() -> str:
-    """The README's command table, derived from the command classes."""
+    """The command table of docs/zenoh.md, derived from the command classes."""
     lines = ["| type | what it does | fields | example |", "| --- | --- | --- | --- |"]
     for kind, cls in COMMAND_TYPES.items():
         fields = "<br>".join(command_fields(cls)) or "none"

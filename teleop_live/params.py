@@ -3,7 +3,7 @@
 ``x: float = param(2.0, gt=0.0, unit="1/s")`` declares a field and its :class:`Param`. Everything
 else derives from that one declaration: validation on construction (:func:`check_params`), the
 parsing of a Zenoh command (:mod:`teleop_live.schema`), the ``min``/``max``/``unit`` of the info
-message, the dashboard's input ranges (:meth:`Param.gui_range`) and the README's tables
+message, the dashboard's input ranges (:meth:`Param.gui_range`) and the tables of docs/
 (:meth:`Param.describe`). This module imports nothing of the package but the errors: the
 simulation side and the dashboard side may both use it.
 """
@@ -31,7 +31,7 @@ class Param:
     """What a field accepts and means: bounds, unit, choices, a one-line doc, GUI hints."""
 
     unit: str = ""
-    """Unit of the value (SI, as the README writes it: "N m/rad", "s"); empty if none."""
+    """Unit of the value (SI, as docs/ writes it: "N m/rad", "s"); empty if none."""
     lo: float | None = None
     """Lower bound (None: unbounded)."""
     hi: float | None = None
@@ -45,7 +45,7 @@ class Param:
     length: int | str | None = None
     """A list field's length: a number, or "n" for one value per joint."""
     doc: str = ""
-    """One line for the README and the GUI (a field's docstring may say more)."""
+    """One line for the docs and the GUI (a field's docstring may say more)."""
     slider: tuple[float, float] | None = None
     """The GUI's range when the useful span is narrower than the bounds (F_h, speed)."""
     step: float | None = None
@@ -92,7 +92,7 @@ class Param:
         return lo, hi, step
 
     def describe(self) -> str:
-        """Unit, bounds and choices in a few words, for the README ("s, in [0.0, 5.0]")."""
+        """Unit, bounds and choices in a few words, for the docs ("s, in [0.0, 5.0]")."""
         parts = [self.unit] if self.unit else []
         if self.choices:
             parts.append(" / ".join(f"`{c}`" for c in self.choices))

@@ -1,4 +1,4 @@
-"""Recordings: the arrays of product.md by name, in ``.npz`` or ``.csv`` (or ``.mcap``).
+"""Recordings: the arrays of docs/recordings.md by name, in ``.npz`` or ``.csv`` (or ``.mcap``).
 
 ``t`` (N,); ``qm dqm ddqm qs dqs ddqs em es dem des kam kbm kas kbs xim xis taum taus fh fe``
 (N, n); ``Tm Ts`` (N,) (the age of the sample each side was using); ``meta`` a JSON string

@@ -21,7 +21,7 @@ BLOCKS: tuple[tuple[str, ...], ...] = (
     ("qs_delayed", "qm_delayed"),
     ("recm",), ("recs",),
 )  # fmt: skip
-#: The recording's arrays, in product.md's order (recm, recs: 1 while a recovery is in force).
+#: The recording's arrays, in docs/recordings.md's order (recm, recs: 1 while recovering).
 RECORDED = (
     "t", "qm", "dqm", "ddqm", "qs", "dqs", "ddqs", "em", "es", "dem", "des",
     "kam", "kbm", "kas", "kbs", "xim", "xis", "taum", "taus", "fh", "fe", "Tm", "Ts",

@@ -2,8 +2,8 @@
 
 Every section is a frozen dataclass validated on construction; :func:`load_scenario` reads a
 file and raises :class:`~teleop_live.errors.ConfigError` naming the offending key. Values
-marked CHOSEN in the preset files are ours: the paper's Table I did not survive. The README's
-"Scenario schema" section lists every key.
+marked CHOSEN in the preset files are ours: the paper's Table I did not survive. docs/scenario.md
+lists every key.
 """
 
 from __future__ import annotations
@@ -141,7 +141,7 @@ class ChannelSection:
     """Largest rate at which the delivered delay follows a change, s/s, in [0, 0.99]: one
     value for both directions or [T_m, T_s]. 0: a change takes effect at once. The default
     keeps 20 % below the largest rate (0.5) at which (16) as written holds the sandbox's
-    constraint through live changes (README, "Choices and findings")."""
+    constraint through live changes (docs/findings.md)."""
     accel_cutoff: float = 0.0
     """Cut-off of the first-order low-pass on the q'' each arm sends (and feeds its own NN),
     Hz; 0 (the default, as the paper writes it) sends the raw plant acceleration. A filter

@@ -2,7 +2,7 @@
 
 Everything on the bus is a UTF-8 JSON object with a schema version ``"v"`` and a ``"type"``.
 This module is the only thing the simulation side and the dashboard side share: it imports
-neither. The README's "Zenoh interface" section documents the same keys and fields.
+neither. docs/zenoh.md documents the same keys and fields.
 
 Key expressions, under a prefix (default ``teleop``):
 

@@ -61,7 +61,7 @@ PREFIX = "test_dash_firstview"
 SIZES = ((1600, 1000), (1280, 800))
 WAIT = 30.0  # s, bound on any one wait (the page renders in software on a loaded machine)
 MEASURE_S = 4.0  # s of page time each rate is measured over
-PLOT_HZ, SCENE_HZ = 10.0, 30.0  # the figures (product.md: "state to dashboard")
+PLOT_HZ, SCENE_HZ = 10.0, 30.0  # the figures (docs/benchmarks.md: "state to dashboard")
 RECORD_S = 3.0
 PULL = np.array([0.10, 0.0, -0.05])  # the drag, world frame, m (the zx slider)
 

@@ -516,3 +516,35 @@ def test_every_table_row_has_its_headers_cells(page):
         if width is None:
             width = cells(ln)
         assert cells(ln) == width, f"{page.name}: {ln[:80]}"
+
+
+# --- what the code cites --------------------------------------------------------------------
+EXTERNAL = {"docs/design.md"}
+"""Documents of other projects the code cites by their own path (ros2/rmw_zenoh's design)."""
+CITING = [
+    *sorted((ROOT / "teleop_live").rglob("*.py")),
+    *sorted((ROOT / "tests").glob("*.py")),
+    *sorted((ROOT / "web_config").rglob("*.toml")),
+]
+
+
+def _headings(path: Path) -> list[str]:
+    return [m[1].replace("`", "") for m in re.finditer(r"^#{1,6} (.+)$", _text(path), re.M)]
+
+
+@pytest.mark.parametrize("source", CITING, ids=[p.relative_to(ROOT).as_posix() for p in CITING])
+def test_every_document_the_code_cites_exists(source):
+    text = _text(source)
+    if source.name == "test_docs.py":
+        return
+    assert "product.md" not in text, "product.md is not in the repository: cite docs/"
+    for doc in set(re.findall(r"\bdocs/[\w-]+\.md\b", text)) - EXTERNAL:
+        assert (ROOT / doc).is_file() or doc in PENDING, f"{doc} does not exist"
+    for doc, section in re.findall(r"\b(docs/[\w-]+\.md),\s+#?\s*\"([^\"]+)\"", text):
+        if (ROOT / doc).is_file():
+            assert any(h.startswith(section) for h in _headings(ROOT / doc)), (
+                f'{doc} has no section "{section}"'
+            )
+    for section in re.findall(r"README's\s+\"([^\"]+)\"|README,\s+\"([^\"]+)\"", text):
+        name = next(s for s in section if s)
+        assert any(h.startswith(name) for h in _headings(README)), f'README has no "{name}"'

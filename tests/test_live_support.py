@@ -1,7 +1,7 @@
-"""Helpers of the live tests: a plain Zenoh client (zenoh + json only, as the README shows).
+"""Helpers of the live tests: a plain Zenoh client (zenoh + json only, as docs/zenoh.md shows).
 
 It deliberately does not use :mod:`teleop_live.schema` to decode: a client that reads only
-the README must be able to do what this one does.
+docs/zenoh.md must be able to do what this one does.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@
 - :mod:`~teleop_live.live.server`: :class:`SimServer`, the loop thread and its Zenoh side;
 - :mod:`~teleop_live.live.processes`: the processes ``serve`` starts (sim, listener, dashboard);
 - :mod:`~teleop_live.live.commands`: the ``serve``, ``sim``, ``dashboard``, ``listen`` CLI;
-- :mod:`~teleop_live.live.benchlive`: ``bench live``, the figures of product.md.
+- :mod:`~teleop_live.live.benchlive`: ``bench live``, the figures of docs/benchmarks.md.
 
 The simulation side never imports the dashboard; the two share only :mod:`teleop_live.schema`.
 """

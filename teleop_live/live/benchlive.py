@@ -1,4 +1,4 @@
-"""``teleop-live bench live``: the live server's figures of product.md, measured end to end.
+"""``teleop-live bench live``: the live server's figures of docs/benchmarks.md, measured end to end.
 
 Processes, as ``serve`` runs them: the sim (``python -m teleop_live.live sim``), the dashboard
 (if it is installed; no browser connects), a counting subscriber (``listen``), and this process
@@ -278,7 +278,7 @@ def _verdict(key: str, r: dict[str, Any]) -> tuple[str, bool]:
 
 
 def report(r: dict[str, Any]) -> str:
-    """The figures against product.md's targets, as a table."""
+    """The figures against their targets (docs/benchmarks.md), as a table."""
     ms = lambda v: "-" if v is None else f"{v * 1e3:.2f} ms"  # noqa: E731 (a local formatter)
     lines = [
         f"bench live: {r['duration']:.0f} s of {r['scenario']} at speed {r['speed']:g}, "

@@ -1,6 +1,6 @@
 """The messages of a split deployment: a node's own-side state, and the merged view.
 
-Each node publishes the fields of its own side of the state message (schema v1, README) on
+Each node publishes the fields of its own side of the state message (schema v1, docs/zenoh.md) on
 ``<prefix>/node/<side>/state`` as a ``node_state`` message; the master node publishes the
 merged ``<prefix>/state``: its own fields, the slave's from the slave's latest node state,
 the loop figures (``t``, ``rtf``, ``lag``...) of the master, and ``link`` per side. So a

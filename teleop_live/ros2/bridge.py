@@ -53,7 +53,7 @@ REPORT_INTERVAL = 1.0  # s between two refusal events of one topic
 @dataclass(frozen=True, kw_only=True)
 class Ros2Input(Command):
     """F_h from ROS 2 (loop thread applies it): a Cartesian force at the master's end
-    effector, or joint efforts. Not a wire command (not in the README's table)."""
+    effector, or joint efforts. Not a wire command (not in docs/zenoh.md's table)."""
 
     type: ClassVar[str] = "ros2_input"
     force: tuple[float, float, float] | None = None
