@@ -18,19 +18,10 @@ from typing import Any
 
 import pytest
 
-from teleop_live.channel import DelaySpec
-from teleop_live.config import field_docs
 from teleop_live.controllers import REGISTRY
 from teleop_live.errors import ConfigError
 from teleop_live.params import params
-from teleop_live.scenario import (
-    HUMAN_KINDS,
-    SECTIONS,
-    EnvelopeBound,
-    list_presets,
-    load_scenario,
-    scenario_from_dict,
-)
+from teleop_live.scenario import SECTIONS, list_presets, load_scenario, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -38,6 +29,32 @@ README = ROOT / "README.md"
 PENDING = {"docs/architecture.md", "docs/controllers.md"}
 """Pages the README links to that are still being written; their links are checked once
 they exist."""
+
+
+# The dataclasses of a delay and of an envelope bound, found through the sections' hints (the
+# modules that define them may move).
+DelaySpec = typing.get_type_hints(SECTIONS["channel"])["T_m"]
+EnvelopeBound = next(
+    a
+    for a in typing.get_args(typing.get_type_hints(SECTIONS["envelope"])["master_a"])
+    if a is not type(None)
+)
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring under each field of dataclass ``cls``, read from its source."""
+    import ast
+    import inspect
+    import textwrap
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for a, b in zip(body, body[1:], strict=False):
+        if isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name):
+            if isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant):
+                docs[a.target.id] = str(b.value.value)
+    return docs
 
 
 def _text(path: Path) -> str:
@@ -218,6 +235,8 @@ def test_each_bound_is_the_one_the_loader_applies(section, cls, row):
     if spec.interval():  # declared with param(...): the same interval
         assert _same_bounds(written, spec.lo, spec.hi, spec.lo_open, spec.hi_open), row
     choices = _choices(row["bounds"])
+    if spec.choices:  # declared with param(choices=...): the same ones
+        assert set(choices) == set(spec.choices), row
     if choices:
         for choice in choices:
             assert _loads(section, key, choice), f"{section}.{key} refuses {choice!r}"
@@ -253,6 +272,7 @@ def test_each_bound_is_the_one_the_loader_applies(section, cls, row):
 def test_the_choices_are_all_there():
     rows = {(name, _code(r["key"])): r for name, _, r in SCHEMA_ROWS}
     from teleop_live.recovery import METHODS
+    from teleop_live.scenario import HUMAN_KINDS
 
     assert set(_choices(rows["human", "kind"]["bounds"])) == set(HUMAN_KINDS)
     assert set(_choices(rows["controller", "recovery"]["bounds"])) == set(METHODS)
