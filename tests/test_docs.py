@@ -568,3 +568,10 @@ def test_every_document_the_code_cites_exists(source):
     for section in re.findall(r"README's\s+\"([^\"]+)\"|README,\s+\"([^\"]+)\"", text):
         name = next(s for s in section if s)
         assert any(h.startswith(name) for h in _headings(README)), f'README has no "{name}"'
+
+
+def test_the_plain_python_client_compiles():
+    section = _section(_text(ZENOH), "## A plain Python client")
+    code = "\n".join(ln[4:] for ln in section.splitlines() if ln.startswith("    "))
+    compile(code, "docs/zenoh.md", "exec")
+    assert "zenoh.open" in code and "teleop/cmd" in code
