@@ -575,3 +575,36 @@ def test_the_plain_python_client_compiles():
     code = "\n".join(ln[4:] for ln in section.splitlines() if ln.startswith("    "))
     compile(code, "docs/zenoh.md", "exec")
     assert "zenoh.open" in code and "teleop/cmd" in code
+
+
+# --- docs/split.md and docs/ros2.md: the keys and the topics ----------------------------------
+def _side_names(*names: str) -> set[str]:
+    return {n.format(side=s) for n in names for s in ("master", "slave")}
+
+
+def test_the_split_keys_are_the_nodes():
+    from teleop_live import schema
+    from teleop_live.live import node
+
+    rows = _table(_section(_text(DOCS / "split.md"), "## Keys"))
+    written = {k for r in rows for k in re.findall(r"`teleop/([^`]+)`", r["key"])}
+    keys = {*node.CHANNEL_OUT.values(), node.CLOCK, node.PING, node.HELLO, node.ROWS}
+    keys |= _side_names(node.NODE_STATE, node.ALIVE)
+    assert keys <= written, keys - written
+    assert written - keys <= {schema.STATE, schema.INFO, schema.EVENT, schema.CMD}
+
+
+def test_the_ros2_topics_are_the_bridges():
+    from teleop_live.ros2 import topics as t
+
+    text = _text(DOCS / "ros2.md")
+    section = _section(text, "## Topics")
+    published = _table(section[section.index("**Published**") :])
+    subscribed = _table(section[section.index("**Subscribed**") :])
+    absolute = lambda name: name if name.startswith("/") else f"/{name}"  # noqa: E731 (namespace /)
+    named = lambda rows: {x for r in rows for x in re.findall(r"`(/[^`]+)`", r["topic"])}  # noqa: E731
+    out = _side_names(t.JOINT_STATES, t.CONSTRAINT, t.ROBOT_DESCRIPTION)
+    out |= {*t.WRENCH_OUT.values(), t.DELAYS, t.CLOCK, t.TF, t.TF_STATIC, t.DESCRIPTION}
+    assert named(published) == {absolute(x) for x in out}
+    inputs = {t.IN_WRENCH, t.IN_EFFORT, t.IN_DELAYS, t.IN_PAUSE}
+    assert named(subscribed) == {absolute(x) for x in inputs}
