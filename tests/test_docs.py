@@ -359,19 +359,6 @@ def test_the_readme_lists_every_command():
     assert named == set(_subcommands())
 
 
-def test_every_option_the_readme_shows_exists():
-    parsers = _subcommands()
-    for line in _readme_command_lines():
-        for part in re.split(r"(?=teleop-live )", line):
-            m = re.match(r"teleop-live ([a-z0-9|]+)", part)
-            if not m:
-                continue
-            for name in m[1].split("|"):
-                options = {o for a in parsers[name]._actions for o in a.option_strings}
-                for flag in re.findall(r"(?<![\w-])--[a-z0-9-]+", part):
-                    assert flag in options, f"teleop-live {name} has no {flag}"
-
-
 def test_the_readme_shows_the_bench_choices():
     bench = _subcommands()["bench"]
     what = next(a for a in bench._actions if a.dest == "what")
@@ -608,3 +595,30 @@ def test_the_ros2_topics_are_the_bridges():
     assert named(published) == {absolute(x) for x in out}
     inputs = {t.IN_WRENCH, t.IN_EFFORT, t.IN_DELAYS, t.IN_PAUSE}
     assert named(subscribed) == {absolute(x) for x in inputs}
+
+
+def _command_lines(text: str) -> list[str]:
+    """Every ``teleop-live ...`` a page shows: inline code, and indented lines with their
+    indented continuations (comments after ``#`` dropped)."""
+    out = re.findall(r"`(teleop-live [^`]+)`", text)
+    for ln in text.splitlines():
+        if ln.startswith("    teleop-live "):
+            out.append(ln.split(" #")[0].strip())
+        elif out and re.match(r" {8,}\[", ln):
+            out[-1] += " " + ln.strip()
+    return out
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
+def test_every_command_a_page_shows_exists_with_its_options(page):
+    parsers = _subcommands()
+    for line in _command_lines(_text(page)):
+        for part in re.split(r"(?=teleop-live )", line):
+            m = re.match(r"teleop-live ([a-z0-9|]+)", part)
+            if not m:
+                continue  # teleop-live COMMAND --help
+            for name in m[1].split("|"):
+                assert name in parsers, f"{page.name}: no command {name}: {line}"
+                options = {o for a in parsers[name]._actions for o in a.option_strings}
+                for flag in re.findall(r"(?<![\w-])--[a-z0-9-]+", part):
+                    assert flag in options, f"{page.name}: teleop-live {name} has no {flag}"
