@@ -26,7 +26,7 @@ from teleop_live.scenario import SECTIONS, list_presets, load_scenario, scenario
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 README = ROOT / "README.md"
-PENDING = {"docs/architecture.md", "docs/controllers.md"}
+PENDING: set[str] = set()
 """Pages the README links to that are still being written; their links are checked once
 they exist."""
 
@@ -464,7 +464,7 @@ def test_the_bench_core_ratios_are_the_benchs():
 
     section = _section(_text(DOCS / "benchmarks.md"), "## bench core")
     assert f"a ratio of {bench.TARGET_RATIO:.1f}" in section
-    assert f"a stretch of {bench.STRETCH_RATIO:.1f}" in section
+    assert f"of {bench.EVERY_RATIO:.1f} for every shipped law" in section
 
 
 # --- links ----------------------------------------------------------------------------------
