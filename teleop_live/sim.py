@@ -518,6 +518,9 @@ class Simulation:
             assert kern is not None
             self._control = compose.control_step(kern.torque, kern.floor)
         fns = self._kernels()
+        if warm.mode() == "interpret":
+            self._compiler = None
+            return self._bind(self._kernels(interpreted=True))
         if wait is None:
             wait = not warm.background() or self._compile_here
         if not wait and not self._cached(fns):

@@ -176,3 +176,25 @@ def test_one_side_of_a_split_runs_the_law(law_file):
         assert m.receive(k, s.channel.ring[k % cap, 1]) == "ok"
     q = full.layout["qm"]
     np.testing.assert_array_equal(np.array(rows)[:, q], ref[:, q])
+
+
+def test_an_installed_package_registers_a_law_by_entry_point(tmp_path, monkeypatch):
+    """A distribution on sys.path with an entry point in the group teleop_live.controllers:
+    `--controller NAME` finds it by its name alone."""
+    src = EXAMPLE.read_text().replace(
+        'name: ClassVar[str] = "pi_d"', 'name: ClassVar[str] = "pi_ep"'
+    )
+    (tmp_path / "my_pi_laws.py").write_text(src)
+    info = tmp_path / "my_pi_laws-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-pi-laws\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(
+        "[teleop_live.controllers]\npi_ep = my_pi_laws:PIDamping\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("TELEOP_LIVE_COMPILE", "interpret")  # 50 steps: no compile for them
+    cls = load("pi_ep")
+    assert cls.name == "pi_ep" and REGISTRY["pi_ep"] is cls
+    sim = Simulation(load_scenario("paper_sim").with_controller("pi_ep").with_duration(0.1))
+    rows = np.array([sim.step().copy() for _ in range(50)])
+    assert np.isfinite(rows).all() and sim.controller.name == "pi_ep"

@@ -36,13 +36,25 @@ from typing import Any
 from numba import typeof
 
 MODE_ENV = "TELEOP_LIVE_COMPILE"
-"""``background`` (default): compile in another process and run interpreted meanwhile;
-``wait``: compile here, before the first step."""
+"""``background`` (default): on a cold cache, compile in another process and run interpreted
+meanwhile; ``wait``: compile here, before the first step; ``interpret``: never compile, run
+the step interpreted (slow: to step through a law in a debugger, or a short check)."""
+MODES = ("background", "wait", "interpret")
+
+
+def mode() -> str:
+    """The cold-start mode (see :data:`MODE_ENV`); ConfigError names a bad value."""
+    from teleop_live.errors import ConfigError
+
+    value = os.environ.get(MODE_ENV, "background").strip().lower() or "background"
+    if value not in MODES:
+        raise ConfigError(f"{MODE_ENV} must be one of {', '.join(MODES)}, got '{value}'")
+    return value
 
 
 def background() -> bool:
     """Whether a cold start compiles in another process (see :data:`MODE_ENV`)."""
-    return os.environ.get(MODE_ENV, "background").strip().lower() != "wait"
+    return mode() == "background"
 
 
 def load_cached(dispatcher: Any, args: tuple[Any, ...]) -> bool:
