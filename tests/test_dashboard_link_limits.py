@@ -38,7 +38,8 @@ def test_bad_oversized_and_flooded_messages_are_counted_not_raised(caplog):
         pub = sim.declare_publisher("teleop/state")
         good = {"v": 1, "type": "state", "t": 0.0}
         assert _wait(lambda: (pub.put(json.dumps(good)), len(states) > 0)[1])
-        refused = link.refused
+        time.sleep(1.0)  # the budget refills after the puts above (many, on a loaded machine)
+        refused, dropped = link.refused, link.dropped
         bad = [
             b"\xff garbage",
             b"[1, 2]",
@@ -50,7 +51,9 @@ def test_bad_oversized_and_flooded_messages_are_counted_not_raised(caplog):
         ]
         for payload in bad:
             pub.put(payload)
-        assert _wait(lambda: link.refused - refused == len(bad)), link.refused - refused
+        assert _wait(lambda: link.refused - refused == len(bad)), (
+            link.refused - refused, link.dropped - dropped
+        )
         rate, burst = RATES[schema.STATE]
         flood = json.dumps(good).encode()
         for _ in range(int(burst + 3 * rate)):  # bounded: a few thousand at once
