@@ -106,6 +106,8 @@ class _Kernels(NamedTuple):
     finish: Any
 
 
+_READY: set[_Kernels] = set()
+"""The steps this process has compiled or loaded (a command's repack skips the check)."""
 _COMPILERS: dict[str, Any] = {}
 """Law spec -> the process compiling its step (one per law, shared by every Simulation)."""
 
@@ -521,6 +523,9 @@ class Simulation:
         if warm.mode() == "interpret":
             self._compiler = None
             return self._bind(self._kernels(interpreted=True))
+        if fns in _READY:  # compiled (or loaded) in this process already
+            self._compiler = None
+            return self._bind(fns)
         if wait is None:
             wait = not warm.background() or self._compile_here
         if not wait and not self._cached(fns):
@@ -539,6 +544,7 @@ class Simulation:
         self._compiler = None
         for fn, args in self._sample_calls(fns):  # compile here what is not cached
             fn(*args)
+        _READY.add(fns)
         return self._bind(fns)
 
     def _bind(self, fns: _Kernels) -> Callable[[], np.ndarray]:

@@ -36,10 +36,18 @@ class FakeCompiler:
         pass
 
 
+class _Forgetful(set):
+    """A set that keeps nothing: every Simulation checks the cache again."""
+
+    def add(self, item) -> None:
+        pass
+
+
 @pytest.fixture
 def cold(monkeypatch):
     """Every Simulation sees a cold cache once: its first stepper is the interpreted one."""
     monkeypatch.setattr(sim_module, "_COMPILERS", {})
+    monkeypatch.setattr(sim_module, "_READY", _Forgetful())
     monkeypatch.setattr(warm, "Compiler", FakeCompiler)
     monkeypatch.setattr(warm, "background", lambda: True)
     FakeCompiler.started = []
