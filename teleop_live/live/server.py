@@ -565,7 +565,7 @@ class SimServer:
     def _on_controller(self, cmd: commands.Controller) -> bool:
         from teleop_live.controllers import REGISTRY, loaded
 
-        if not loaded(cmd.name):
+        if ":" in cmd.name and not loaded(cmd.name):
             raise ConfigError(
                 f"controller '{cmd.name}' is not loaded here: a law from a file or module is "
                 "loaded by the operator (--controller, a scenario file), not by a command; "
