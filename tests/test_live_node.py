@@ -203,8 +203,8 @@ def test_the_live_commands_parser_does_not_import_the_simulation() -> None:
     # pinocchio, numba) for the split deployment's commands
     code = (
         "import argparse, sys\n"
-        "from teleop_live.live.commands import register\n"
-        "register(argparse.ArgumentParser().add_subparsers())\n"
+        "from teleop_live.cli import LIVE_COMMAND_MODULES, register_all\n"
+        "register_all(argparse.ArgumentParser().add_subparsers(), LIVE_COMMAND_MODULES)\n"
         "print(sorted(m for m in ('teleop_live.sim', 'pinocchio', 'numba') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

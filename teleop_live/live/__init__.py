@@ -6,7 +6,9 @@
 - :mod:`~teleop_live.live.pacer`: wall-clock pacing with bounded catch-up;
 - :mod:`~teleop_live.live.server`: :class:`SimServer`, the loop thread and its Zenoh side;
 - :mod:`~teleop_live.live.processes`: the processes ``serve`` starts (sim, listener, dashboard);
-- :mod:`~teleop_live.live.commands`: the ``serve``, ``sim``, ``dashboard``, ``listen`` CLI;
+- :mod:`~teleop_live.live.children`: the child processes of ``serve`` (start, wait, stop);
+- :mod:`~teleop_live.live.launch`: ``serve``, the sim and dashboard processes;
+- :mod:`~teleop_live.live.split`: ``serve --split``, the router and the two nodes;
 - :mod:`~teleop_live.live.benchlive`: ``bench live``, the figures of product.md.
 
 The simulation side never imports the dashboard; the two share only :mod:`teleop_live.schema`.

@@ -1,4 +1,5 @@
-"""``python -m teleop_live.live sim|dashboard|listen|serve ...``: the live commands alone.
+"""``python -m teleop_live.live sim|dashboard|listen|serve|router|node|tls ...``: the live
+commands alone (their parsers: :data:`teleop_live.cli.LIVE_COMMAND_MODULES`).
 
 ``serve`` starts its children this way, so they load only the live part of the package.
 """
@@ -8,13 +9,14 @@ from __future__ import annotations
 import argparse
 import sys
 
+from teleop_live.cli import LIVE_COMMAND_MODULES, register_all
 from teleop_live.errors import TeleopError
-from teleop_live.live.commands import register
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m teleop_live.live")
-    register(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    register_all(sub, LIVE_COMMAND_MODULES)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -32,7 +32,7 @@ import zenoh
 from teleop_live import schema
 from teleop_live.errors import TeleopError
 from teleop_live.live import bus
-from teleop_live.live.commands import HELPER_NICE, Child, _read_json, _wait_ready
+from teleop_live.live.children import HELPER_NICE, Child, read_json, wait_ready
 from teleop_live.scenario import list_presets
 
 COMMAND_HZ = 20.0
@@ -165,7 +165,7 @@ def run_live_bench(
                 ],
             )
             children.append(sim)
-            _wait_ready(sim, ready, {"flag": False})
+            wait_ready(sim, ready, {"flag": False})
             if dashboard:
                 children.append(
                     Child(
@@ -221,7 +221,7 @@ def run_live_bench(
         finally:
             for child in reversed(children):
                 child.stop()
-        sim_s, sub_s = _read_json(sim_sum), _read_json(sub_sum)
+        sim_s, sub_s = read_json(sim_sum), read_json(sub_sum)
     if sim_s is None or sub_s is None:
         raise TeleopError("bench live: a process ended without its summary")
     rtf_states = [r for (t, r) in client.rtfs if t - client.rtfs[0][0] > WARMUP]

@@ -24,7 +24,7 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -43,7 +43,7 @@ from teleop_live.ros2.tf import WORLD
 from teleop_live.ros2.topics import IN_DELAYS, IN_EFFORT, IN_PAUSE, IN_WRENCH
 
 if TYPE_CHECKING:
-    from teleop_live.live.server import SimServer
+    from teleop_live.live.pacer import Pacer
     from teleop_live.sim import Simulation
 
 MAX_FORCE = 1000.0  # N: the largest wrench force component taken (as human_force's bound)
@@ -90,10 +90,26 @@ def _round_every(rate: float, speed: float, dt: float) -> int:
     return max(1, round(speed / (rate * dt)))
 
 
+class Host(Protocol):
+    """What the bridge uses of the server it is attached to: a
+    :class:`~teleop_live.live.server.SimServer`, or a split node (the bridge depends on this,
+    not on the server's module: the server imports the bridge)."""
+
+    session: zenoh.Session
+    sim: Simulation
+    pacer: Pacer
+    handlers: dict[type, Callable[..., Any]]
+    commands_rejected: int
+
+    def event(self, kind: str, message: str, command_id: Any = None, **extra: Any) -> None: ...
+
+    def submit(self, command: Command, *, quiet: bool = False) -> None: ...
+
+
 class Ros2Bridge:
     """The ROS 2 node of one live server (see the module docstring)."""
 
-    def __init__(self, server: SimServer, config: Ros2Config) -> None:
+    def __init__(self, server: Host, config: Ros2Config) -> None:
         self.server = server
         self.config = config
         self.session: zenoh.Session = server.session
