@@ -45,7 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from teleop_live.config import check, in_range, non_negative
+from teleop_live.params import check, in_range, non_negative
 from teleop_live.state import BLOCK, Layout, RandomStream
 
 

@@ -10,8 +10,9 @@ doc once (:func:`~teleop_live.params.param`). From these definitions derive:
 - the README's command table, :func:`command_table` (a test keeps the README equal to it).
 
 Adding a field is one line here plus its handling in the server (or the simulation), e.g.
-``recovery: str | None = param(None, choices=("none", "reseed"), doc="...")``. A field's doc is
-its ``doc=`` (what the README table and the GUI show), not a docstring repeating it. Like
+``recovery: str | None = param(None, like=RECOVERY, doc="...")``: a quantity that the
+scenario also takes is declared once in :mod:`teleop_live.params` and named by ``like``. A
+field's doc is its ``doc=`` (what the README table and the GUI show), not a docstring. Like
 :mod:`teleop_live.schema`, this module imports neither the simulation nor the dashboard.
 """
 
@@ -22,12 +23,28 @@ import json
 from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
-from teleop_live.params import Param, check_params, from_json, param, params, short_repr
+from teleop_live.params import (
+    DELAY,
+    DELAY_RATE,
+    ENVELOPE_BOUND,
+    ENVELOPE_RATE,
+    HANDLE_STIFFNESS,
+    HANDLE_STIFFNESS_MAX,
+    HUMAN_FORCE,
+    LOSS,
+    RECORDING_FORMATS,
+    RECOVERY,
+    SPEED,
+    TORQUE_LIMIT,
+    Param,
+    check_params,
+    from_json,
+    param,
+    params,
+    short_repr,
+)
 
 SCHEMA_VERSION = 1
-MAX_DELAY = 5.0
-"""s: the longest delay a command may set (the channel's history is sized for 5 s by
-default; a scenario with a shorter ``max_delay`` refuses more, in the simulation)."""
 
 
 class CommandError(ValueError):
@@ -105,7 +122,7 @@ class HumanForce(Command):
     """F_h from the sliders, added to the scenario's F_h."""
 
     fh: tuple[float, ...] = param(
-        unit="N m", ge=-1000.0, le=1000.0, length="n", slider=(-20.0, 20.0), step=0.1,
+        like=HUMAN_FORCE, length="n", slider=(-20.0, 20.0), step=0.1,
         doc="n floats, one per joint",
     )  # fmt: skip
 
@@ -120,7 +137,7 @@ class Handle(Command):
         None, unit="m", length=3, doc="[x, y, z] in the master's base frame (needed if active)"
     )
     stiffness: float | None = param(
-        None, unit="N/m", gt=0.0, le=1e4, slider=(0.1, 1e4), doc="the spring's K"
+        None, like=HANDLE_STIFFNESS, slider=(0.1, HANDLE_STIFFNESS_MAX), doc="the spring's K"
     )
 
     def check(self) -> None:
@@ -136,22 +153,18 @@ class Delay(Command):
 
     at_least_one: ClassVar[bool] = True
 
-    T_m: float | None = param(None, unit="s", ge=0.0, le=MAX_DELAY, doc="master-to-slave delay")
-    T_s: float | None = param(None, unit="s", ge=0.0, le=MAX_DELAY, doc="slave-to-master delay")
-    jitter_m: float | None = param(
-        None, unit="s", ge=0.0, le=MAX_DELAY, doc="extra random delay on T_m"
-    )
-    jitter_s: float | None = param(
-        None, unit="s", ge=0.0, le=MAX_DELAY, doc="extra random delay on T_s"
-    )
+    T_m: float | None = param(None, like=DELAY, doc="master-to-slave delay")
+    T_s: float | None = param(None, like=DELAY, doc="slave-to-master delay")
+    jitter_m: float | None = param(None, like=DELAY, doc="extra random delay on T_m")
+    jitter_s: float | None = param(None, like=DELAY, doc="extra random delay on T_s")
     loss_m: float | None = param(
-        None, ge=0.0, le=0.99, doc="probability a master-to-slave sample is lost"
+        None, like=LOSS, doc="probability a master-to-slave sample is lost"
     )
     loss_s: float | None = param(
-        None, ge=0.0, le=0.99, doc="probability a slave-to-master sample is lost"
+        None, like=LOSS, doc="probability a slave-to-master sample is lost"
     )
     max_delay_rate: float | None = param(
-        None, unit="s/s", ge=0.0, le=0.99, doc="rate the delivered delays slew at (0: at once)"
+        None, like=DELAY_RATE, doc="rate the delivered delays slew at (0: at once)"
     )
 
 
@@ -163,7 +176,7 @@ class Controller(Command):
     name: str = param(doc="`proposed`, `nftsm`, `p_d`, `pd_d` (also `p+d`, `pd+d`)")
     gains: dict[str, Any] = param(default_factory=dict, doc="{field: value} of that controller")
     recovery: str | None = param(
-        None, choices=("none", "reseed"), doc="at the barrier: `reseed` (safe law) or `none`"
+        None, like=RECOVERY, doc="at the barrier: `reseed` (safe law) or `none`"
     )
 
 
@@ -193,9 +206,9 @@ class Envelope(Command):
 
     at_least_one: ClassVar[bool] = True
 
-    k0: float | None = param(None, unit="rad", gt=0.0, le=100.0, step=0.01, doc="initial bound")
-    k_inf: float | None = param(None, unit="rad", gt=0.0, le=100.0, step=0.01, doc="final bound")
-    l: float | None = param(None, unit="1/s", ge=0.0, le=100.0, step=0.01, doc="decay rate")
+    k0: float | None = param(None, like=ENVELOPE_BOUND, step=0.01, doc="initial bound")
+    k_inf: float | None = param(None, like=ENVELOPE_BOUND, step=0.01, doc="final bound")
+    l: float | None = param(None, like=ENVELOPE_RATE, step=0.01, doc="decay rate")
 
 
 @command("torque_limit", {"value": 10})
@@ -203,7 +216,7 @@ class Envelope(Command):
 class TorqueLimit(Command):
     """Saturate every joint torque at +-value."""
 
-    value: float = param(unit="N m", ge=0.0, le=1e4, doc="0 for none")
+    value: float = param(like=TORQUE_LIMIT, doc="0 for none")
 
 
 @command("pause", {})
@@ -237,7 +250,7 @@ class Step(Command):
 class Speed(Command):
     """Simulated seconds per wall second."""
 
-    factor: float = param(gt=0.0, le=10.0, slider=(0.1, 10.0), step=0.1, doc="speed factor")
+    factor: float = param(like=SPEED, slider=(0.1, 10.0), step=0.1, doc="speed factor")
 
 
 @command("scenario", {"name": "paper_sim"})
@@ -275,7 +288,7 @@ class Record(Command):
     returns the file."""
 
     active: bool = param(doc="true: start (refused while recording); false: stop and save")
-    format: str = param("npz", choices=("npz", "mcap"), doc="the file's format")
+    format: str = param("npz", choices=RECORDING_FORMATS, doc="the file's format")
 
 
 def command_doc(cls: type[Command]) -> str:

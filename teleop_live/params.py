@@ -1,22 +1,41 @@
-"""Parameters declared once: a dataclass field whose metadata carries its bounds, unit and doc.
+"""The one parameter system: fields declared once with their bounds, unit and doc, and the
+converters that build frozen dataclasses from a TOML table or a JSON object.
 
 ``x: float = param(2.0, gt=0.0, unit="1/s")`` declares a field and its :class:`Param`. Everything
 else derives from that one declaration: validation on construction (:func:`check_params`), the
 parsing of a Zenoh command (:mod:`teleop_live.schema`), the ``min``/``max``/``unit`` of the info
 message, the dashboard's input ranges (:meth:`Param.gui_range`) and the README's tables
-(:meth:`Param.describe`). This module imports nothing of the package but the errors: the
-simulation side and the dashboard side may both use it.
+(:meth:`Param.describe`).
+
+A quantity that several places accept (a loss probability, a delay's slew rate, the recovery
+methods, an envelope bound) is declared once below as a :class:`Param` (:data:`LOSS`,
+:data:`DELAY_RATE`, :data:`RECOVERY_METHODS` ...) and every field of it says
+``param(..., like=LOSS)``: the scenario's sections, the commands and the dashboard then refuse
+and accept the same values.
+
+Two converters, one per source, since the sources differ: :func:`build` takes a TOML table (a
+number for a one-element list, nested tables for nested dataclasses; errors prefixed by the
+table's dotted path) and :func:`from_json` a JSON command (lists of exactly n, a gains object;
+errors naming the field). The checks of hand-written ``__post_init__`` rules (:func:`check`,
+:func:`in_range` ...) raise :class:`~teleop_live.errors.ConfigError` in the same words as
+:meth:`Param.violation`.
+
+This module imports nothing of the package but the errors: the simulation side and the
+dashboard side may both use it.
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import inspect
 import math
+import textwrap
 import types
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 from teleop_live.errors import ConfigError
 
@@ -24,6 +43,7 @@ META_KEY = "teleop_live.param"
 """The key of a field's metadata under which its :class:`Param` is stored."""
 
 _MISSING: Any = dataclasses.MISSING
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -101,10 +121,8 @@ class Param:
         return ", ".join(parts)
 
 
-def param(
-    default: Any = _MISSING,
+def bound(
     *,
-    default_factory: Callable[[], Any] | None = None,
     unit: str = "",
     gt: float | None = None,
     ge: float | None = None,
@@ -115,11 +133,12 @@ def param(
     doc: str = "",
     slider: tuple[float, float] | None = None,
     step: float | None = None,
-) -> Any:
-    """A dataclass field carrying a :class:`Param` (``gt``/``ge`` and ``lt``/``le``: the bounds)."""
+) -> Param:
+    """A :class:`Param` (``gt``/``ge`` and ``lt``/``le``: the bounds), for a field or a quantity
+    several fields share."""
     if gt is not None and ge is not None or lt is not None and le is not None:
         raise TypeError("give at most one lower bound (gt or ge) and one upper bound (lt or le)")
-    spec = Param(
+    return Param(
         unit=unit,
         lo=gt if gt is not None else ge,
         hi=lt if lt is not None else le,
@@ -131,10 +150,71 @@ def param(
         slider=slider,
         step=step,
     )
-    metadata = {META_KEY: spec}
+
+
+def param(
+    default: Any = _MISSING,
+    *,
+    like: Param | None = None,
+    default_factory: Callable[[], Any] | None = None,
+    **spec: Any,
+) -> Any:
+    """A dataclass field carrying a :class:`Param`: the keywords of :func:`bound`, or a shared
+    quantity ``like`` (its bounds, unit, choices), of which ``spec`` may set the doc, slider,
+    step or length (not the bounds: a quantity has one)."""
+    if like is None:
+        made = bound(**spec)
+    else:
+        if spec.keys() & {"gt", "ge", "lt", "le", "choices"}:
+            raise TypeError("a field like a shared quantity takes its bounds and choices")
+        made = dataclasses.replace(like, **spec)
+    metadata = {META_KEY: made}
     if default_factory is not None:
         return dataclasses.field(default_factory=default_factory, metadata=metadata)
     return dataclasses.field(default=default, metadata=metadata)
+
+
+# --- the quantities several places accept, each declared once ---------------------------------
+# The scenario's sections (teleop_live/scenario.py), the commands (teleop_live/commands.py), the
+# server's settings and the dashboard declare their fields ``like`` these; a test
+# (tests/test_params_shared.py) feeds the edges of each to the scenario and to the commands.
+MAX_DELAY = 5.0
+"""s: the longest delay a command may set, and the default ``[channel] max_delay`` (the
+history the channel keeps); a scenario may raise its max_delay, the simulation refuses a
+delay above the scenario's."""
+DELAY = bound(unit="s", ge=0.0, le=MAX_DELAY)
+"""A delay or a jitter a command sets."""
+LOSS = bound(ge=0.0, le=0.99)
+"""Probability that a sample is lost: [0, 0.99]. Closed, as DELAY_RATE, so that the bounds the
+info message sends (min, max) are values the channel takes; 1 would be no link at all (the
+split deployment's link-down, not a channel setting)."""
+DELAY_RATE = bound(unit="s/s", ge=0.0, le=0.99)
+"""The rate at which a delivered delay follows a change (0: at once); below 1, or a delay
+could grow faster than time passes and the samples would arrive out of order."""
+RECOVERY_METHODS = ("none", "reseed")
+"""What the barrier law does at its barrier (teleop_live/recovery.py)."""
+RECOVERY = bound(choices=RECOVERY_METHODS)
+"""``[controller] recovery`` and the controller command's ``recovery``."""
+RECOVERY_MARGIN = bound(gt=0.0, lt=1.0)
+"""||xi|| a recovery re-seeds the envelope to."""
+ENVELOPE_BOUND = bound(unit="rad", gt=0.0, le=100.0)
+"""k0 and k_inf of an envelope bound (8): > 0, and at most 100 rad (16 turns: no arm's)."""
+ENVELOPE_RATE = bound(unit="1/s", ge=0.0, le=100.0)
+"""l, the decay rate of an envelope bound (8)."""
+TORQUE_LIMIT = bound(unit="N m", ge=0.0, le=1e4)
+"""The saturation of every joint torque (0: none)."""
+HUMAN_FORCE_MAX = 1000.0
+"""N m (N for a ROS 2 wrench): the largest component of F_h set from outside."""
+HUMAN_FORCE = bound(unit="N m", ge=-HUMAN_FORCE_MAX, le=HUMAN_FORCE_MAX)
+"""A component of F_h set from outside (the sliders, ROS 2)."""
+HANDLE_STIFFNESS_MAX = 1e4
+"""N/m: the stiffest drag handle (the command's, and the dashboard's default)."""
+HANDLE_STIFFNESS = bound(unit="N/m", gt=0.0, le=HANDLE_STIFFNESS_MAX)
+"""K of the drag handle's spring."""
+SPEED = bound(gt=0.0, le=10.0)
+"""Simulated seconds per wall second."""
+RECORDING_FORMATS = ("npz", "mcap")
+"""The formats of a live session's recording (the ``record`` command)."""
 
 
 def param_of(field: dataclasses.Field) -> Param:
@@ -179,6 +259,40 @@ def violation_of(spec: Param, value: Any, name: str) -> str | None:
         why = spec.violation(value)
         return None if why is None else f"{name} {why}"
     return None
+
+
+# --- the checks of a hand-written __post_init__ (the words of Param.violation) ---------------
+def check(ok: bool, field: str, message: str) -> None:
+    """Raise ConfigError('<field> <message>') unless ``ok``."""
+    if not ok:
+        raise ConfigError(f"{field} {message}")
+
+
+def finite(field: str, value: float) -> None:
+    """Raise ConfigError unless ``value`` is finite."""
+    check(math.isfinite(value), field, f"must be finite, got {value}")
+
+
+def positive(field: str, *values: float) -> None:
+    """Raise ConfigError unless every value is finite and > 0."""
+    for v in values:
+        finite(field, v)
+        check(v > 0, field, f"must be > 0, got {v}")
+
+
+def non_negative(field: str, *values: float) -> None:
+    """Raise ConfigError unless every value is finite and >= 0."""
+    for v in values:
+        finite(field, v)
+        check(v >= 0, field, f"must be >= 0, got {v}")
+
+
+def in_range(field: str, value: float, lo: float, hi: float, *, open_lo=False, open_hi=False):
+    """Raise ConfigError unless ``value`` lies in the interval."""
+    finite(field, value)
+    ok = (value > lo if open_lo else value >= lo) and (value < hi if open_hi else value <= hi)
+    left, right = ("(" if open_lo else "["), (")" if open_hi else "]")
+    check(ok, field, f"must be in {left}{lo}, {hi}{right}, got {value}")
 
 
 # --- a dataclass from a JSON object, by its type hints and params ---------------------------
@@ -286,3 +400,104 @@ def from_json(
             continue
         kwargs[name] = json_value(obj[name], hints[name], param_of(f), name, n, error)
     return cls(**kwargs, **extra)
+
+
+# --- a dataclass from a TOML table, by its type hints -----------------------------------------
+def _toml_value(value: Any, hint: Any, where: str) -> Any:
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _toml_value(value, arg, where)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[-1] if errors else f"{where} has the wrong type")
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where} must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} must be finite, got {value}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where} must be an integer, got {value!r}")
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} must be true or false, got {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} must be a string, got {value!r}")
+        return value
+    if origin is tuple:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = [value]  # a scalar stands for a one-element (broadcast) tuple
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} must be a list, got {value!r}")
+        inner = args[0]
+        return tuple(_toml_value(v, inner, f"{where}[{i}]") for i, v in enumerate(value))
+    if dataclasses.is_dataclass(hint):
+        if isinstance(value, typing.cast(type, hint)):  # already built (a delay as a number)
+            return value
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where} must be a table, got {value!r}")
+        return build(hint, value, where)  # type: ignore[arg-type]
+    return value
+
+
+def build(cls: type[T], table: dict[str, Any] | None, where: str) -> T:
+    """Construct dataclass ``cls`` from a TOML table; errors name ``where.key``."""
+    table = {} if table is None else table
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where} must be a table")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
+    unknown = sorted(set(table) - set(fields))
+    if unknown:
+        known = ", ".join(fields)
+        raise ConfigError(f"unknown key {where}.{unknown[0]} (known keys: {known})")
+    kwargs = {name: _toml_value(v, hints[name], f"{where}.{name}") for name, v in table.items()}
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        text = str(exc)
+        raise ConfigError(text if text.startswith(where) else f"{where}.{text}") from None
+
+
+def to_dict(obj: Any) -> Any:
+    """A JSON-able view of a (nested) dataclass."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The one-line docstring under each field of ``cls`` (read from its source)."""
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    except (OSError, TypeError):
+        return {}
+    docs: dict[str, str] = {}
+    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+    for a, b in zip(body, body[1:], strict=False):
+        if (
+            isinstance(a, ast.AnnAssign)
+            and isinstance(a.target, ast.Name)
+            and isinstance(b, ast.Expr)
+            and isinstance(b.value, ast.Constant)
+            and isinstance(b.value.value, str)
+        ):
+            docs[a.target.id] = b.value.value.strip()
+    return docs

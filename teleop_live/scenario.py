@@ -16,8 +16,25 @@ from pathlib import Path
 from typing import Any
 
 from teleop_live.channel import DelaySpec
-from teleop_live.config import build, check, finite, in_range, non_negative, positive
 from teleop_live.errors import ConfigError
+from teleop_live.params import (
+    DELAY_RATE,
+    ENVELOPE_BOUND,
+    ENVELOPE_RATE,
+    LOSS,
+    MAX_DELAY,
+    RECOVERY,
+    RECOVERY_MARGIN,
+    TORQUE_LIMIT,
+    build,
+    check,
+    check_params,
+    finite,
+    in_range,
+    non_negative,
+    param,
+    positive,
+)
 from teleop_live.resources import presets_dir, urdf_dir
 
 PRESETS_DIR = presets_dir()
@@ -131,13 +148,13 @@ class ChannelSection:
     """Extra random delay on T_m, uniform in [0, jitter_m), s."""
     jitter_s: float = 0.0
     """Extra random delay on T_s, s."""
-    loss_m: float = 0.0
-    """Probability that a master-to-slave sample is lost (the last one is held)."""
-    loss_s: float = 0.0
-    """Probability that a slave-to-master sample is lost."""
-    max_delay: float = 5.0
+    loss_m: float = param(0.0, like=LOSS)
+    """Probability that a master-to-slave sample is lost (the last one is held), in [0, 0.99]."""
+    loss_s: float = param(0.0, like=LOSS)
+    """Probability that a slave-to-master sample is lost, in [0, 0.99]."""
+    max_delay: float = MAX_DELAY
     """Longest delay the channel keeps history for, s."""
-    max_delay_rate: tuple[float, ...] = (0.4,)
+    max_delay_rate: tuple[float, ...] = param((0.4,), like=DELAY_RATE)
     """Largest rate at which the delivered delay follows a change, s/s, in [0, 0.99]: one
     value for both directions or [T_m, T_s]. 0: a change takes effect at once. The default
     keeps 20 % below the largest rate (0.5) at which (16) as written holds the sandbox's
@@ -151,12 +168,9 @@ class ChannelSection:
         non_negative("accel_cutoff", self.accel_cutoff)
         non_negative("jitter_m", self.jitter_m)
         non_negative("jitter_s", self.jitter_s)
-        in_range("loss_m", self.loss_m, 0.0, 1.0, open_hi=True)
-        in_range("loss_s", self.loss_s, 0.0, 1.0, open_hi=True)
+        check_params(self)  # loss_m, loss_s, max_delay_rate
         in_range("max_delay", self.max_delay, 0.0, 60.0, open_lo=True)
         check(len(self.max_delay_rate) in (1, 2), "max_delay_rate", "must have 1 or 2 values")
-        for v in self.max_delay_rate:
-            in_range("max_delay_rate", v, 0.0, 0.99)
         for name in ("T_m", "T_s"):
             spec: DelaySpec = getattr(self, name)
             jitter = self.jitter_m if name == "T_m" else self.jitter_s
@@ -171,20 +185,15 @@ class ChannelSection:
 class EnvelopeBound:
     """One bound k(t) = (k0 - k_inf) exp(-l t) + k_inf of (8), per joint."""
 
-    k0: tuple[float, ...] = (1.5,)
+    k0: tuple[float, ...] = param((1.5,), like=ENVELOPE_BOUND)
     """Initial bound, rad (per joint, or one value)."""
-    k_inf: tuple[float, ...] = (0.05,)
+    k_inf: tuple[float, ...] = param((0.05,), like=ENVELOPE_BOUND)
     """Final bound, rad."""
-    l: tuple[float, ...] = (1.6,)
+    l: tuple[float, ...] = param((1.6,), like=ENVELOPE_RATE)
     """Decay rate, 1/s."""
 
     def __post_init__(self) -> None:
-        for v in self.k0:
-            positive("k0", v)
-        for v in self.k_inf:
-            positive("k_inf", v)
-        for v in self.l:
-            non_negative("l", v)
+        check_params(self)
 
 
 @dataclass(frozen=True)
@@ -221,28 +230,21 @@ class ControllerSection:
 
     name: str = "proposed"
     """proposed (16), nftsm (38), p_d (P+d) or pd_d (PD+d)."""
-    torque_limit: float = 0.0
+    torque_limit: float = param(0.0, like=TORQUE_LIMIT)
     """Saturate every joint torque at +-torque_limit, N m (0: no limit)."""
-    recovery: str = "reseed"
+    recovery: str = param("reseed", like=RECOVERY)
     """What the barrier law does at its barrier: "reseed" (the discrete-time-safe form of
     (16), and the envelope re-seeded from the error after an excursion, see
     teleop_live/recovery.py) or "none" (the paper's (16) as written, for the reproduction)."""
-    recovery_margin: float = 0.5
+    recovery_margin: float = param(0.5, like=RECOVERY_MARGIN)
     """||xi|| a recovery re-seeds the envelope to, in (0, 1); the recovery ends once ||xi||
     on the configured envelope is below (1 + margin) / 2."""
 
     def __post_init__(self) -> None:
         from teleop_live.controllers import resolve_name
-        from teleop_live.recovery import METHODS
 
         resolve_name(self.name)
-        non_negative("torque_limit", self.torque_limit)
-        check(
-            self.recovery in METHODS,
-            "recovery",
-            f"must be one of {', '.join(METHODS)}, got '{self.recovery}'",
-        )
-        in_range("recovery_margin", self.recovery_margin, 0.0, 1.0, open_lo=True, open_hi=True)
+        check_params(self)  # torque_limit, recovery, recovery_margin
 
 
 HUMAN_KINDS = ("none", "constant", "profile", "sine", "operator")

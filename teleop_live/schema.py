@@ -28,13 +28,13 @@ import msgspec
 from teleop_live.commands import (
     COMMAND_TYPES,
     COMMANDS,
-    MAX_DELAY,
     SCHEMA_VERSION,
     Command,
     CommandError,
     command_table,
 )
 from teleop_live.commands import parse_command as parse_object
+from teleop_live.params import MAX_DELAY, RECOVERY_METHODS
 
 __all__ = [
     "CMD", "COMMANDS", "COMMAND_TYPES", "DEFAULT_PREFIX", "EVENT", "EVENT_KINDS", "INFO",
@@ -71,9 +71,6 @@ STATE_SCALARS = (
 )  # fmt: skip
 
 EVENT_KINDS = ("error", "violation", "recovery", "warning", "info", "recording", "link")
-
-#: ``[controller] recovery`` methods (teleop_live/recovery.py METHODS, kept equal by a test).
-RECOVERY_METHODS = ("none", "reseed")
 
 
 def key(prefix: str, name: str) -> str:

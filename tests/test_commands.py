@@ -21,12 +21,11 @@ from hypothesis import strategies as st
 
 from teleop_live import commands, schema
 from teleop_live.commands import COMMAND_TYPES, CommandError, command_params, command_table
-from teleop_live.config import field_docs
 from teleop_live.controllers import REGISTRY
 from teleop_live.errors import ConfigError
 from teleop_live.live.messages import build_info, controllers_info
 from teleop_live.live.server import SimServer
-from teleop_live.params import params
+from teleop_live.params import field_docs, params
 from teleop_live.scenario import load_scenario
 from teleop_live.sim import SimulationDiverged
 

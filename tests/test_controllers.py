@@ -7,11 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from teleop_live.config import build
 from teleop_live.controllers import REGISTRY, ControlInput, make_gains
 from teleop_live.controllers.proposed import ProposedController, SlidingGains
 from teleop_live.envelope import exp_envelope, transformed_error
 from teleop_live.errors import ConfigError
+from teleop_live.params import build
 from teleop_live.surface import dlam, lam, sig
 
 
@@ -106,7 +106,7 @@ def test_gains_validation_names_the_field():
 
 
 def test_every_controller_has_documented_frozen_gains():
-    from teleop_live.config import field_docs
+    from teleop_live.params import field_docs
 
     for cls in REGISTRY.values():
         gains = cls.Gains()

@@ -16,6 +16,7 @@ from teleop_live.cli.options import record_dir_arg, scenario_dir_arg
 from teleop_live.errors import TeleopError
 from teleop_live.live.nodeconfig import CLOCKS, NODE_WAKE_PERIOD, NodeConfig
 from teleop_live.ros2 import cli as ros2_cli
+from teleop_live.samples import SIDES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="One arm, its half of the controller and its end of the delayed channel, "
         "paced to this machine's clock, exchanging samples with the other node over Zenoh.",
     )
-    p.add_argument("side", choices=("master", "slave"))
+    p.add_argument("side", choices=SIDES)
     p.add_argument("scenario", nargs="?", help="preset name or TOML file (default: sandbox)")
     p.add_argument(
         "--zenoh-connect", metavar="ENDPOINT",

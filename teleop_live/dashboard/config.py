@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from teleop_live.params import HANDLE_STIFFNESS_MAX, Param, bound
 from teleop_live.resources import dashboard_config_path
 
 #: The file shipped with the package (web_config/dashboard.toml).
@@ -41,21 +42,21 @@ _TOML_FIELDS: dict[tuple[str, str], str] = {
     ("layout", "plots_width"): "plots_width",
 }
 
-# field -> (low, high) inclusive bounds
-_BOUNDS: dict[str, tuple[float, float]] = {
-    "plot_window": (0.5, 600.0),
-    "plot_rate": (1.0, 60.0),
-    "plot_max_points": (10, 100_000),
-    "plot_height": (60, 1000),
-    "scene_rate": (1.0, 120.0),
-    "newtons_per_metre": (0.0, 1e6),
-    "arrow_cap": (0.05, 5.0),
-    "stale_after": (0.1, 60.0),
-    "handle_stiffness": (0.0, 1e4),
-    "handle_rate": (1.0, 1000.0),
-    "grab_zone": (0.0, 0.5),
-    "controls_width": (200, 1000),
-    "plots_width": (200, 2000),
+# field -> its bounds (inclusive), in the package's one parameter system (teleop_live.params)
+_BOUNDS: dict[str, Param] = {
+    "plot_window": bound(ge=0.5, le=600.0),
+    "plot_rate": bound(ge=1.0, le=60.0),
+    "plot_max_points": bound(ge=10, le=100_000),
+    "plot_height": bound(ge=60, le=1000),
+    "scene_rate": bound(ge=1.0, le=120.0),
+    "newtons_per_metre": bound(ge=0.0, le=1e6),
+    "arrow_cap": bound(ge=0.05, le=5.0),
+    "stale_after": bound(ge=0.1, le=60.0),
+    "handle_stiffness": bound(ge=0.0, le=HANDLE_STIFFNESS_MAX),  # 0: the simulation's
+    "handle_rate": bound(ge=1.0, le=1000.0),
+    "grab_zone": bound(ge=0.0, le=0.5),
+    "controls_width": bound(ge=200, le=1000),
+    "plots_width": bound(ge=200, le=2000),
 }
 _INTEGERS = ("plot_max_points", "plot_height", "controls_width", "plots_width")
 
@@ -100,7 +101,6 @@ class DashboardConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            lo, hi = _BOUNDS[f.name]
             if f.name in _INTEGERS:
                 if isinstance(value, bool) or not isinstance(value, int):
                     raise DashboardConfigError(
@@ -110,8 +110,9 @@ class DashboardConfig:
                 raise DashboardConfigError(f"{f.name} must be a number, got {type(value).__name__}")
             elif not math.isfinite(value):
                 raise DashboardConfigError(f"{f.name} must be finite, got {value}")
-            if not lo <= value <= hi:
-                raise DashboardConfigError(f"{f.name} must be in [{lo}, {hi}], got {value}")
+            why = _BOUNDS[f.name].violation(value)
+            if why is not None:
+                raise DashboardConfigError(f"{f.name} {why}")
 
 
 def config_from_toml(data: dict[str, Any], source: str = "dashboard config") -> DashboardConfig:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from teleop_live import schema
 from teleop_live.errors import ConfigError
 from teleop_live.live.guard import COMMAND_BURST, COMMAND_RATE, MAX_COMMAND_BYTES
+from teleop_live.params import SPEED
 from teleop_live.ros2.config import Ros2Config
 
 
@@ -25,7 +26,8 @@ class ServerConfig:
     publish_hz: float = 60.0
     """Rate of state messages, Hz (the ``publish`` command can switch to every sample)."""
     speed: float = 1.0
-    """Initial speed factor: simulated seconds per wall second."""
+    """Initial speed factor: simulated seconds per wall second, in (0, 10] (as the ``speed``
+    command: :data:`teleop_live.params.SPEED`)."""
     max_catch_up: int = 50
     """Most steps taken in one wakeup at speed 1 (times the speed above it: the same wall
     time of backlog); a larger backlog is dropped and counted as a miss."""
@@ -75,7 +77,8 @@ class ServerConfig:
             ok = isinstance(value, (int, float)) and math.isfinite(value) and value > 0
             _check(ok, name, f"must be a finite number > 0, got {value!r}")
         _check(self.publish_hz <= 1000.0, "publish_hz", f"must be <= 1000, got {self.publish_hz}")
-        _check(self.speed <= 10.0, "speed", f"must be in (0, 10], got {self.speed}")
+        why = SPEED.violation(self.speed)
+        _check(why is None, "speed", why or "")
         _check(self.max_catch_up >= 1, "max_catch_up", f"must be >= 1, got {self.max_catch_up}")
         _check(0.0 <= self.spin <= 0.002, "spin", f"must be in [0, 0.002] s, got {self.spin}")
         _check(

@@ -9,9 +9,8 @@ from typing import Any
 import numpy as np
 
 from teleop_live import schema
-from teleop_live.config import field_docs
 from teleop_live.controllers import REGISTRY
-from teleop_live.params import params
+from teleop_live.params import field_docs, params
 from teleop_live.scenario import list_presets
 from teleop_live.sim import Simulation
 

@@ -36,11 +36,12 @@ from teleop_live.live.guard import ID_MARKER, Budget, CommandGuard, Refusal
 from teleop_live.live.messages import LoopStatus, build_info, build_state
 from teleop_live.live.pacer import Pacer
 from teleop_live.live.session_recording import RecordingFile, SessionRecorder
+from teleop_live.samples import SIDES
 from teleop_live.scenario import Scenario, load_scenario
 from teleop_live.sim import Simulation, SimulationDiverged
 
 SIDE_KEYS = ("m", "s")
-SIDE_NAMES = ("master", "slave")
+SIDE_NAMES = SIDES
 _STEP_CHUNK = 1000  # most single steps taken per loop iteration while paused
 QUERY_RATES = {"info": (50.0, 50), "recording": (4.0, 8)}
 """Queries a second and burst per queryable: an info reply is a cached payload (some 10 kB

@@ -37,9 +37,9 @@ import numpy as np
 
 from teleop_live.errors import TeleopError
 from teleop_live.mcap_recording import McapRecorder
+from teleop_live.params import RECORDING_FORMATS as FORMATS
 from teleop_live.recording import Recorder, write_recording
 
-FORMATS = ("npz", "mcap")
 KEEP_FILES = 20
 """Finished recordings listed (and downloadable); older ones are dropped from the list (and
 deleted from the server's temporary directory)."""

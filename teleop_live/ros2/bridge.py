@@ -35,6 +35,7 @@ from teleop_live import commands
 from teleop_live.commands import Command, CommandError
 from teleop_live.errors import TeleopError
 from teleop_live.live.guard import Budget
+from teleop_live.params import HUMAN_FORCE_MAX
 from teleop_live.ros2 import format as fmt
 from teleop_live.ros2 import types as rt
 from teleop_live.ros2.config import Ros2Config
@@ -46,7 +47,7 @@ if TYPE_CHECKING:
     from teleop_live.live.pacer import Pacer
     from teleop_live.sim import Simulation
 
-MAX_FORCE = 1000.0  # N: the largest wrench force component taken (as human_force's bound)
+MAX_FORCE = HUMAN_FORCE_MAX  # N: the largest wrench force component taken (human_force's bound)
 REPORT_INTERVAL = 1.0  # s between two refusal events of one topic
 
 

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 
 from teleop_live.errors import ConfigError
 from teleop_live.ros2.format import FormatError, check_namespace, check_node_name
+from teleop_live.samples import SIDES
 
-SIDES = ("master", "slave")
 MAX_DOMAIN_ID = 232  # ROS 2's largest domain ID
 
 
