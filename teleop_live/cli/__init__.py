@@ -31,9 +31,9 @@ children)."""
 COMMAND_MODULES = (
     "teleop_live.cli.run",
     *LIVE_COMMAND_MODULES,
-    "teleop_live.reproduce",
-    "teleop_live.sweep.command",
-    "teleop_live.bench",
+    "teleop_live.cli.reproduce",
+    "teleop_live.cli.sweep",
+    "teleop_live.cli.bench",
 )
 
 

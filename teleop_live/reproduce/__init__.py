@@ -1,4 +1,5 @@
-"""``teleop-live reproduce``: the paper's Section IV, rerun, redrawn and judged.
+"""The paper's Section IV, rerun, redrawn and judged (``teleop-live reproduce``,
+:mod:`teleop_live.cli.reproduce`).
 
 Runs the matrix of :mod:`.runs` in parallel, reads the recordings back, draws the figures of
 :mod:`.figures` and writes ``report.md`` and ``metrics.json`` (:mod:`.report`), with a verdict
@@ -7,19 +8,16 @@ per claim of the paper (:mod:`.claims`).
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from teleop_live.errors import ConfigError
-
 
 def reproduce(out: str | Path, quick: bool = False, jobs: int = 2) -> dict[str, Any]:
     """Run everything into ``out``; return the metrics written to ``out/metrics.json``."""
-    # Imported here, not at the top: the CLI imports this package for every command, and
-    # matplotlib and the simulation are too slow to load for `teleop-live --help`.
+    # Imported here, not at the top: matplotlib and the simulation are slow to load, and a
+    # caller may want only claim_b_window or WINDOW_FIGURE.
     from teleop_live.recording import read_recording  # noqa: PLC0415
     from teleop_live.reproduce.figures import make_figures  # noqa: PLC0415
     from teleop_live.reproduce.report import (  # noqa: PLC0415
@@ -98,27 +96,3 @@ def claim_b_window(out: Path, quick: bool, jobs: int) -> tuple[dict[str, Any], i
         highlight_label="claim (b) holds",
     )
     return window, len(plan.points)
-
-
-def cmd_reproduce(args: argparse.Namespace) -> int:
-    if args.jobs < 1:
-        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
-    metrics = reproduce(args.out, quick=args.quick, jobs=args.jobs)
-    for c in metrics["claims"].values():
-        if "verdict_at_preset" in c:  # claim (b): over its window, and at the preset
-            where = f" for {c['window_text']}" if c["window_text"] else " over the window"
-            print(
-                f"{c['verdict']}{where}, {c['verdict_at_preset']} at the preset "
-                f"{c['preset_text']}: {c['claim']}"
-            )
-        else:
-            print(f"{c['verdict']}: {c['claim']}")
-    return 0
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("reproduce", help="rerun the paper's Section IV: figures and a report")
-    p.add_argument("--out", default="reproduce_out", help="output folder (default ./reproduce_out)")
-    p.add_argument("--quick", action="store_true", help="2 s runs (a pipeline check, for tests)")
-    p.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
-    p.set_defaults(func=cmd_reproduce)

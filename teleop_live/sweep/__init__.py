@@ -6,8 +6,9 @@
 - :mod:`.executors`: this process, a spawned process pool, a Dask cluster;
 - :mod:`.results`: results.csv, row by row, read back to resume;
 - :mod:`.run`: the driver (resume, Ctrl-C, the measured speed-up);
-- :mod:`.figures`: one key against the metrics, or a heat map of two;
-- :mod:`.command`: ``teleop-live sweep``.
+- :mod:`.figures`: one key against the metrics, or a heat map of two.
+
+``teleop-live sweep`` is :mod:`teleop_live.cli.sweep`.
 """
 
 from teleop_live.sweep.executors import DaskExecutor, InlineExecutor, PoolExecutor, make_executor

@@ -15,13 +15,12 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from teleop_live.errors import ConfigError
-from teleop_live.sweep.executors import make_executor
-from teleop_live.sweep.grid import SweepPlan, plan_sweep
-from teleop_live.sweep.run import run_sweep, summary_lines
-from teleop_live.sweep.values import parse_set
-from teleop_live.sweep.worker import FINISHED
+
+if TYPE_CHECKING:
+    from teleop_live.sweep.grid import SweepPlan
 
 MAX_LISTED = 12
 """Violating points listed per controller in the summary."""
@@ -29,6 +28,9 @@ MAX_LISTED = 12
 
 def plan_from_args(args: argparse.Namespace) -> SweepPlan:
     """The validated plan of the command line (ConfigError names the first problem)."""
+    from teleop_live.sweep.grid import plan_sweep  # noqa: PLC0415 (the simulation: when run)
+    from teleop_live.sweep.values import parse_set  # noqa: PLC0415
+
     if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
         raise ConfigError(f"--duration must be > 0 s, got {args.duration}")
     axes = [parse_set(s) for s in args.set or []]
@@ -40,6 +42,8 @@ def plan_from_args(args: argparse.Namespace) -> SweepPlan:
 
 def violations(plan: SweepPlan, rows: list[dict[str, str]]) -> list[str]:
     """Per controller, the points where some sample left the envelope."""
+    from teleop_live.sweep.worker import FINISHED  # noqa: PLC0415
+
     lines = []
     for ctrl in plan.controllers:
         bad = [
@@ -58,6 +62,9 @@ def violations(plan: SweepPlan, rows: list[dict[str, str]]) -> list[str]:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    from teleop_live.sweep.executors import make_executor  # noqa: PLC0415
+    from teleop_live.sweep.run import run_sweep, summary_lines  # noqa: PLC0415
+
     plan = plan_from_args(args)  # everything validated before any process starts
     if args.speedup_sample < 0:
         raise ConfigError(f"--speedup-sample must be >= 0, got {args.speedup_sample}")
@@ -77,7 +84,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     print("samples outside the envelope (some |xi_j| >= 1) at:")
     for line in violations(plan, outcome.rows):
         print(line)
-    from teleop_live.sweep.figures import plot_sweep  # matplotlib: only when drawing
+    from teleop_live.sweep.figures import plot_sweep  # noqa: PLC0415 (matplotlib: when drawing)
 
     figure = plot_sweep(plan, outcome.rows, out / "sweep.png")
     print(f"results: {out / 'results.csv'}" + (f", figure: {figure}" if figure else ""))
