@@ -65,9 +65,9 @@ import numpy as np
 import zenoh
 
 from teleop_live import commands, schema
+from teleop_live.budget import Budget
 from teleop_live.errors import ConfigError, TeleopError
 from teleop_live.live.config import ServerConfig
-from teleop_live.live.guard import Budget
 from teleop_live.live.merge import merge as merge_states
 from teleop_live.live.merge import own_fields
 from teleop_live.live.messages import build_state

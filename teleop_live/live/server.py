@@ -29,10 +29,11 @@ import numpy as np
 import zenoh
 
 from teleop_live import commands, schema
+from teleop_live.budget import Budget
 from teleop_live.errors import TeleopError
 from teleop_live.live.access import allowed_path, preset_path
 from teleop_live.live.config import ServerConfig
-from teleop_live.live.guard import ID_MARKER, Budget, CommandGuard, Refusal
+from teleop_live.live.guard import ID_MARKER, CommandGuard, Refusal
 from teleop_live.live.messages import LoopStatus, build_info, build_state
 from teleop_live.live.pacer import Pacer
 from teleop_live.live.session_recording import RecordingFile, SessionRecorder

@@ -32,9 +32,9 @@ import zenoh
 import zenoh.ext as zext
 
 from teleop_live import commands
+from teleop_live.budget import Budget
 from teleop_live.commands import Command, CommandError
 from teleop_live.errors import TeleopError
-from teleop_live.live.guard import Budget
 from teleop_live.params import HUMAN_FORCE_MAX
 from teleop_live.ros2 import format as fmt
 from teleop_live.ros2 import types as rt
