@@ -138,3 +138,12 @@ def test_the_dashboards_handle_stiffness_tops_at_the_commands():
         DashboardConfig(handle_stiffness=top * (1 + 1e-9))
     assert _command_accepts({"type": "handle", "active": False, "stiffness": top})
     assert not _command_accepts({"type": "handle", "active": False, "stiffness": top * (1 + 1e-9)})
+
+
+def test_a_field_like_a_quantity_cannot_restate_its_bounds():
+    with pytest.raises(TypeError, match="takes its bounds"):
+        params.param(0.0, like=params.LOSS, le=1.0)
+    with pytest.raises(TypeError, match="takes its bounds"):
+        params.param("none", like=params.RECOVERY, choices=("none",))
+    spec = params.param(0.0, like=params.LOSS, doc="one line", step=0.01).metadata[params.META_KEY]
+    assert (spec.lo, spec.hi, spec.doc, spec.step) == (0.0, 0.99, "one line", 0.01)

@@ -1,10 +1,12 @@
-"""Options shared by several subcommands: Zenoh, ``--scenario-dir``, ``--record-dir``."""
+"""Options shared by several subcommands: Zenoh, ``--rate-hz``, ``--scenario-dir``,
+``--record-dir``."""
 
 from __future__ import annotations
 
 import argparse
 
 from teleop_live import schema
+from teleop_live.live.config import ServerConfig
 
 
 def zenoh_args(p: argparse.ArgumentParser, *, listen: bool) -> None:
@@ -48,4 +50,11 @@ def record_dir_arg(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="where recordings started from the dashboard (a Zenoh 'record' command) are "
         "written (default: a temporary directory, removed when the sim stops)",
+    )
+
+
+def rate_arg(p: argparse.ArgumentParser) -> None:
+    """``--rate-hz``: the server's state messages a second (its default: ServerConfig's)."""
+    p.add_argument(
+        "--rate-hz", type=float, default=ServerConfig.publish_hz, help="state messages per second"
     )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from teleop_live.cli.options import record_dir_arg, scenario_dir_arg, zenoh_args
+from teleop_live.cli.options import rate_arg, record_dir_arg, scenario_dir_arg, zenoh_args
 from teleop_live.ros2 import cli as ros2_cli
 
 
@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="no dashboard: a counting subscriber instead; prints a summary",
     )
     p.add_argument("--duration", type=float, help="stop after this many seconds")
-    p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
+    rate_arg(p)
     p.add_argument(
         "--split",
         action="store_true",

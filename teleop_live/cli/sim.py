@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from teleop_live.cli.options import record_dir_arg, scenario_dir_arg, zenoh_args
+from teleop_live.cli.options import rate_arg, record_dir_arg, scenario_dir_arg, zenoh_args
 from teleop_live.ros2 import cli as ros2_cli
 
 
@@ -12,7 +12,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="run only the live simulation server (Zenoh)")
     p.add_argument("scenario", nargs="?", help="preset name or TOML file (default: sandbox)")
     zenoh_args(p, listen=True)
-    p.add_argument("--rate-hz", type=float, default=60.0, help="state messages per second")
+    rate_arg(p)
     p.add_argument("--speed", type=float, default=1.0, help="initial speed factor")
     scenario_dir_arg(p)
     record_dir_arg(p)
