@@ -32,8 +32,9 @@ from __future__ import annotations
 from numba import njit
 
 from teleop_live.jit import JIT
+from teleop_live.params import RECOVERY_METHODS
 
-METHODS = ("none", "reseed")
+METHODS = RECOVERY_METHODS
 """``[controller] recovery``: none (the paper's law as written) or reseed (the safe law + (R1))."""
 
 CAUSES = ("delay_change", "saturation", "excursion")

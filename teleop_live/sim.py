@@ -52,7 +52,6 @@ import numpy as np
 
 from teleop_live import __version__
 from teleop_live.channel import Channel, DelaySpec, capacity
-from teleop_live.config import to_dict
 from teleop_live.controllers import (
     REGISTRY,
     SAFE_LAW_GAINS,
@@ -72,6 +71,7 @@ from teleop_live.kernel.layout import (
     offsets,
     param_blocks,
 )  # fmt: skip
+from teleop_live.params import DELAY_RATE, RECOVERY_MARGIN, to_dict, violation_of
 from teleop_live.plant import (
     Disturbance,
     HumanForce,
@@ -852,8 +852,10 @@ class Simulation:
                 raise ConfigError(f"unknown channel setting {key}")
             if key in ("T_m", "T_s") and not 0.0 <= value <= ch.max_delay:
                 raise ConfigError(f"{key} must be in [0, {ch.max_delay}] s, got {value}")
-            if key == "max_delay_rate" and not 0.0 <= value <= 0.99:
-                raise ConfigError(f"max_delay_rate must be in [0, 0.99] s/s, got {value}")
+            if key == "max_delay_rate":
+                problem = violation_of(DELAY_RATE, value, "max_delay_rate")
+                if problem is not None:
+                    raise ConfigError(problem)
         for key, value in values.items():
             if key == "max_delay_rate":
                 ch.max_rate = [float(value), float(value)]
@@ -878,8 +880,11 @@ class Simulation:
         """Recovery "none" or "reseed" (and its margin); the law is rebuilt (fresh state)."""
         if method not in METHODS:
             raise ConfigError(f"recovery must be one of {', '.join(METHODS)}, got '{method}'")
-        if margin is not None and not 0.0 < margin < 1.0:
-            raise ConfigError(f"recovery_margin must be in (0, 1), got {margin}")
+        problem = (
+            None if margin is None else violation_of(RECOVERY_MARGIN, margin, "recovery_margin")
+        )
+        if problem is not None:
+            raise ConfigError(problem)
         self.recovery = method
         if margin is not None:
             self.recovery_margin = float(margin)

@@ -52,7 +52,8 @@ def test_bad_oversized_and_flooded_messages_are_counted_not_raised(caplog):
         for payload in bad:
             pub.put(payload)
         assert _wait(lambda: link.refused - refused == len(bad)), (
-            link.refused - refused, link.dropped - dropped
+            link.refused - refused,
+            link.dropped - dropped,
         )
         rate, burst = RATES[schema.STATE]
         flood = json.dumps(good).encode()

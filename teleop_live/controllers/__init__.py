@@ -25,13 +25,13 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
 
-from teleop_live.config import build
 from teleop_live.controllers.base import ControlInput, Controller, Kernel, check_law
 from teleop_live.controllers.nftsm import NftsmController
 from teleop_live.controllers.p_damping import PDampingController
 from teleop_live.controllers.pd_damping import PDDampingController
 from teleop_live.controllers.proposed import ProposedController
 from teleop_live.errors import ConfigError
+from teleop_live.params import build
 
 SHIPPED: tuple[type[Controller], ...] = (
     ProposedController, NftsmController, PDampingController, PDDampingController,
