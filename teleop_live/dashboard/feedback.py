@@ -41,7 +41,12 @@ class Outcome:
         """One line for the GUI: a green tick or a red cross, then what happened."""
         if self.applied:
             return f"<span style='color:#2b8a3e'>&#10003; applied {self.what}</span>"
-        return f"<span style='color:#c92a2a'>&#10007; refused: {self.message}</span>"
+        return refusal_markdown(self.message)
+
+
+def refusal_markdown(reason: str) -> str:
+    """A refusal's line for the GUI: a red cross and why."""
+    return f"<span style='color:#c92a2a'>&#10007; refused: {reason}</span>"
 
 
 Listener = Callable[[Outcome], None]

@@ -18,7 +18,8 @@ from typing import Any
 import viser
 
 from teleop_live import commands
-from teleop_live.dashboard.feedback import CommandFeedback, Outcome
+from teleop_live.dashboard.feedback import CommandFeedback, Outcome, refusal_markdown
+from teleop_live.dashboard.numbers import NumberField
 from teleop_live.dashboard.sync import is_quiet, set_quietly
 
 #: Folder -> the gain fields it holds (the paper's grouping); any other field goes to "other".
@@ -96,7 +97,7 @@ class GainsPanel:
         self.dropdown.on_update(self._on_controller)
         self.recovery.on_update(self._on_controller)
         self._folders: list[viser.GuiFolderHandle] = []
-        self.inputs: dict[str, list[viser.GuiNumberHandle]] = {}
+        self.inputs: dict[str, list[NumberField]] = {}
         self.units: dict[str, str] = {}
         self._shape: tuple[str, tuple[tuple[str, int | None], ...]] | None = None
         self._fields: dict[str, dict[str, Any]] = {}
@@ -181,16 +182,18 @@ class GainsPanel:
         if index is not None:
             value = value[index]
         doc = str(spec.get("doc") or name)
-        number = self.server.gui.add_number(
+        number = NumberField(
+            self.server.gui,
             label(name, spec, index),
             float(value),
-            min=_bound(spec, "min", index),
-            max=_bound(spec, "max", index),
+            low=_bound(spec, "min", index),
+            high=_bound(spec, "max", index),
             hint=f"{doc} [{unit_text(spec)}]",
+            on_change=lambda name=name: self._on_gain(name),
+            on_refused=self._refuse,
         )
         self.inputs.setdefault(name, []).append(number)
         self.units[name] = unit_text(spec)
-        number.on_update(lambda _, name=name: self._on_gain(name))
 
     def _gain_value(self, name: str) -> float | list[float]:
         handles = self.inputs[name]
@@ -220,6 +223,9 @@ class GainsPanel:
                 set_quietly(handle, value)
             gains[name] = default
         self._feedback.send(commands.Gains(gains=gains), "every gain at its default")
+
+    def _refuse(self, reason: str) -> None:
+        self.result.content = refusal_markdown(reason)
 
     def _on_outcome(self, outcome: Outcome) -> None:
         self.result.content = outcome.markdown()

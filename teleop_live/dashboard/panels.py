@@ -18,7 +18,8 @@ import viser
 from teleop_live import commands
 from teleop_live.commands import command_params
 from teleop_live.dashboard.arm import fh_span, limits_in_force, limits_text, slider_step
-from teleop_live.dashboard.feedback import CommandFeedback, Outcome
+from teleop_live.dashboard.feedback import CommandFeedback, Outcome, refusal_markdown
+from teleop_live.dashboard.numbers import NumberField
 from teleop_live.dashboard.sync import is_quiet, set_flag_quietly, set_quietly
 from teleop_live.params import Param
 
@@ -46,6 +47,10 @@ SPLIT_REASON = (
 )
 
 
+def _nothing() -> None:
+    pass
+
+
 def label(name: str, spec: Param) -> str:
     """``name (unit)``, or the name alone for a dimensionless field."""
     return f"{name} ({spec.unit})" if spec.unit else name
@@ -66,7 +71,7 @@ class ControlPanel:
         run_extra: Callable[[], None] | None = None,
     ) -> None:
         self._feedback = feedback
-        gui = server.gui
+        gui = self._gui = server.gui
         self.n = int(info["n"])
         self._handles: list[Any] = []
         self._info = info
@@ -130,12 +135,11 @@ class ControlPanel:
                     slider.on_update(self._quiet_guard(self._fh_command, self._fh_text))
                 zero = gui.add_button("zero F_h")
                 zero.on_click(lambda _: self._zero_fh())
-                low, high, _ = STIFFNESS.gui_range()
-                self.stiffness = gui.add_number(
+                self.stiffness = self._number(
+                    "Run",
                     label("handle stiffness", STIFFNESS),
                     float(handle_stiffness),
-                    min=low,
-                    max=high,
+                    spec=STIFFNESS,
                     hint=(
                         "the drag handle's spring: F_h = J^T K (target - p); this arm's "
                         f"default {float(info.get('handle_stiffness') or handle_stiffness):g}"
@@ -167,45 +171,37 @@ class ControlPanel:
         with tabs["Setup"]:
             folder = self._keep(gui.add_folder("envelope k(t) of (8)"))
             with folder:
-                self.envelope: dict[str, viser.GuiNumberHandle] = {}
+                self.envelope: dict[str, NumberField] = {}
                 for name, spec in ENVELOPE.items():
-                    low, high, inc = spec.gui_range()
-                    number = gui.add_number(
-                        label(name, spec), 1.0, min=low, max=high, step=inc, hint=spec.doc
+                    self.envelope[name] = self._number(
+                        "Setup",
+                        label(name, spec),
+                        1.0,
+                        spec=spec,
+                        hint=spec.doc,
+                        make=lambda name=name: commands.Envelope(
+                            **{name: float(self.envelope[name].value)}
+                        ),
+                        what=lambda name=name, spec=spec: (
+                            f"{name} = {self.envelope[name].value:g} {spec.unit}"
+                        ),
                     )
-                    number.on_update(
-                        self._quiet_guard(
-                            lambda name=name: commands.Envelope(
-                                **{name: float(self.envelope[name].value)}
-                            ),
-                            lambda name=name, spec=spec: (
-                                f"{name} = {self.envelope[name].value:g} {spec.unit}"
-                            ),
-                        )
-                    )
-                    self.envelope[name] = number
             folder = self._keep(gui.add_folder("torque limit"))
             with folder:
-                low, high, _ = TORQUE_LIMIT.gui_range()
-                self.torque_limit = gui.add_number(
+                self.torque_limit = self._number(
+                    "Setup",
                     "torque limit (N m)",
                     0.0,
-                    min=low,
-                    max=high,
-                    hint="one limit on every joint, N m; 0: the URDF's per-joint effort limits",
-                )
-                self.torque_limit.on_update(
-                    self._quiet_guard(
-                        lambda: commands.TorqueLimit(value=float(self.torque_limit.value)),
-                        lambda: f"torque limit {self.torque_limit.value:g} N m",
-                    )
+                    spec=TORQUE_LIMIT,
+                    hint="one limit on every joint; 0: the URDF's per-joint effort limits",
+                    make=lambda: commands.TorqueLimit(value=float(self.torque_limit.value)),
+                    what=lambda: f"torque limit {self.torque_limit.value:g} N m",
                 )
                 self.limits_in_force = gui.add_markdown(limits_text(info))
                 """Which limits the simulation applies, in N m per joint."""
             folder = self._keep(gui.add_folder("stepping"))
             with folder:
-                low, high, _ = STEPS.gui_range()
-                self.steps = gui.add_number("steps", 1, min=low, max=high, step=1)
+                self.steps = self._number("Setup", "steps", 1, spec=STEPS, integer=True)
                 step = gui.add_button("single step (paused)")
                 self.step_button = step
                 step.on_click(
@@ -239,6 +235,37 @@ class ControlPanel:
     def _keep(self, handle: Any) -> Any:
         self._handles.append(handle)
         return handle
+
+    def _number(
+        self,
+        tab: str,
+        name: str,
+        value: float,
+        *,
+        spec: Param | None = None,
+        hint: str | None = None,
+        integer: bool = False,
+        make: Callable[[], commands.Command] | None = None,
+        what: Callable[[], str] | None = None,
+    ) -> NumberField:
+        """A number field of ``tab`` (in the bounds of the command field ``spec`` sets): a
+        number typed sends ``make()`` (if given), text is refused on the tab's answer line.
+        (Removed with its folder.)"""
+        low, high, _ = spec.gui_range() if spec is not None else (None, None, None)
+        return NumberField(
+            self._gui,
+            name,
+            value,
+            hint=hint,
+            integer=integer,
+            low=low,
+            high=high,
+            on_change=(lambda: self._send(make(), what() if what else "")) if make else _nothing,
+            on_refused=lambda reason: self._refuse(tab, reason),
+        )
+
+    def _refuse(self, tab: str, reason: str) -> None:
+        self.results[tab].content = refusal_markdown(reason)
 
     def _send(self, command: commands.Command, what: str = "") -> None:
         self._feedback.send(command, what)
