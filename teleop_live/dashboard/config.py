@@ -92,8 +92,9 @@ class DashboardConfig:
     """Radius of the grab zone around the drag handle (a press inside it that misses the
     gizmo's parts drags the handle, and does not orbit the camera), as a fraction of the arm's
     reach; 0: none (:mod:`teleop_live.dashboard.handle`)."""
-    controls_width: int = 300
-    """Width of the control panel, docked left, CSS px."""
+    controls_width: int = 320
+    """Width of the control panel, docked left, CSS px (best one of viser's theme widths,
+    256, 320 or 384: :mod:`teleop_live.dashboard.layout`)."""
     plots_width: int = 440
     """Width of the plot panel, docked right, CSS px."""
 

@@ -8,6 +8,12 @@ right edge, in two tabs (``errors``: ||xi|| and each e_j in its band; ``torques,
 (``[layout]`` of ``dashboard.toml``); a user can still drag a panel's edge, minimise or
 undock it, as viser allows.
 
+The control panel's width is best one of viser's theme widths (:data:`THEME_WIDTHS`): a page
+docks it at the theme's width and then applies ``set_width``, and viser 1.1's page sometimes
+misses the second step on load (seen in Chromium: 1 page in 3 opened 320 px wide with the
+theme at 256 px and ``set_width(300)``), so a page's panel, and the scene beside it, had one
+of two widths. With the theme at the width set, every page shows the same.
+
 Tabs of the control panel, in order: ``Run`` (pause/resume/reset, demo motion, record and
 download, speed, F_h and the handle), ``Channel`` (delays, jitter, loss), ``Gains`` (the
 controller and its gains) and ``Setup`` (envelope, torque limit, single steps, scenario).
@@ -18,6 +24,8 @@ from __future__ import annotations
 import viser
 
 TABS = ("Run", "Channel", "Gains", "Setup")
+#: viser's control panel widths by theme name, px (16 px em: 16, 20, 24 em).
+THEME_WIDTHS = {"small": 256, "medium": 320, "large": 384}
 PLOT_TABS = {"errors": viser.Icon.CHART_LINE, "torques, delays": viser.Icon.CHART_DOTS}
 
 
@@ -32,7 +40,8 @@ class Layout:
         self, server: viser.ViserServer, controls_width: float, plots_width: float
     ) -> None:
         gui = server.gui
-        gui.configure_theme(control_width="small", show_share_button=False)
+        theme = min(THEME_WIDTHS, key=lambda name: abs(THEME_WIDTHS[name] - controls_width))
+        gui.configure_theme(control_width=theme, show_share_button=False)
         gui.set_panel_label("teleop-live")
         gui.main_panel.dock_left()
         gui.main_panel.set_width(controls_width)
