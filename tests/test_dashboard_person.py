@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import viser
 
 from teleop_live.dashboard.arm import fh_span, limits_in_force, limits_text, slider_step
 from teleop_live.dashboard.history import History
 from teleop_live.dashboard.motion import drift_note
-from teleop_live.dashboard.plots import JOINT_COLORS, joint_color, joint_groups
+from teleop_live.dashboard.plots import JOINT_COLORS, PlotPanel, joint_color, joint_groups
 from teleop_live.dashboard.scene import FOV_Y, frame_points
 from teleop_live.dashboard.status import WarningBook, format_status
 
@@ -106,3 +107,41 @@ def test_frame_points_keeps_every_point_inside_the_view() -> None:
         sx, sy = (rel @ right) / depth / (tan * aspect), (rel @ up) / depth / tan
         assert np.abs(sx).max() <= 0.8 + 1e-6 and np.abs(sy).max() <= 0.8 + 1e-6
         assert max(np.abs(sx).max(), np.abs(sy).max()) == pytest.approx(0.8, abs=1e-3)
+
+
+def test_positions_follow_the_joint_selector() -> None:
+    """On a 6-joint arm the positions chart shows the selected joints, series and data
+    alike, and both selectors show the choice."""
+    server = viser.ViserServer(port=0, verbose=False)
+    try:
+        plots = PlotPanel(server, 6, 50)
+        assert len(plots.selectors) == 2
+        history = History(6, 10.0)
+        for k in range(20):
+            history.append(
+                {
+                    "t": k * 0.01,
+                    "qm": [0.1 * j for j in range(6)],
+                    "qs": [-0.1 * j for j in range(6)],
+                }
+            )
+        assert plots.update(history)
+        positions = next(c for c in plots.charts if c.selected).handle
+        labels = [s["label"] for s in positions.series[1:]]
+        assert labels == [f"q{j} {side}" for j in (1, 2, 3) for side in ("master", "slave")]
+        assert len(positions.data) == 7
+        plots.selectors[0].value = "joint 5"  # the person's choice, above the positions
+        assert [s["label"] for s in positions.series[1:]] == ["q5 master", "q5 slave"]
+        assert len(positions.data) == 3
+        np.testing.assert_allclose(positions.data[1], 0.4)
+        np.testing.assert_allclose(positions.data[2], -0.4)
+        assert plots.selectors[1].value == "joint 5" and plots.shown_joints == (4,)
+        torques = [c for c in plots.charts if c.joint is not None]
+        assert [c.joint for c in torques if c.handle.visible] == [4]
+        plots.selectors[1].value = "joints 4-6"  # above the torques
+        assert plots.selectors[0].value == "joints 4-6"
+        assert len(positions.series) == 7 and len(positions.data) == 7
+        assert plots.update(history)
+        np.testing.assert_allclose(positions.data[5], 0.5)
+    finally:
+        server.stop()

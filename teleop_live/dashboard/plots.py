@@ -18,6 +18,7 @@ so a one-sample excursion still shows.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ import viser
 from viser import uplot
 
 from teleop_live.dashboard.history import History
+from teleop_live.dashboard.sync import is_quiet, quiet
 
 #: One colour per joint, the same in every chart (j-th joint: JOINT_COLORS[j % 8]); no red
 #: (the marks' and limits' colour) and no grey (the bounds').
@@ -187,6 +189,8 @@ class Chart:
     build: Build
     joint: int | None = None
     """The joint a per-joint torque chart is of (shown when the selector picks it)."""
+    selected: bool = False
+    """A chart of the selected joints only (the positions: its series follow the selector)."""
 
 
 #: Vertical space per chart besides its plot: the title, the legend's row, the gaps, px.
@@ -195,9 +199,18 @@ CHART_CHROME = 52
 TORQUES_TAB_CHROME = 110
 
 
-def positions_series(w: Window, n: int) -> list[np.ndarray]:
-    """q_m,j and q_s,j for every joint."""
-    return [w(f"q{side}_{j}") for j in range(n) for side in ("m", "s")]
+def positions_series(w: Window, joints: Sequence[int]) -> list[np.ndarray]:
+    """q_m,j and q_s,j for each of ``joints``."""
+    return [w(f"q{side}_{j}") for j in joints for side in ("m", "s")]
+
+
+def positions_labels(joints: Sequence[int]) -> tuple[uplot.Series, ...]:
+    """The positions chart's series for ``joints``: q_m,j solid, q_s,j dashed."""
+    series: list[uplot.Series] = []
+    for j in joints:
+        series.append(_series(f"q{j + 1} master", joint_color(j)))
+        series.append(_series(f"q{j + 1} slave", joint_color(j), dash=True))
+    return tuple(series)
 
 
 def torque_series(w: Window, j: int, limit: float | None) -> list[np.ndarray]:
@@ -210,11 +223,13 @@ def torque_series(w: Window, j: int, limit: float | None) -> list[np.ndarray]:
 class PlotPanel:
     """The live charts of one dashboard, for an arm of ``n`` joints, in the plot panel's tabs.
 
-    First tab: ||xi|| of both sides against 1; the positions q_m, q_s of every joint (what
-    the arms do, including what the errors cannot see: a motion both arms make together);
-    each e_j of the master, then of the slave, in its band. Second tab: a joint selector
-    (arms of more than three joints), one torque chart per selected joint (tau_m solid, tau_s
-    dashed, the effort limit in force drawn at +-limit), the delays. Every joint has one
+    First tab: ||xi|| of both sides against 1; the positions q_m, q_s of the selected joints
+    (what the arms do, including what the errors cannot see: a motion both arms make
+    together); each e_j of the master, then of the slave, in its band. Second tab: one torque
+    chart per selected joint (tau_m solid, tau_s dashed, the effort limit in force drawn at
+    +-limit), the delays. An arm of more than three joints has a joint selector above the
+    positions and another above the torques, both showing the same choice (three joints at a
+    time, or one); with up to three, every joint is shown. Every joint has one
     colour (:data:`JOINT_COLORS`) in every chart, the master a solid line and the slave a
     dashed one, named in each chart's legend. The torque charts share the tab's height
     (:meth:`fit_height`).
@@ -236,27 +251,38 @@ class PlotPanel:
         """The torque limit in force per joint, N m (None: none)."""
         self.charts: list[Chart] = []
         self.groups = joint_groups(n)
-        self.selector: viser.GuiDropdownHandle | None = None
+        self.selectors: list[viser.GuiDropdownHandle] = []
+        """The joint selectors (arms of more than three joints): one above the positions
+        chart, one above the torques; both show the same choice."""
+        self._server = server
+        self._lock = threading.Lock()  # the selection against a redraw (viser's threads)
+        self._window: Window | None = None  # the last one drawn
         self._shown: tuple[int, ...] = self.groups[0][1]
         self._view_height = 0
         first, second = tabs if tabs is not None else (nullcontext(), nullcontext())
         with first:
             self._add_errors(server, n)
         with second:
-            if len(self.groups) > 1:
-                selector = server.gui.add_dropdown(
-                    "joints",
-                    [label for label, _ in self.groups],
-                    initial_value=self.groups[0][0],
-                    hint="the joints whose torques are charted",
-                )
-                selector.on_update(lambda _: self.select(self.selector_value()))
-                self.selector = selector
+            self._add_selector(server)
             self._add_torques_delays(server, n)
         self.select(self.groups[0][0])
 
+    def _add_selector(self, server: viser.ViserServer) -> None:
+        if len(self.groups) == 1:
+            return
+        selector = server.gui.add_dropdown(
+            "joints", [label for label, _ in self.groups], initial_value=self.groups[0][0]
+        )
+        selector.on_update(lambda event: None if is_quiet() else self.select(event.target.value))
+        self.selectors.append(selector)
+
+    @property
+    def selector(self) -> viser.GuiDropdownHandle | None:
+        """The torques tab's joint selector (None for an arm of up to three joints)."""
+        return self.selectors[-1] if self.selectors else None
+
     def selector_value(self) -> str:
-        return str(self.selector.value) if self.selector is not None else self.groups[0][0]
+        return str(self.selectors[0].value) if self.selectors else self.groups[0][0]
 
     def _add_errors(self, server: viser.ViserServer, n: int) -> None:
         self._add(
@@ -273,16 +299,14 @@ class PlotPanel:
             xi_series,
             bands=(_band(4, 3, OUTSIDE_FILL), _band(5, 6, OUTSIDE_COLOR)),
         )
-        positions: list[uplot.Series] = []
-        for j in range(n):
-            positions.append(_series(f"q{j + 1} master", joint_color(j)))
-            positions.append(_series(f"q{j + 1} slave", joint_color(j), dash=True))
+        self._add_selector(server)
         self._add(
             server,
             "positions q (rad): master solid, slave dashed",
-            tuple(positions),
-            lambda w: positions_series(w, n),
+            positions_labels(self._shown),
+            lambda w: positions_series(w, self._shown),
             legend=True,
+            selected=True,
         )
         marks = (_edge("1", FLAG_SCALE), _edge("outside", FLAG_SCALE))
         for side, name, _ in _SIDES:
@@ -353,13 +377,37 @@ class PlotPanel:
                 chart.handle.series = ({"label": "t (s)"}, *self._torque_labels(chart.joint))
 
     def select(self, label: str) -> None:
-        """Show the torque charts of the joints the selector's choice ``label`` names."""
+        """Show the positions and the torque charts of the joints the selector's choice
+        ``label`` names (every selector shows it)."""
         joints = dict(self.groups).get(label, self.groups[0][1])
-        self._shown = joints
-        for chart in self.charts:
-            if chart.joint is not None:
-                chart.handle.visible = chart.joint in joints
+        with self._lock:
+            for selector in self.selectors:
+                if selector.value != label:
+                    with quiet():
+                        selector.value = label
+            changed, self._shown = joints != self._shown, joints
+            for chart in self.charts:
+                if chart.joint is not None:
+                    chart.handle.visible = chart.joint in joints
+                elif chart.selected and changed:
+                    self._reselect(chart)
         self._fit()
+
+    def _reselect(self, chart: Chart) -> None:
+        """New series for a chart of the selected joints, with data to match, in one batch
+        (the page never holds series and data of different lengths)."""
+        w = self._window
+        data = (w("t"), *chart.build(w)) if w is not None else None
+        series = ({"label": "t (s)"}, *positions_labels(self._shown))
+        with self._server.atomic():
+            if data is None:
+                data = tuple(np.zeros(1) for _ in series)
+            if len(data) > len(chart.handle.data):  # more series: their data first
+                chart.handle.data = data
+                chart.handle.series = series
+            else:
+                chart.handle.series = series
+                chart.handle.data = data
 
     @property
     def shown_joints(self) -> tuple[int, ...]:
@@ -393,6 +441,7 @@ class PlotPanel:
         *,
         legend: bool = False,
         joint: int | None = None,
+        selected: bool = False,
     ) -> None:
         empty = tuple(np.zeros(1) for _ in range(len(series) + 1))
         handle = server.gui.add_uplot(
@@ -413,7 +462,7 @@ class PlotPanel:
             height=self.height,
             padding=(4, 12, 0, 0),
         )
-        self.charts.append(Chart(handle, build, joint))
+        self.charts.append(Chart(handle, build, joint, selected))
 
     @property
     def titles(self) -> list[str]:
@@ -427,14 +476,16 @@ class PlotPanel:
             return False
         w = decimate(rows, history.columns, self.max_points)
         t = w("t")
-        for chart in self.charts:
-            if chart.joint is None or chart.joint in self._shown:
-                chart.handle.data = (t, *chart.build(w))
+        with self._lock:
+            self._window = w
+            for chart in self.charts:
+                if chart.joint is None or chart.joint in self._shown:
+                    chart.handle.data = (t, *chart.build(w))
         return True
 
     def remove(self) -> None:
-        """Remove the charts (and the joint selector)."""
-        if self.selector is not None:
-            self.selector.remove()
+        """Remove the charts (and the joint selectors)."""
+        for selector in self.selectors:
+            selector.remove()
         for chart in self.charts:
             chart.handle.remove()
