@@ -80,7 +80,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -302,6 +303,34 @@ def camera_view(
         last = now
 
 
+def read_view(page: Any, client: viser.ClientHandle) -> CameraView:
+    """The camera ``client`` reports now and the canvas's box."""
+    cam = client.camera
+    return CameraView(
+        position=np.array(cam.position, dtype=float),
+        rotation=tf.SO3(np.array(cam.wxyz, dtype=float)).as_matrix(),
+        fov=float(cam.fov),
+        rect=canvas_rect(page),
+    )
+
+
+def settled_view(
+    page: Any, client: viser.ClientHandle, settle_s: float = 0.3, timeout: float = 30.0
+) -> CameraView:
+    """The camera ``client`` reports once it and the canvas have kept still for ``settle_s``
+    (wherever it is: :func:`camera_view` also waits for a pose)."""
+    deadline = time.monotonic() + timeout
+    last = read_view(page, client)
+    while True:
+        time.sleep(settle_s)
+        now = read_view(page, client)
+        if np.allclose(now.position, last.position, atol=1e-6) and now.rect == last.rect:
+            return now
+        if time.monotonic() > deadline:
+            raise AssertionError(f"the browser's camera did not settle within {timeout} s")
+        last = now
+
+
 def set_camera(
     client: viser.ClientHandle,
     position: Sequence[float],
@@ -442,14 +471,15 @@ def grab_point(
             if not hits or hits[0][1] != part:
                 ok = False
                 break
-        if ok and page is not None and not _canvas_at(page, pixel):
+        if ok and page is not None and not canvas_at(page, pixel):
             ok = False
         if ok:
             return world, pixel
     raise AssertionError(f"no clear pixel on gizmo part {part!r} (tried {tried})")
 
 
-def _canvas_at(page: Any, pixel: np.ndarray) -> bool:
+def canvas_at(page: Any, pixel: Sequence[float] | np.ndarray) -> bool:
+    """Whether the element at a page pixel is a canvas (not an overlay: a panel, a label)."""
     return bool(
         page.evaluate(
             "([x, y]) => { const e = document.elementFromPoint(x, y);"
@@ -675,6 +705,104 @@ def drag_gizmo(
 
 
 # --- the dashboard's side -------------------------------------------------------------------
+
+
+@dataclass
+class Live:
+    """A live simulation, the dashboard on it and one Chromium page on the dashboard (made by
+    :func:`live_dashboard`)."""
+
+    sim: Any
+    """The :class:`~teleop_live.live.server.SimServer`."""
+    dash: Any
+    """The :class:`~teleop_live.dashboard.Dashboard`."""
+    plain: Any
+    """A plain Zenoh client (``test_live_support.PlainClient``): every state and event."""
+    commands: list[dict[str, Any]]
+    """Every command the simulation received, in order."""
+    page: Any
+    client: viser.ClientHandle
+    """viser's handle of the page's browser."""
+    console: list[str] = field(default_factory=list)
+    """The page's console errors, as it printed them."""
+
+    def view(self) -> CameraView:
+        """The camera the browser reports now and the canvas's box."""
+        return read_view(self.page, self.client)
+
+    def settled(self, timeout: float = 30.0) -> CameraView:
+        """The browser's camera once it has kept still (:func:`settled_view`)."""
+        return settled_view(self.page, self.client, timeout=timeout)
+
+    def tab(self, name: str) -> None:
+        """Click a tab (of the control panel or of the plot panel) by its name."""
+        self.page.get_by_role("tab", name=name).click()
+
+    def pause(self, paused: bool, timeout: float = 30.0) -> None:
+        """Pause or resume the simulation and wait until its state says so."""
+        self.plain.send({"type": "pause" if paused else "resume"})
+        self.plain.state(lambda s: s["paused"] is paused, timeout=timeout)
+
+
+@contextmanager
+def live_dashboard(
+    prefix: str,
+    preset: str = "sandbox",
+    *,
+    viewport: dict[str, int] | None = None,
+    demo: bool = True,
+    config: Any = None,
+    wait: float = 30.0,
+) -> Iterator[Live]:
+    """A real simulation of ``preset`` at 1 kHz (its demo motion ``demo``), the real
+    dashboard (``config``: a ``DashboardConfig``) and one page on it in Chromium, connected,
+    on Zenoh peers on loopback (multicast scouting off, free ports); a subscriber on the
+    simulation's own session records every command it receives (peers do not route for each
+    other). Everything is closed on leaving."""
+    import zenoh
+    from test_dashboard_support import free_port, peer_config
+    from test_live_support import PlainClient
+
+    from teleop_live.dashboard import Dashboard
+    from teleop_live.live.config import ServerConfig
+    from teleop_live.live.server import SimServer
+
+    sync_api = __import__("playwright.sync_api", fromlist=["sync_playwright"])
+    port = free_port()
+    sim_session = zenoh.open(peer_config(listen=port))
+    sessions = [sim_session]
+    sim = SimServer(sim_session, preset, ServerConfig(prefix=prefix))
+    if not demo:
+        sim.sim.set_script(False)
+    plain_session = zenoh.open(peer_config(connect=port))
+    sessions.append(plain_session)
+    plain = PlainClient(plain_session, prefix)
+    commands: list[dict[str, Any]] = []
+    recorder = sim_session.declare_subscriber(f"{prefix}/cmd", plain._callback(commands))
+    dash_session = zenoh.open(peer_config(connect=port))
+    sessions.append(dash_session)
+    sim.start()
+    dash = Dashboard(dash_session, prefix, port=free_port(), config=config)
+    try:
+        assert dash.ready.wait(wait), "the dashboard never received the info"
+        with sync_api.sync_playwright() as p:
+            browser = launch_chromium(p)
+            try:
+                console: list[str] = []
+                page = open_dashboard(browser, dash.url, viewport)
+                page.on("console", lambda m: console.append(m.text) if m.type == "error" else None)
+                page.get_by_text("connected", exact=True).first.wait_for(timeout=wait * 1000)
+                client = wait_client(dash.server, timeout=wait)
+                yield Live(sim, dash, plain, commands, page, client, console)
+            finally:
+                browser.close()
+    finally:
+        dash.close()
+        recorder.undeclare()
+        plain.close()
+        sim.stop()
+        for session in sessions:
+            session.close()
 
 
 def wait_gizmo_still(dashboard: Any, still_s: float = 0.3, timeout: float = 20.0) -> np.ndarray:

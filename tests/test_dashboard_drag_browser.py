@@ -23,7 +23,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-import zenoh
 from browser_support import (
     CHROMIUM,
     HOVERED_COLOR,
@@ -35,21 +34,16 @@ from browser_support import (
     drag_gizmo,
     grab_point,
     hover_color,
-    launch_chromium,
-    open_dashboard,
+    live_dashboard,
     part_color,
     pixel_color,
-    wait_client,
     wait_gizmo_still,
 )
 from PIL import Image
-from test_dashboard_support import free_port, peer_config
 from test_live_support import PlainClient
 
 from teleop_live.dashboard import Dashboard
 from teleop_live.dashboard.scene import base_offsets
-from teleop_live.live.config import ServerConfig
-from teleop_live.live.server import SimServer
 
 PREFIX = "test_dash_drag"
 VIEWPORT = {"width": 1024, "height": 640}
@@ -109,39 +103,12 @@ class Rig:
 
 @pytest.fixture(scope="module")
 def rig() -> Iterator[Rig]:
-    port = free_port()
-    sim_session = zenoh.open(peer_config(listen=port))
-    server = SimServer(sim_session, "sandbox", ServerConfig(prefix=PREFIX))
-    server.sim.set_script(False)  # F_h from the handle only: the demo motion off
-    plain_session = zenoh.open(peer_config(connect=port))
-    plain = PlainClient(plain_session, PREFIX)
-    commands: list[dict[str, Any]] = []
-    # On the simulation's own session: what it receives (peers do not route for each other).
-    recorder = sim_session.declare_subscriber(f"{PREFIX}/cmd", plain._callback(commands))
-    dash_session = zenoh.open(peer_config(connect=port))
-    server.start()
-    dash = Dashboard(dash_session, PREFIX, port=free_port())
-    try:
-        assert dash.ready.wait(WAIT), "the dashboard never received the info"
-        with sync_api.sync_playwright() as p:
-            browser = launch_chromium(p)
-            try:
-                page = open_dashboard(browser, dash.url, VIEWPORT)
-                page.get_by_text("connected", exact=True).first.wait_for(timeout=WAIT * 1000)
-                rig = Rig(dash, plain, commands, page, wait_client(dash.server, timeout=WAIT))
-                rig.pause(True)  # still arms while the gizmo is grabbed
-                rig.view()  # the page has loaded (it is busy for a while) and shows its camera
-                yield rig
-            finally:
-                browser.close()
-    finally:
-        dash.close()
-        recorder.undeclare()
-        plain.close()
-        server.stop()
-        dash_session.close()
-        plain_session.close()
-        sim_session.close()
+    # F_h from the handle only: the demo motion off.
+    with live_dashboard(PREFIX, "sandbox", viewport=VIEWPORT, demo=False, wait=WAIT) as live:
+        rig = Rig(live.dash, live.plain, live.commands, live.page, live.client)
+        rig.pause(True)  # still arms while the gizmo is grabbed
+        rig.view()  # the page has loaded (it is busy for a while) and shows its camera
+        yield rig
 
 
 def _closeup(page: Any, view: CameraView, world: np.ndarray, path: Path, half: int = 80) -> None:

@@ -13,7 +13,13 @@ dashboard and one page at 1280x800, shared by the checks below, in the order the
 3. **a camera per arm**: sandbox -> so101 -> ur5_600ms -> sandbox loaded with the page open;
    each scene frames both arms (at least 25 % of the scene's height, clear of its edges), with
    no console error; on so101 the F_h sliders span its servos' 2.94 N m; screenshots of the
-   torques tab on so101 and ur5_600ms (``/tmp/dash_torques_<preset>.png``).
+   torques tab on so101 and ur5_600ms (``/tmp/dash_torques_<preset>.png``);
+4. **the controls**: the control panel keeps its width on every tab (the scene's box does not
+   move); a hint shows beside the panel, level with its control (``/tmp/dash_hint.png``); "abc"
+   typed in a number field is refused with the reason, and a number typed next is applied
+   and clears the refusal.
+
+The rig (simulation, dashboard, page) is :func:`browser_support.live_dashboard`'s.
 """
 
 from __future__ import annotations
@@ -25,31 +31,23 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-import viser.transforms as tf
-import zenoh
 from browser_support import (
     CHROMIUM,
     SCREENSHOT_TIMEOUT_MS,
     CameraView,
+    Live,
+    canvas_at,
     canvas_rect,
-    launch_chromium,
-    open_dashboard,
-    wait_client,
+    live_dashboard,
 )
 from PIL import Image
-from test_dashboard_support import free_port, peer_config
-from test_live_support import PlainClient
 
-from teleop_live.dashboard import Dashboard
 from teleop_live.dashboard.config import DashboardConfig
-from teleop_live.live.config import ServerConfig
-from teleop_live.live.server import SimServer
 
 PREFIX = "test_dash_person"
 VIEWPORT = {"width": 1280, "height": 800}
@@ -62,86 +60,23 @@ pytestmark = [
     pytest.mark.browser,
     pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs Debian's chromium"),
 ]
-sync_api = pytest.importorskip("playwright.sync_api")
+pytest.importorskip("playwright.sync_api")
 
-
-@dataclass
-class Rig:
-    sim: SimServer
-    dash: Dashboard
-    plain: PlainClient
-    commands: list[dict[str, Any]]
-    page: Any
-    client: Any
-    console: list[str] = field(default_factory=list)  # console errors, as the page printed them
-
-    def view(self) -> CameraView:
-        """The camera the browser reports now and the canvas' box."""
-        cam = self.client.camera
-        return CameraView(
-            position=np.array(cam.position, dtype=float),
-            rotation=tf.SO3(np.array(cam.wxyz, dtype=float)).as_matrix(),
-            fov=float(cam.fov),
-            rect=canvas_rect(self.page),
-        )
-
-    def tab(self, name: str) -> None:
-        self.page.get_by_role("tab", name=name).click()
+Rig = Live
 
 
 @pytest.fixture(scope="module")
 def rig() -> Iterator[Rig]:
-    port = free_port()
-    sim_session = zenoh.open(peer_config(listen=port))
-    server = SimServer(sim_session, "sandbox", ServerConfig(prefix=PREFIX))
-    plain_session = zenoh.open(peer_config(connect=port))
-    plain = PlainClient(plain_session, PREFIX)
-    commands: list[dict[str, Any]] = []
-    recorder = sim_session.declare_subscriber(f"{PREFIX}/cmd", plain._callback(commands))
-    dash_session = zenoh.open(peer_config(connect=port))
-    server.start()
     zone = os.environ.get("TELEOP_TEST_GRAB_ZONE")  # to measure without the zone: 0
     config = DashboardConfig(grab_zone=float(zone)) if zone is not None else None
-    dash = Dashboard(dash_session, PREFIX, port=free_port(), config=config)
-    try:
-        assert dash.ready.wait(WAIT), "the dashboard never received the info"
-        with sync_api.sync_playwright() as p:
-            browser = launch_chromium(p)
-            try:
-                console: list[str] = []
-                page = open_dashboard(browser, dash.url, VIEWPORT)
-                page.on(
-                    "console",
-                    lambda m: console.append(m.text) if m.type == "error" else None,
-                )
-                page.get_by_text("connected", exact=True).first.wait_for(timeout=WAIT * 1000)
-                client = wait_client(dash.server, timeout=WAIT)
-                rig = Rig(server, dash, plain, commands, page, client, console)
-                _settled_camera(rig)
-                yield rig
-            finally:
-                browser.close()
-    finally:
-        dash.close()
-        recorder.undeclare()
-        plain.close()
-        server.stop()
-        plain_session.close()
-        sim_session.close()
+    with live_dashboard(PREFIX, "sandbox", viewport=VIEWPORT, config=config, wait=WAIT) as rig:
+        rig.settled()
+        yield rig
 
 
 def _settled_camera(rig: Rig, timeout: float = WAIT) -> CameraView:
-    """The browser's camera once it has kept still for 0.5 s."""
-    deadline = time.monotonic() + timeout
-    last = rig.view()
-    while True:
-        time.sleep(0.5)
-        now = rig.view()
-        if np.allclose(now.position, last.position, atol=1e-6) and now.rect == last.rect:
-            return now
-        if time.monotonic() > deadline:
-            raise AssertionError("the browser's camera did not settle")
-        last = now
+    """The browser's camera once it has kept still."""
+    return rig.settled(timeout)
 
 
 # --- 1. grab a moving arm --------------------------------------------------------------------
@@ -185,7 +120,7 @@ def _grab(rig: Rig) -> tuple[bool, bool, float]:
     while True:  # a person waits for the handle to be in sight, not under a panel
         seen = np.array(dash.handle.gizmo.position, dtype=float)
         pixel = _look(page, view.project(seen), view)
-        if pixel is not None and view.contains(pixel, margin=12) and _canvas_at(page, pixel):
+        if pixel is not None and view.contains(pixel, margin=12) and canvas_at(page, pixel):
             break
         assert time.monotonic() < deadline, "the gizmo was not in sight for 5 s"
         time.sleep(0.1)
@@ -215,16 +150,6 @@ def _grab(rig: Rig) -> tuple[bool, bool, float]:
         f"look {looked - t_look:.2f} s, press to end {time.monotonic() - looked:.2f} s"
     )
     return bool(active), orbited, moved
-
-
-def _canvas_at(page: Any, pixel: np.ndarray) -> bool:
-    return bool(
-        page.evaluate(
-            "([x, y]) => { const e = document.elementFromPoint(x, y);"
-            " return e !== null && e.tagName === 'CANVAS'; }",
-            [float(pixel[0]), float(pixel[1])],
-        )
-    )
 
 
 def _grabs(rig: Rig, tries: int) -> tuple[list[bool], list[bool], list[float]]:
@@ -385,7 +310,7 @@ def test_a_camera_per_arm_and_what_scales_with_it(rig: Rig) -> None:
         framings = rig.dash.framings
         rig.plain.send({"type": "scenario", "name": preset})
         _wait_framed(rig, preset, framings)
-        rig.page.wait_for_timeout(700)  # the new arm drawn
+        rig.page.wait_for_timeout(300)  # the new arm drawn
         results.append((preset, *_framing(rig)))
         print(f"\n{preset}: framed {time.monotonic() - started:.1f} s after the command")
         rig.page.screenshot(
@@ -400,10 +325,12 @@ def test_a_camera_per_arm_and_what_scales_with_it(rig: Rig) -> None:
             assert "2.94" in text, text
         if preset != "sandbox":
             rig.tab("torques, delays")
-            rig.page.wait_for_timeout(1500)
+            first = rig.page.locator(".u-legend", has_text="tau1 master").first
+            first.wait_for(timeout=WAIT * 1000)
+            rig.page.wait_for_timeout(500)  # the charts drawn with data
             shot = SHOTS / f"dash_torques_{preset}.png"
             rig.page.screenshot(path=str(shot), timeout=SCREENSHOT_TIMEOUT_MS)
-            legend = rig.page.locator(".u-legend", has_text="tau1 master").first.inner_text()
+            legend = first.inner_text()
             print(f"{preset}: torques tab {shot}; first legend {legend!r}")
             assert "master" in legend and "slave" in legend and "limit" in legend, legend
             rig.tab("errors")
@@ -414,3 +341,64 @@ def test_a_camera_per_arm_and_what_scales_with_it(rig: Rig) -> None:
     for name, share, clear in results:
         assert share >= 0.25 and clear > 0.02, (name, share, clear)
     assert not new_errors, new_errors
+
+
+# --- 4. the controls -------------------------------------------------------------------------
+def _field(page: Any, label: str) -> Any:
+    """The input of the control panel's row labelled ``label``."""
+    row = page.locator("label", has_text=label).first.locator("xpath=ancestor::div[.//input][1]")
+    return row.locator("input:not([type=hidden])").last
+
+
+def _box(locator: Any) -> tuple[float, float, float, float]:
+    box = locator.bounding_box()
+    assert box is not None
+    return box["x"], box["y"], box["width"], box["height"]
+
+
+def test_the_panel_its_hints_and_its_number_fields(rig: Rig) -> None:
+    """The control panel keeps its width on every tab (the scene does not move); a hint
+    shows beside the panel, level with its control, not over the row above; a number field
+    refuses text with the reason, and a number typed next clears the refusal."""
+    page = rig.page
+    boxes = {}
+    for name in ("Run", "Channel", "Gains", "Setup", "Run"):
+        rig.tab(name)
+        page.wait_for_timeout(300)
+        boxes[name] = canvas_rect(page)
+    width = rig.dash.config.controls_width
+    print(f"\nthe scene's box per tab: {boxes} (the panel {width} px)")
+    assert all(box == boxes["Run"] for box in boxes.values()), boxes
+    assert boxes["Run"][0] == pytest.approx(width + 4, abs=1), boxes  # the panel and its edge
+
+    rig.tab("Gains")
+    k1, k2 = _field(page, "K1 (1/s)"), _field(page, "K2 (")
+    x, y, w, h = _box(k2)
+    page.mouse.move(x + w / 2, y + h / 2)
+    tip = page.locator(".mantine-Tooltip-tooltip", has_text="reaching gain K2")
+    tip.wait_for(timeout=WAIT * 1000)
+    page.wait_for_timeout(300)  # its fade-in
+    tx, ty, tw, th = _box(tip)
+    shot = SHOTS / "dash_hint.png"
+    page.screenshot(path=str(shot), timeout=SCREENSHOT_TIMEOUT_MS)
+    print(f"hint of K2 at ({tx:.0f}, {ty:.0f}) {tw:.0f}x{th:.0f}, its field at ({x:.0f}, {y:.0f}) "
+          f"({shot})")  # fmt: skip
+    assert tx >= boxes["Gains"][0], "the hint covers the control panel"
+    assert abs(ty - y) < 8, (ty, y)
+    page.mouse.move(boxes["Gains"][0] + 40, 790)  # away: the hint goes
+
+    k1.click()
+    page.keyboard.press("Control+A")
+    page.keyboard.type("abc", delay=50)  # as a person types it
+    refusal = page.get_by_text("refused: 'abc' is not a number: K1 (1/s) stays 100")
+    refusal.first.wait_for(timeout=WAIT * 1000)
+    assert k1.input_value() == "abc"
+    assert rig.plain.query_info()["controllers"]["proposed"]["K1"]["value"] == 100.0
+    page.keyboard.press("Control+A")
+    page.keyboard.type("80", delay=50)
+    page.get_by_text("applied K1 = 80 1/s").first.wait_for(timeout=WAIT * 1000)
+    assert page.get_by_text("refused:").count() == 0, "an old refusal still shows"
+    assert rig.plain.query_info()["controllers"]["proposed"]["K1"]["value"] == 80.0
+    page.get_by_role("button", name="reset gains").click()
+    page.get_by_text("applied every gain at its default").first.wait_for(timeout=WAIT * 1000)
+    assert k1.input_value() == "100"

@@ -6,7 +6,9 @@ on screen. So the dashboard's number fields are text inputs read here: every edi
 (:func:`parse_number`) into a number (sent, and the simulation answers it), a start of one
 ("-", "1e", "": nothing sent yet, the person is still typing) or text that no typing can
 turn into a number ("abc", "1,5"), refused at once with the reason and the value in force
-put back. Either answer replaces the tab's last one, so no refusal outlives the next edit.
+(the text stays as typed: the browser sends every keystroke, and a value put back between two
+of them would mix with the next). Either answer replaces the tab's last one, so no refusal
+outlives the next edit.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Any
 
 import viser
 
-from teleop_live.dashboard.sync import is_quiet, quiet
+from teleop_live.dashboard.sync import is_quiet
 
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 _START = re.compile(r"[+-]?(\d*\.?\d*)([eE][+-]?\d*)?")
@@ -68,7 +70,7 @@ class NumberField:
 
     ``on_change()`` is called after a user's edit that is a number in ``[low, high]``
     (``value`` is then the new one); ``on_refused(reason)`` after one that can never be a
-    number, or is out of bounds, and the field shows ``value`` (the one in force) again.
+    number, or is out of bounds (``value`` is still the one in force, and the reason says it).
     Assigning ``value`` from Python behaves as a user's edit, except inside
     :func:`~teleop_live.dashboard.sync.quiet` (the simulation's values shown, nothing sent).
     """
@@ -125,9 +127,7 @@ class NumberField:
                 self._value = parsed.value
                 self._on_change()
                 return
-        if refusal is not None:
-            with quiet():
-                self.handle.value = number_text(self._value)
+        if refusal is not None:  # (the text stays: the person may be mid-word)
             self._on_refused(f"{refusal}: {self.label} stays {number_text(self._value)}")
 
     @property
