@@ -145,3 +145,32 @@ def test_positions_follow_the_joint_selector() -> None:
         np.testing.assert_allclose(positions.data[5], 0.5)
     finally:
         server.stop()
+
+
+def test_grab_zone_covers_the_end_effectors_recent_path() -> None:
+    """The zone's centre lags the end effector; its radius grows (up to ZONE_GROWTH times)
+    to hold where the end effector was over the last ZONE_MEMORY s, and shrinks back when
+    the arm is still."""
+    from teleop_live.dashboard.handle import ZONE_GROWTH, ZONE_MEMORY, DragHandle
+
+    server = viser.ViserServer(port=0, verbose=False)
+    try:
+        handle = DragHandle(server, lambda _: None, np.zeros(3), 50.0, lambda: 200.0,
+                            zone_radius=0.1)  # fmt: skip
+        assert handle.zone is not None
+        path = [(k / 40, np.array([0.3 + 0.1 * np.sin(2 * k / 40), 0.0, 0.2])) for k in range(120)]
+        for now, ee in path:
+            handle._follow_zone(ee, now)
+            radius = 0.1 * float(np.mean(handle.zone.scale))
+            centre = np.asarray(handle.zone.position)
+            recent = [p for t, p in path if now - ZONE_MEMORY <= t <= now]
+            reach = max(float(np.linalg.norm(p - centre)) for p in recent)
+            assert radius >= min(reach, (ZONE_GROWTH - 0.5) * 0.1) - 1e-3, (now, radius, reach)
+        assert float(np.mean(handle.zone.scale)) > 1.2  # it grew while the arm moved
+        still = path[-1][1]
+        for k in range(200):  # 5 s still
+            handle._follow_zone(still, path[-1][0] + (k + 1) / 40)
+        assert float(np.mean(handle.zone.scale)) == pytest.approx(1.0, abs=0.03)
+        np.testing.assert_allclose(handle.zone.position, still, atol=1e-3)
+    finally:
+        server.stop()

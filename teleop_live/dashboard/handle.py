@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -78,8 +79,9 @@ class DragHandle:
         """The grab zone's radius when the arm is still, m (0: no zone)."""
         self.zone: viser.IcosphereHandle | None = None
         self._zone_centre = self._base.copy()
-        self._zone_seen: list[tuple[float, np.ndarray]] = []  # (time, end effector)
+        self._zone_seen: deque[tuple[float, np.ndarray]] = deque()  # (time, end effector)
         self._zone_time = -np.inf
+        self._zone_scale = 1.0
         # (end effector at the press, depth scale, point pressed) while a zone drag lasts
         self._zone_grab: tuple[np.ndarray, float, np.ndarray] | None = None
         self.zone_drags = 0
@@ -210,13 +212,14 @@ class DragHandle:
             self._zone_centre += (1.0 - np.exp(-dt / ZONE_TAU)) * (ee - self._zone_centre)
         self._zone_seen.append((now, ee))
         while self._zone_seen and self._zone_seen[0][0] < now - ZONE_MEMORY:
-            self._zone_seen.pop(0)
-        spread = max(float(np.linalg.norm(p - self._zone_centre)) for _, p in self._zone_seen)
+            self._zone_seen.popleft()
+        seen = np.array([p for _, p in self._zone_seen])  # (k, 3)
+        spread = float(np.sqrt(np.max(np.sum((seen - self._zone_centre) ** 2, axis=1))))
         # The end effector's recent path inside, with the still radius as margin.
         scale = min(ZONE_GROWTH, max(1.0, (spread + 0.5 * self.zone_radius) / self.zone_radius))
         self.zone.position = self._zone_centre
-        if abs(scale - float(np.mean(self.zone.scale))) > 0.02:
-            self.zone.scale = scale
+        if abs(scale - self._zone_scale) > 0.02:
+            self.zone.scale = self._zone_scale = scale
 
     def remove(self) -> None:
         """Release (if dragged) and remove the gizmo."""
