@@ -337,12 +337,12 @@ class ControlPanel:
         why (reset still works)."""
         if split == self.split:
             return
-        self.split = split
         self.run.options = ("reset",) if split else ("pause", "resume", "reset")
         self.run.hint = SPLIT_REASON.replace("these", "pause and resume") if split else None
         for handle in (self.speed, self.steps, self.step_button):
             handle.disabled = split
             handle.hint = SPLIT_REASON if split else None
+        self.split = split  # last: whoever reads it sees the controls already changed
 
     def show_state(self, state: dict[str, Any]) -> None:
         """The delays being delivered (they slew towards the sliders' settings); a split
