@@ -66,6 +66,10 @@ _STATUS_PERIOD = 0.2  # s between status refreshes
 #: logs "Tried to update non-existent component". So the old charts and panels stop being
 #: updated first and are removed only once the browsers have applied the last updates.
 SWITCH_QUIET = 1.0
+#: ... and the old charts, which were updated most often, are only hidden then, and removed
+#: this long after, s: a page far behind (software WebGL beside a load of 15 on 2 cores
+#: applied its batches over a second apart) may still hold their last updates at the switch.
+RETIRE_AFTER = 10.0
 
 
 class _Every:
@@ -140,6 +144,7 @@ class Dashboard:
         """Plot updates sent to the browsers so far."""
         self._frame_due = False  # a new arm: frame it once its first pose is drawn
         self._switch: tuple[dict[str, Any], float] | None = None  # (info, when) of a new arm
+        self._retired: list[tuple[float, PlotPanel]] = []  # (when to remove, old charts)
         self.framings = 0
         """Times the camera was set to frame a new arm (every open page's and a fresh one's)."""
         self._stop = threading.Event()
@@ -344,7 +349,10 @@ class Dashboard:
             parts = (self.handle, self.scene, self.panel, self.gains, self.plots, self.record)
             self.scene = self.handle = self.panel = self.gains = self.plots = self.record = None
         for part in parts:
-            if part is not None:
+            if isinstance(part, PlotPanel):
+                part.hide()
+                self._retired.append((time.monotonic() + RETIRE_AFTER, part))
+            elif part is not None:
                 part.remove()
 
     def _run(self) -> None:
@@ -376,6 +384,8 @@ class Dashboard:
                     switch, self._switch = self._switch[0], None
                     self._install(switch)
                 switching = self._switch is not None
+                while self._retired and self._retired[0][0] <= now:
+                    self._retired.pop(0)[1].remove()
                 self._handle_events(events)
                 if self.handle is not None and handle_tick.due(now):
                     self.handle.flush()

@@ -483,6 +483,14 @@ class PlotPanel:
                     chart.handle.data = (t, *chart.build(w))
         return True
 
+    def hide(self) -> None:
+        """Hide the charts and the joint selectors (they stay, and take updates, until
+        :meth:`remove`)."""
+        for selector in self.selectors:
+            selector.visible = False
+        for chart in self.charts:
+            chart.handle.visible = False
+
     def remove(self) -> None:
         """Remove the charts (and the joint selectors)."""
         for selector in self.selectors:
