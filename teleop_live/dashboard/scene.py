@@ -47,9 +47,10 @@ FE_COLOR = (220, 40, 40)
 REFERENCE_REACH = 0.75
 REFERENCE_STIFFNESS = 200.0
 LABEL_HEIGHT = 0.6  # reaches above each base
-#: The 3D view's width / height between the docked panels at 1280x800 (540 x 800 px); at
-#: 1600x1000 it is 0.86, so the arms framed for the narrower view fit both.
-VIEW_ASPECT = 0.7
+#: The 3D view's width / height between the docked panels at 1280x800 (512 x 800 px, the
+#: panels 320 and 440 px wide); at 1600x1000 it is 0.83, so the arms framed for the narrower
+#: view fit both.
+VIEW_ASPECT = 0.64
 FOV_Y = 35.0  # degrees, the initial camera's vertical field of view (viser's default is 75:
 # a narrow lens from further away keeps the nearer arm from looking much bigger)
 
