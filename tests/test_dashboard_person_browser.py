@@ -389,13 +389,13 @@ def test_the_panel_its_hints_and_its_number_fields(rig: Rig) -> None:
 
     k1.click()
     page.keyboard.press("Control+A")
-    page.keyboard.type("abc", delay=50)  # as a person types it
+    page.keyboard.type("abc", delay=20)  # as a person types it
     refusal = page.get_by_text("refused: 'abc' is not a number: K1 (1/s) stays 100")
     refusal.first.wait_for(timeout=WAIT * 1000)
     assert k1.input_value() == "abc"
     assert rig.plain.query_info()["controllers"]["proposed"]["K1"]["value"] == 100.0
     page.keyboard.press("Control+A")
-    page.keyboard.type("80", delay=50)
+    page.keyboard.type("80", delay=20)
     page.get_by_text("applied K1 = 80 1/s").first.wait_for(timeout=WAIT * 1000)
     assert page.get_by_text("refused:").count() == 0, "an old refusal still shows"
     assert rig.plain.query_info()["controllers"]["proposed"]["K1"]["value"] == 80.0
