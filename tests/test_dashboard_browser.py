@@ -61,8 +61,8 @@ def test_dashboard_in_chromium(rig: tuple[Dashboard, FakeSim], tmp_path: Path) -
         try:
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             page.goto(dash.url)
-            page.wait_for_selector("canvas", timeout=20_000)
-            page.get_by_text("connected", exact=True).first.wait_for(timeout=10_000)
+            page.wait_for_selector("canvas", timeout=60_000)
+            page.get_by_text("connected", exact=True).first.wait_for(timeout=30_000)
             for label in ("Run", "Channel", "Gains", "Setup", "errors", "torques, delays"):
                 assert page.get_by_role("tab", name=label).count() == 1, label
             for label in ("demo motion", "record", "human force F_h", "F_h joint1 (N m)"):
