@@ -154,7 +154,7 @@ def _view_basis(offsets: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray,
 
 #: The share of the view's width and of its height the framed points may take (the rest is
 #: margin, half on each side).
-FILL = 0.86
+FILL = 0.9
 
 
 def frame_points(
