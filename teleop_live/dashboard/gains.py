@@ -21,6 +21,7 @@ from teleop_live import commands
 from teleop_live.dashboard.feedback import CommandFeedback, Outcome, refusal_markdown
 from teleop_live.dashboard.numbers import NumberField
 from teleop_live.dashboard.sync import is_quiet, set_quietly
+from teleop_live.params import RECOVERY_METHODS
 
 #: Folder -> the gain fields it holds (the paper's grouping); any other field goes to "other".
 GROUPS: dict[str, tuple[str, ...]] = {
@@ -84,7 +85,7 @@ class GainsPanel:
             "controller", names, initial_value=str(info.get("controller", names[0])), order=1
         )
         rec = info.get("recovery") or {}
-        methods = [str(m) for m in rec.get("methods") or ("none", "reseed")]
+        methods = [str(m) for m in rec.get("methods") or RECOVERY_METHODS]
         self.recovery = gui.add_dropdown(
             "recovery",
             methods,

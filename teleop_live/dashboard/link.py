@@ -21,8 +21,8 @@ from typing import Any
 import zenoh
 
 from teleop_live import schema
+from teleop_live.budget import Budget
 from teleop_live.commands import Command
-from teleop_live.live.guard import Budget
 
 log = logging.getLogger(__name__)
 
