@@ -580,8 +580,10 @@ class Simulation:
             crba = lambda m, d, q: by_model[id(m)].mass_matrix(q)  # noqa: E731
         return crba, nle, grav, pin.aba
 
-    def _numpy_law(self, kernel: _Kernels) -> Callable[[Any, Any, Any, Any, Any, Any], None]:
-        """The torque of a numpy-style law between the step's halves: tau into F["tau"]."""
+    def _numpy_law(self, kernel: _Kernels) -> Callable[..., None]:
+        """A numpy-style law's control step, with the compiled one's signature: the two
+        compiled halves of the step and the law's torque in Python between them. ``h`` is
+        C_o q' + G_o if the law needs "h", else G_o (what the steppers pass either way)."""
         f, n, ctl = self._f, self.n, self.controller
         other = f["other"]
         inp = ControlInput(
@@ -599,22 +601,33 @@ class Simulation:
         lp = np.ascontiguousarray(ctl.params(), dtype=float)
         safe = self._link_safe
         mats = np.zeros((2, n, n))
+        uses_h, uses_g = "h" in needs, "G" in needs
+        _, _, grav, _ = self._dynamics()
+        q = f["q"]
 
-        def law(M0: Any, M1: Any, h0: Any, h1: Any, g0: Any, g1: Any) -> None:
+        def gravity() -> np.ndarray:  # G_o besides h, for a law that needs both
+            G = np.zeros((2, n))
+            for s in sides:
+                arm = self.nominal[s]
+                G[s] = grav(arm.model, arm.data, q[s])
+            return G
+
+        def law(F_: Any, I_: Any, P_: Any, O_: Any, M0: Any, M1: Any, h0: Any, h1: Any,
+                Z: Any, W: Any) -> None:  # fmt: skip
             kernel.begin(F, I, P, O)
             if recover and not safe[0]:
                 for s in sides:
                     floors[s] = floor(self.dt, f["xi"][s], f["dxi"][s], lp[s], ctl.work[s])
                 kernel.recover(F, I, P, O)
             if self.side is not None and safe[0]:
-                kernel.safe(F, P, O, g0, g1)
+                kernel.safe(F, P, O, h0, h1)  # h is G_o under the safe law
             else:
                 inp.t = self.t
                 if "M" in needs:
                     mats[0], mats[1] = M0, M1
                     inp.M = mats
-                inp.h = np.stack((h0, h1)) if "h" in needs else None
-                inp.G = np.stack((g0, g1)) if "G" in needs else None
+                inp.h = np.stack((h0, h1)) if uses_h else None
+                inp.G = (gravity() if uses_h else np.stack((h0, h1))) if uses_g else None
                 out = np.asarray(ctl.torque(inp), dtype=float)
                 if out.shape != (2, n):
                     raise ConfigError(f"{ctl.name}.torque() must return (2, {n}), got {out.shape}")
@@ -646,29 +659,7 @@ class Simulation:
         stream = self.channel.stream
         rand = stream.index  # the channel's random blocks, refilled between steps
         low_u, low_z = stream.U.size - DRAWS_PER_STEP, stream.Z.size - 2
-        control = fns.control
-        if control is None:  # a numpy-style law
-            law = self._numpy_law(fns)
-
-            def step() -> np.ndarray:
-                if rand[0] > low_u or rand[1] > low_z:
-                    stream.refill_if_low()
-                if handle[0]:
-                    ee_p[0], ee_J[0] = nom_m.ee_position(q0), nom_m.ee_jacobian(q0)
-                if wall:
-                    ee_p[1], ee_J[1] = act_s.ee_position(q1), act_s.ee_jacobian(q1)
-                M0 = crba(m0, d0, q0) if uses_m else dummy
-                M1 = crba(m1, d1, q1) if uses_m else dummy
-                h0 = nle(m0, d0, q0, dq0) if uses_h else None
-                h1 = nle(m1, d1, q1, dq1) if uses_h else None
-                law(M0, M1, h0, h1, grav(m0, d0, q0), grav(m1, d1, q1))
-                ddq0 = aba(a0, e0, q0, dq0, u0) if fd0 is None else fd0(q0, dq0, u0)
-                ddq1 = aba(a1, e1, q1, dq1, u1) if fd1 is None else fd1(q1, dq1, u1)
-                if finish(F, I, P, O, ddq0, ddq1):
-                    raise self._diverged(self.t)
-                return row
-
-            return step
+        control = self._numpy_law(fns) if fns.control is None else fns.control
 
         def step() -> np.ndarray:
             if rand[0] > low_u or rand[1] > low_z:
@@ -720,8 +711,7 @@ class Simulation:
         stream = self.channel.stream
         rand = stream.index
         low_u, low_z = stream.U.size - DRAWS_PER_STEP, stream.Z.size - 2
-        control = fns.control
-        law = self._numpy_law(fns) if control is None else None
+        control = self._numpy_law(fns) if fns.control is None else fns.control
 
         def step() -> np.ndarray:
             if rand[0] > low_u or rand[1] > low_z:
@@ -732,18 +722,11 @@ class Simulation:
                 ee_p[1], ee_J[1] = actual.ee_position(q), actual.ee_jacobian(q)
             if safe[0]:
                 g = grav(m, d, q)
-                if control is None:
-                    law(dummy, dummy, g, g, g, g)
-                else:
-                    control(F, I, P, O, dummy, dummy, g, g, Z, W)
+                control(F, I, P, O, dummy, dummy, g, g, Z, W)
             else:
                 M = crba(m, d, q) if uses_m else dummy
                 h = nle(m, d, q, dq) if uses_h else grav(m, d, q)
-                if control is None:
-                    g = grav(m, d, q)
-                    law(M, M, h, h, g, g)
-                else:
-                    control(F, I, P, O, M, M, h, h, Z, W)
+                control(F, I, P, O, M, M, h, h, Z, W)
             ddq = dynamics(q, dq, u)
             if finish(F, I, P, O, ddq if own == 0 else zeros, zeros if own == 0 else ddq):
                 raise self._diverged(self.t)
