@@ -217,7 +217,7 @@ class Simulation:
         self._control: Any = None  # the compiled control step of the current law
         self._compiler: Any = None  # the process compiling it, while the steps run interpreted
         self._compile_here = False
-        self._stepper: Callable[[], np.ndarray] = self._step_first
+        self._stepper = self._step_first
         self.controller: Controller = self._make_controller(sc.controller.name)
         self.reset()
 
@@ -378,6 +378,19 @@ class Simulation:
         """Advance one step; returns the flat sample row of the step just taken."""
         return self._stepper()
 
+    @property
+    def _stepper(self) -> Callable[[], np.ndarray]:
+        """The function one step is: bound as this instance's ``step`` too, so ``sim.step()``
+        calls it with no method frame in between (a step is a few microseconds); a subclass
+        that defines its own ``step`` keeps it."""
+        return self.__dict__["_step_fn"]  # type: ignore[no-any-return]
+
+    @_stepper.setter
+    def _stepper(self, fn: Callable[[], np.ndarray]) -> None:
+        self.__dict__["_step_fn"] = fn
+        if type(self).step is Simulation.step:
+            self.__dict__["step"] = fn
+
     def _step_first(self) -> np.ndarray:
         """The first step after a change of configuration: pack it, bind the step, take it."""
         self._stepper = self._make_stepper()
@@ -426,13 +439,13 @@ class Simulation:
         ctl = self.controller
         calls: list[tuple[Any, tuple[Any, ...]]] = []
         if fns.control is not None:
-            calls.append((fns.control, (F, I, P, O, M, M, h, h, ctl.z.copy(), ctl.work.copy())))
+            calls.append((fns.control, (F, I, P, M, M, h, h, ctl.zw.copy())))
         else:
             calls += [
                 (fns.begin, (F, I, P, O)), (fns.recover, (F, I, P, O)),
                 (fns.safe, (F, P, O, h, h)), (fns.end, (F, I, P, O)),
             ]  # fmt: skip
-        calls.append((fns.finish, (F, I, P, O, h * 0.0, h * 0.0)))
+        calls.append((fns.finish, (F, I, P, h * 0.0, h * 0.0)))
         return calls
 
     def _cached(self, fns: _Kernels) -> bool:
@@ -481,6 +494,8 @@ class Simulation:
             effort_active=float(self.effort_limit is not None), stops_active=float(limited),
             side=-1.0 if self.side is None else float(self.side), window=ch.window,
             safe_B=self.safe_damping,
+            law_z=ctl.z.shape[1], law_w=ctl.work.shape[1],
+            rand_u_low=ch.stream.U.size - DRAWS_PER_STEP, rand_z_low=ch.stream.Z.size - 2,
         )  # fmt: skip
         for d, tag in ((0, "m"), (1, "s")):
             spec = ch.specs[d]
@@ -514,6 +529,7 @@ class Simulation:
 
         p_layout, self._params = self._pack()
         self._offsets = offsets(self._f_layout, self._i_layout, p_layout)
+        self._i["offsets"][:] = self._offsets  # the step's entry points read O from I
         kern = self.controller.kernel
         self._control = None
         if self.compiled:
@@ -612,8 +628,7 @@ class Simulation:
                 G[s] = grav(arm.model, arm.data, q[s])
             return G
 
-        def law(F_: Any, I_: Any, P_: Any, O_: Any, M0: Any, M1: Any, h0: Any, h1: Any,
-                Z: Any, W: Any) -> None:  # fmt: skip
+        def law(F_: Any, I_: Any, P_: Any, M0: Any, M1: Any, h0: Any, h1: Any, ZW: Any) -> None:
             kernel.begin(F, I, P, O)
             if recover and not safe[0]:
                 for s in sides:
@@ -638,32 +653,30 @@ class Simulation:
         return law
 
     def _make_both_stepper(self, fns: _Kernels) -> Callable[[], np.ndarray]:
-        F, I, P, O = self.F, self.I, self._params, self._offsets
+        F, I, P = self.F, self.I, self._params
         q, dq, u, row = self._f["q"], self._f["dq"], self._f["u"], self.row
         q0, q1, dq0, dq1, u0, u1 = q[0], q[1], dq[0], dq[1], u[0], u[1]
         (m0, d0), (m1, d1) = ((m.model, m.data) for m in self.nominal)
         (a0, e0), (a1, e1) = ((m.model, m.data) for m in self.actual)
         fd0, fd1 = (  # pinocchio's ABA has no mimic joints: such an arm solves with M
-            (lambda q, dq, u, m=m: m.forward_dynamics(q, dq, u)) if m._has_mimic else None
+            (lambda q, dq, u, m=m: m.forward_dynamics(q, dq, u)) if m._has_mimic
+            else (lambda q, dq, u, a=m.model, d=m.data: aba(a, d, q, dq, u))
             for m in self.actual
-        )
+        )  # fmt: skip
         crba, nle, grav, aba = self._dynamics()
         finish = fns.finish
         ctl = self.controller
-        Z, W = ctl.z, ctl.work
+        ZW = ctl.zw
         uses_m, uses_h = "M" in ctl.needs, "h" in ctl.needs
         dummy = np.zeros((self.n, self.n))
         ee_p, ee_J = self._f["ee_p"], self._f["ee_J"]
         handle, wall = self._handle_active, self.scenario.environment.wall
         nom_m, act_s = self.nominal[0], self.actual[1]
-        stream = self.channel.stream
-        rand = stream.index  # the channel's random blocks, refilled between steps
-        low_u, low_z = stream.U.size - DRAWS_PER_STEP, stream.Z.size - 2
+        refill = self._refill()
         control = self._numpy_law(fns) if fns.control is None else fns.control
+        plain = uses_m and uses_h and not wall and not any(m._has_mimic for m in self.actual)
 
-        def step() -> np.ndarray:
-            if rand[0] > low_u or rand[1] > low_z:
-                stream.refill_if_low()
+        def step() -> np.ndarray:  # the general step
             if handle[0]:
                 ee_p[0], ee_J[0] = nom_m.ee_position(q0), nom_m.ee_jacobian(q0)
             if wall:
@@ -673,23 +686,48 @@ class Simulation:
             else:
                 M0 = M1 = dummy
             if uses_h:
-                control(F, I, P, O, M0, M1, nle(m0, d0, q0, dq0), nle(m1, d1, q1, dq1), Z, W)
+                control(F, I, P, M0, M1, nle(m0, d0, q0, dq0), nle(m1, d1, q1, dq1), ZW)
             else:
-                control(F, I, P, O, M0, M1, grav(m0, d0, q0), grav(m1, d1, q1), Z, W)
-            ddq0 = aba(a0, e0, q0, dq0, u0) if fd0 is None else fd0(q0, dq0, u0)
-            ddq1 = aba(a1, e1, q1, dq1, u1) if fd1 is None else fd1(q1, dq1, u1)
-            if finish(F, I, P, O, ddq0, ddq1):
-                raise self._diverged(self.t)
+                control(F, I, P, M0, M1, grav(m0, d0, q0), grav(m1, d1, q1), ZW)
+            done = finish(F, I, P, fd0(q0, dq0, u0), fd1(q1, dq1, u1))
+            if done:
+                refill(done)
             return row
 
-        return step
+        def plain_step() -> np.ndarray:  # the same, for a law that needs M and h, no wall
+            if handle[0]:
+                ee_p[0], ee_J[0] = nom_m.ee_position(q0), nom_m.ee_jacobian(q0)
+            control(
+                F, I, P, crba(m0, d0, q0), crba(m1, d1, q1),
+                nle(m0, d0, q0, dq0), nle(m1, d1, q1, dq1), ZW,
+            )  # fmt: skip
+            done = finish(F, I, P, aba(a0, e0, q0, dq0, u0), aba(a1, e1, q1, dq1, u1))
+            if done:
+                refill(done)
+            return row
+
+        return plain_step if plain else step
+
+    def _refill(self) -> Callable[[int], None]:
+        """What a step does when :func:`~teleop_live.kernel.step.finish_step` returns non-zero:
+        1, the step diverged; 2, the channel's random blocks run low (refilled now, so the
+        draws are those of a refill at the start of the next step)."""
+        stream = self.channel.stream
+        stream.refill_if_low()  # the state may have been restored since the last step
+
+        def refill(code: int) -> None:
+            if code == 1:
+                raise self._diverged(self.t)
+            stream.refill_if_low()
+
+        return refill
 
     def _make_side_stepper(self, fns: _Kernels) -> Callable[[], np.ndarray]:
         """The step of one side: pinocchio for the own arm only (the kernel reads nothing of
         the other arm's slots), G_o instead of h under the safe law."""
         assert self.side is not None and self._params is not None and self._offsets is not None
         own = self.side
-        F, I, P, O = self.F, self.I, self._params, self._offsets
+        F, I, P = self.F, self.I, self._params
         q, dq, u, row = self._f["q"][own], self._f["dq"][own], self._f["u"][own], self.row
         nominal, actual = self.nominal[own], self.actual[own]
         m, d = nominal.model, nominal.data
@@ -701,35 +739,32 @@ class Simulation:
             dynamics = lambda q, dq, u: aba(a, ad, q, dq, u)  # noqa: E731
         finish = fns.finish
         ctl = self.controller
-        Z, W = ctl.z, ctl.work
+        ZW = ctl.zw
         uses_m, uses_h = "M" in ctl.needs, "h" in ctl.needs
         dummy = np.zeros((self.n, self.n))
         zeros = np.zeros(self.n)
         ee_p, ee_J = self._f["ee_p"], self._f["ee_J"]
         handle, wall = self._handle_active, self.scenario.environment.wall
         safe = self._link_safe
-        stream = self.channel.stream
-        rand = stream.index
-        low_u, low_z = stream.U.size - DRAWS_PER_STEP, stream.Z.size - 2
+        refill = self._refill()
         control = self._numpy_law(fns) if fns.control is None else fns.control
 
         def step() -> np.ndarray:
-            if rand[0] > low_u or rand[1] > low_z:
-                stream.refill_if_low()
             if own == 0 and handle[0]:
                 ee_p[0], ee_J[0] = nominal.ee_position(q), nominal.ee_jacobian(q)
             if own == 1 and wall:
                 ee_p[1], ee_J[1] = actual.ee_position(q), actual.ee_jacobian(q)
             if safe[0]:
                 g = grav(m, d, q)
-                control(F, I, P, O, dummy, dummy, g, g, Z, W)
+                control(F, I, P, dummy, dummy, g, g, ZW)
             else:
                 M = crba(m, d, q) if uses_m else dummy
                 h = nle(m, d, q, dq) if uses_h else grav(m, d, q)
-                control(F, I, P, O, M, M, h, h, Z, W)
+                control(F, I, P, M, M, h, h, ZW)
             ddq = dynamics(q, dq, u)
-            if finish(F, I, P, O, ddq if own == 0 else zeros, zeros if own == 0 else ddq):
-                raise self._diverged(self.t)
+            done = finish(F, I, P, ddq if own == 0 else zeros, zeros if own == 0 else ddq)
+            if done:
+                refill(done)
             return row
 
         return step

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import threading
 import time
+import types
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
@@ -104,16 +105,17 @@ def test_drag_sends_handle_in_master_base_frame(rig: tuple[Dashboard, FakeSim]) 
 def test_gizmo_callback_drives_the_same_path(rig: tuple[Dashboard, FakeSim]) -> None:
     """The callback viser calls for a browser drag: start, update, end phases."""
     dash, sim = rig
-    gizmo = dash.handle.gizmo
     target = np.asarray(BASE["master"]) + [0.3, 0.0, 0.2]
+    # The event carries the pose the client sent (a stand-in for the gizmo, whose shared
+    # position the follower thread may move back to the end effector meanwhile).
+    dragged = types.SimpleNamespace(position=target)
     for phase in ("start", "update"):
-        gizmo.position = target
-        event = viser.TransformControlsEvent(None, None, gizmo, phase)
+        event = viser.TransformControlsEvent(None, None, dragged, phase)  # type: ignore[arg-type]
         asyncio.run(dash.handle._on_gizmo(event))
     assert dash.handle.dragging
     cmd = sim.wait_command(lambda c: c["type"] == "handle" and c["active"])
     np.testing.assert_allclose(cmd["target"], [0.3, 0.0, 0.2], atol=1e-9)
-    asyncio.run(dash.handle._on_gizmo(viser.TransformControlsEvent(None, None, gizmo, "end")))
+    asyncio.run(dash.handle._on_gizmo(viser.TransformControlsEvent(None, None, dragged, "end")))  # type: ignore[arg-type]
     sim.wait_command(lambda c: c["type"] == "handle" and not c["active"])
     assert not dash.handle.dragging
 

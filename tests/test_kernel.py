@@ -18,7 +18,7 @@ from oracle.loop import ReferenceSimulation
 
 from teleop_live import barrier, linalg, surface
 from teleop_live.channel import DelaySpec
-from teleop_live.kernel.layout import SCRATCH
+from teleop_live.kernel.layout import N_OFFSETS, SCRATCH
 from teleop_live.metrics import run_metrics
 from teleop_live.runner import simulate
 from teleop_live.samples import BLOCKS
@@ -155,7 +155,7 @@ def test_one_step_from_a_random_state(controller, seed):
     for name, view in a._f.items():  # the state blocks; scratch is the kernel's own
         if name not in SCRATCH:
             close(view, b._f[name])
-    assert np.array_equal(a.I, b.I)
+    assert np.array_equal(a.I[N_OFFSETS:], b.I[N_OFFSETS:])  # the state (I begins with O)
     if nn is not None:
         close(b.controller.W, nn.W)
         close(b.controller.psi, nn.psi)
@@ -314,7 +314,7 @@ def test_one_side_equals_the_reference(controller, side):
             outcomes.add(got[0])
     assert {"ok", "duplicate", "out_of_order"} <= outcomes
     np.testing.assert_array_equal(np.array(rows[0]), np.array(rows[1]))
-    assert np.array_equal(a.I, b.I)
+    assert np.array_equal(a.I[N_OFFSETS:], b.I[N_OFFSETS:])  # the state (I begins with O)
     for name, view in a._f.items():
         if name not in SCRATCH:
             assert np.array_equal(view, b._f[name], equal_nan=True), name

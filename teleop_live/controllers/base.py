@@ -136,12 +136,16 @@ class Controller:
         self.dt = dt
         self.safe = safe
         self.inertia = inertia
-        self.z = np.zeros((2, max(self.state_size(), 1)))
-        """The law's state of both sides (the compiled torque's ``z``)."""
+        zs, ws = max(self.state_size(), 1), max(self.work_size(), 1)
+        self.zw = np.zeros(2 * zs + 2 * ws)
+        """``z`` then ``work``, flat: what the compiled step takes (one argument for both)."""
+        self.z = self.zw[: 2 * zs].reshape(2, zs)
+        """The law's state of both sides (the compiled torque's ``z``; a view of ``zw``)."""
         self.counts = np.zeros((2, 2), dtype=np.int64)
         """Per side: steps at which the law departed from its equation at the barrier (D
         clamped), steps at which it capped an adaptive gain (the compiled torque's ``c``)."""
-        self.work = np.zeros((2, max(self.work_size(), 1)))
+        self.work = self.zw[2 * zs :].reshape(2, ws)
+        """The law's scratch of both sides (the compiled torque's ``work``; a view of ``zw``)."""
         self.reset()
 
     @property

@@ -55,6 +55,9 @@ SCRATCH = frozenset(
 
 
 INT_BLOCKS: list[tuple[str, tuple[int, ...]]] = [
+    # the offsets table O, first (the step's entry points find it at I[:N_OFFSETS]); a copy
+    # of :func:`offsets`, written whenever the configuration is packed
+    ("offsets", (0,)),  # sized below, once the slots are known
     ("k", (1,)),
     ("violation_samples", (2,)), ("in_violation", (2,)),
     ("recoveries", (2,)), ("recovering", (2,)), ("clipped", (2,)), ("started", (2,)),
@@ -90,6 +93,8 @@ SCALARS = (
     "delay_window", "draws",
     "effort_active", "stops_active",
     "side", "window", "safe_B",  # one side of a split (side -1: both arms, the single process)
+    "law_z", "law_w",  # the sizes of a side's law state and scratch in the step's ZW
+    "rand_u_low", "rand_z_low",  # past these draw indices, the channel's blocks are refilled
 )  # fmt: skip
 HUMAN_KINDS = ("none", "constant", "profile", "sine", "operator")
 DELAY_KINDS = ("constant", "sine", "random_walk")
@@ -115,6 +120,11 @@ P_SLOTS = (
     "coulomb", "dist_amplitude", "phase", "human_force", "times", "forces", "wall_point",
     "wall_normal", "rest", "effort", "stop_lower", "stop_upper", "stop_k", "stop_c",
 )  # fmt: skip
+
+
+N_OFFSETS = len(F_SLOTS) + len(I_SLOTS) + len(P_SLOTS)
+"""The length of the offsets table O (and of I's first block, which holds it)."""
+INT_BLOCKS[0] = ("offsets", (N_OFFSETS,))
 
 
 def f_slot(name: str) -> int:

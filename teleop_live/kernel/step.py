@@ -28,7 +28,7 @@ from numba import njit
 
 from teleop_live.envelope import bound, transformed
 from teleop_live.jit import JIT
-from teleop_live.kernel.layout import f_slot, i_slot, p_slot, scalar
+from teleop_live.kernel.layout import N_OFFSETS, f_slot, i_slot, p_slot, scalar
 from teleop_live.linalg import interp
 from teleop_live.recovery import hand_back, reseed
 
@@ -154,6 +154,10 @@ S_STOPS_ACTIVE = scalar("stops_active")
 S_SIDE = scalar("side")
 S_WINDOW = scalar("window")
 S_SAFE_B = scalar("safe_B")
+S_LAW_Z = scalar("law_z")
+S_LAW_W = scalar("law_w")
+S_RAND_U_LOW = scalar("rand_u_low")
+S_RAND_Z_LOW = scalar("rand_z_low")
 NEVER = -(10**9)
 
 
@@ -611,17 +615,21 @@ def no_floor(dt, xi, dxi, p, work):
     return 0.0
 
 
-def control_step_template(F, I, P, O, M0, M1, h0, h1, Z, W):
+def control_step_template(F, I, P, M0, M1, h0, h1, ZW):
     """Steps 1-5 for the law ``LAW_TORQUE`` (floor ``LAW_FLOOR``): not compiled as it stands;
     :mod:`teleop_live.kernel.compose` binds the two names to a law's compiled functions and
     compiles one copy per law.
 
     From the state and pinocchio's M_o and h (C_o q' + G_o if the law needs "h", else G_o) of
-    both arms to the plant's input torque F["u"] and the row (but q'') of this step. ``Z``
-    (2, state) is the law's state, ``W`` (2, work) its scratch. One side of a split (scalar
-    ``side`` >= 0) steps its own arm only: the other arm's M and h are not read, its torque
-    and force are zero, its law state is untouched and its half of the row is zero; while
-    ``link_safe`` is set, h is G_o and the safe law acts."""
+    both arms to the plant's input torque F["u"] and the row (but q'') of this step. ``ZW``
+    holds the law's state z of both sides (``law_z`` each), then its scratch (``law_w``
+    each). One side of a split (scalar ``side`` >= 0) steps its own arm only: the other arm's
+    M and h are not read, its torque and force are zero, its law state is untouched and its
+    half of the row is zero; while ``link_safe`` is set, h is G_o and the safe law acts.
+
+    The entry points take few arguments (each costs the call from Python a conversion): the
+    offsets O are I's first block, and every per-side array is a flat slice (no reshape)."""
+    O = I[:N_OFFSETS]
     sc = O[P_SCALARS]
     n = int(P[sc + S_N])
     dt = P[sc + S_DT]
@@ -630,43 +638,53 @@ def control_step_template(F, I, P, O, M0, M1, h0, h1, Z, W):
     safe = side >= 0 and I[O[I_LINK_SAFE]] != 0
     begin_step(F, I, P, O)
     m = int(P[sc + S_LAW_M])
-    lp = P[O[P_LAW] : O[P_LAW] + 2 * m].reshape((2, m))
-    xi = F[O[F_XI] : O[F_XI] + 2 * n].reshape((2, n))
-    dxi = F[O[F_DXI] : O[F_DXI] + 2 * n].reshape((2, n))
+    zs = int(P[sc + S_LAW_Z])
+    ws = int(P[sc + S_LAW_W])
+    lp0 = O[P_LAW]
+    xi0 = O[F_XI]
+    dxi0 = O[F_DXI]
     if P[sc + S_RECOVER] != 0.0 and not safe:
         for s in range(2):
             if side < 0 or s == side:
-                F[O[F_FLOORS] + s] = LAW_FLOOR(dt, xi[s], dxi[s], lp[s], W[s])  # noqa: F821
+                w0 = 2 * zs + s * ws
+                F[O[F_FLOORS] + s] = LAW_FLOOR(  # noqa: F821
+                    dt, F[xi0 + s * n : xi0 + (s + 1) * n], F[dxi0 + s * n : dxi0 + (s + 1) * n],
+                    P[lp0 + s * m : lp0 + (s + 1) * m], ZW[w0 : w0 + ws],
+                )  # fmt: skip
         recover_step(F, I, P, O)
     if safe:
         safe_torque(F, P, O, h0, h1)
     else:
-        q = F[O[F_Q] : O[F_Q] + 2 * n].reshape((2, n))
-        dq = F[O[F_DQ] : O[F_DQ] + 2 * n].reshape((2, n))
-        ddq = F[O[F_DDQ_SENT] : O[F_DDQ_SENT] + 2 * n].reshape((2, n))
-        other = F[O[F_OTHER] : O[F_OTHER] + 6 * n].reshape((2, 3 * n))
-        e = F[O[F_E] : O[F_E] + 2 * n].reshape((2, n))
-        de = F[O[F_DE] : O[F_DE] + 2 * n].reshape((2, n))
-        ka = F[O[F_K_ACT] : O[F_K_ACT] + 6 * n].reshape((3, 2, n))
-        tau = F[O[F_TAU] : O[F_TAU] + 2 * n].reshape((2, n))
-        c = I[O[I_LAW_COUNTS] : O[I_LAW_COUNTS] + 4].reshape((2, 2))
         for s in range(2):
             if side >= 0 and s != side:
                 continue
-            od = other[s]
+            a = s * n  # this side's first element in the (2, n) blocks
+            od = O[F_OTHER] + s * 3 * n
+            ka = O[F_K_ACT] + a
+            c = O[I_LAW_COUNTS] + 2 * s
+            w0 = 2 * zs + s * ws
             LAW_TORQUE(  # noqa: F821
-                s, t, dt, q[s], dq[s], ddq[s], od[:n], od[n : 2 * n], od[2 * n :], e[s], de[s],
-                ka[0, s], ka[1, s], ka[2, s], xi[s], dxi[s], M0 if s == 0 else M1,
-                h0 if s == 0 else h1, lp[s], Z[s], c[s], W[s], tau[s],
+                s, t, dt, F[O[F_Q] + a : O[F_Q] + a + n], F[O[F_DQ] + a : O[F_DQ] + a + n],
+                F[O[F_DDQ_SENT] + a : O[F_DDQ_SENT] + a + n],
+                F[od : od + n], F[od + n : od + 2 * n], F[od + 2 * n : od + 3 * n],
+                F[O[F_E] + a : O[F_E] + a + n], F[O[F_DE] + a : O[F_DE] + a + n],
+                F[ka : ka + n], F[ka + 2 * n : ka + 3 * n], F[ka + 4 * n : ka + 5 * n],
+                F[xi0 + a : xi0 + a + n], F[dxi0 + a : dxi0 + a + n],
+                M0 if s == 0 else M1, h0 if s == 0 else h1, P[lp0 + s * m : lp0 + (s + 1) * m],
+                ZW[s * zs : (s + 1) * zs], I[c : c + 2], ZW[w0 : w0 + ws],
+                F[O[F_TAU] + a : O[F_TAU] + a + n],
             )  # fmt: skip
     end_step(F, I, P, O)
 
 
 @njit(**JIT)
-def finish_step(F, I, P, O, ddq0, ddq1):
+def finish_step(F, I, P, ddq0, ddq1):
     """Steps 7-8 once pinocchio gave q'': returns 1 (and changes nothing) if q'' is not
     finite or above 1e8, else counts violations, records q'', pushes the sample into the
-    channel and integrates (semi-implicit Euler); returns 0."""
+    channel and integrates (semi-implicit Euler); then returns 2 if the channel's random
+    blocks hold less than a step's draws (the caller refills them before the next step:
+    :meth:`teleop_live.state.RandomStream.refill_if_low`), else 0."""
+    O = I[:N_OFFSETS]
     sc = O[P_SCALARS]
     n = int(P[sc + S_N])
     dt = P[sc + S_DT]
@@ -702,4 +720,6 @@ def finish_step(F, I, P, O, ddq0, ddq1):
             F[O[F_DQ] + i] += dt * a
             F[O[F_Q] + i] += dt * F[O[F_DQ] + i]
     I[O[I_K]] = k + 1
+    if I[O[I_RAND]] > P[sc + S_RAND_U_LOW] or I[O[I_RAND] + 1] > P[sc + S_RAND_Z_LOW]:
+        return 2
     return 0
