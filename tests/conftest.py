@@ -21,13 +21,25 @@ def phantom_urdf() -> Path:
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:
-    """Compile the numba kernel once (or load it from its on-disk cache) before any test, so
-    the subprocesses tests start (run, serve, sweep and reproduce workers) load the cache
-    instead of each compiling it at the same time on a fresh clone."""
+    """Compile every shipped law's step once (or load it from numba's on-disk cache) before
+    any test: so the processes tests start (run, serve, sweep and reproduce workers) load
+    the cache instead of each compiling it on a fresh clone, and no timing test shares the
+    machine with a compile. The default law compiles here (with the pieces every step
+    shares), the others in a process each, side by side."""
+    from teleop_live.controllers import DEFAULT, SHIPPED
     from teleop_live.scenario import load_scenario
     from teleop_live.sim import Simulation
 
-    Simulation(load_scenario("paper_sim")).prepare()
+    paper = load_scenario("paper_sim")
+    Simulation(paper.with_controller(DEFAULT)).prepare()
+    others = [Simulation(paper.with_controller(c.name)) for c in SHIPPED if c.name != DEFAULT]
+    for sim in others:
+        sim.prepare(wait=False)  # cached: bound now; else a compile process starts
+    for sim in others:
+        compiler = sim._compiler
+        if compiler is not None:
+            compiler.proc.wait()
+            assert compiler.error() is None, compiler.error()
     # A shell without job control starts background commands with SIGINT ignored, and the
     # ignoring is inherited through exec: the Ctrl-C tests' children would never see their
     # SIGINT. Handled here, it is back to the default in every child.
