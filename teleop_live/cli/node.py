@@ -14,7 +14,7 @@ from pathlib import Path
 from teleop_live import schema
 from teleop_live.cli.options import rate_arg, record_dir_arg, scenario_dir_arg
 from teleop_live.errors import TeleopError
-from teleop_live.live.nodeconfig import CLOCKS, NODE_WAKE_PERIOD, NodeConfig
+from teleop_live.live.nodeconfig import CLOCKS, NODE_RATE_HZ, NODE_WAKE_PERIOD, NodeConfig
 from teleop_live.ros2 import cli as ros2_cli
 from teleop_live.samples import SIDES
 
@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="Zenoh client config used as is (e.g. web_config/zenoh/tls/master.json5)",
     )  # fmt: skip
     p.add_argument("--prefix", default=schema.DEFAULT_PREFIX, help="key-expression prefix")
-    rate_arg(p)
+    rate_arg(p, NODE_RATE_HZ)
     p.add_argument(
         "--link-timeout", type=float, default=NodeConfig.link_timeout, metavar="S",
         help="s without a sample before the link is down and the safe law acts (2; a node "

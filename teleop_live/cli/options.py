@@ -53,8 +53,10 @@ def record_dir_arg(p: argparse.ArgumentParser) -> None:
     )
 
 
-def rate_arg(p: argparse.ArgumentParser) -> None:
-    """``--rate-hz``: the server's state messages a second (its default: ServerConfig's)."""
+def rate_arg(p: argparse.ArgumentParser, default: float | None = ServerConfig.publish_hz) -> None:
+    """``--rate-hz``: the server's state messages a second (its default: ServerConfig's; a
+    split node's: NODE_RATE_HZ; serve's: None, each process its own)."""
+    shown = "" if default is None else f" (default {default:g})"
     p.add_argument(
-        "--rate-hz", type=float, default=ServerConfig.publish_hz, help="state messages per second"
+        "--rate-hz", type=float, default=default, help=f"state messages per second{shown}"
     )

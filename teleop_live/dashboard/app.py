@@ -148,6 +148,9 @@ class Dashboard:
         self.framings = 0
         """Times the camera was set to frame a new arm (every open page's and a fresh one's)."""
         self._stop = threading.Event()
+        # set by a new state and by close(): the refresh loop, idle until the next state when
+        # its scene is drawn up to the newest one, waits on it (no spin between states)
+        self._wake = threading.Event()
         self.feedback = CommandFeedback(self.send)
         """Sends the GUI's commands with ids and shows the simulation's answers."""
         self.link = ZenohLink(
@@ -181,6 +184,7 @@ class Dashboard:
             self._state_wall = time.monotonic()
             if self.history is not None and len(msg.get("qm", ())) == self.history.n:
                 self.history.append(msg)
+        self._wake.set()
 
     def _on_info(self, msg: dict[str, Any]) -> None:
         with self._lock:
@@ -423,8 +427,11 @@ class Dashboard:
                     )
             except Exception:
                 log.exception("dashboard refresh failed")
-            wake = min(scene_tick.next, plot_tick.next, status_tick.next, handle_tick.next)
-            self._stop.wait(min(0.05, max(0.0, wake - time.monotonic())))
+            wake = min(plot_tick.next, status_tick.next, handle_tick.next)
+            if self._state_seq != drawn_seq:  # a state to draw: at the scene's next tick
+                wake = min(wake, scene_tick.next)
+            self._wake.wait(min(0.05, max(0.0, wake - time.monotonic())))
+            self._wake.clear()
 
     def _handle_events(self, events: list[dict[str, Any]]) -> None:
         with self._lock:
@@ -472,10 +479,10 @@ class Dashboard:
             notes,
             self.warnings.lines(time.monotonic()),
         )
-        if text != last:
-            self.status.content = text
+        if text != last:  # the badges first: whoever sees the new text sees them with it
             self._set_badge(self.connection_badge, *connection_badge(state, connected))
             self._set_badge(self.violation_badge, *violation_badge(state))
+            self.status.content = text
         return text
 
     @staticmethod
@@ -491,6 +498,7 @@ class Dashboard:
         if self._stop.is_set():
             return
         self._stop.set()
+        self._wake.set()
         self._thread.join(timeout=2.0)
         if self.handle is not None and self.handle.dragging:
             self.handle.release()

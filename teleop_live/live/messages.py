@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from typing import Any
 
 import numpy as np
@@ -133,27 +134,42 @@ class LoopStatus:
 
 def build_state(sim: Simulation, status: LoopStatus) -> dict[str, Any]:
     """The ``state`` message of the last step (before any step: the initial state)."""
-    s = sim.sample()
-    if sim.k == 0:  # nothing stepped yet: show the initial configuration, not zeros
-        n = sim.n
-        s = {name: v.copy() for name, v in s.items()}
-        s["qm"], s["qs"] = sim.q[0].copy(), sim.q[1].copy()
-        s["dqm"], s["dqs"] = sim.dq[0].copy(), sim.dq[1].copy()
-        s["qm_delayed"], s["qs_delayed"] = sim.q[0].copy(), sim.q[1].copy()
-        for name in ("kam", "kbm", "kas", "kbs"):
-            s[name] = sim.k0[0 if name[1] == "a" else 1][0 if name[2] == "m" else 1][:n].copy()
+    if sim.k > 0:  # the usual case: the row as one list, sliced (the state's rate is costly)
+        values, layout = sim.row.tolist(), sim.layout
+        return _state_message(sim, status, {name: values[sl] for name, sl in layout.items()})
+    # nothing stepped yet: show the initial configuration, not zeros
+    n = sim.n
+    s = {name: v.copy() for name, v in sim.sample().items()}
+    s["qm"], s["qs"] = sim.q[0].copy(), sim.q[1].copy()
+    s["dqm"], s["dqs"] = sim.dq[0].copy(), sim.dq[1].copy()
+    s["qm_delayed"], s["qs_delayed"] = sim.q[0].copy(), sim.q[1].copy()
+    for name in ("kam", "kbm", "kas", "kbs"):
+        s[name] = sim.k0[0 if name[1] == "a" else 1][0 if name[2] == "m" else 1][:n].copy()
+    lists = {name: np.asarray(v, dtype=float).tolist() for name, v in s.items()}
+    return _state_message(sim, status, lists)
+
+
+def _norm(x: list[float]) -> float:
+    """numpy.linalg.norm of a vector, bit for bit: sqrt(x . x)."""
+    v = np.asarray(x, dtype=float)
+    return math.sqrt(float(v.dot(v)))
+
+
+def _state_message(
+    sim: Simulation, status: LoopStatus, s: dict[str, list[float]]
+) -> dict[str, Any]:
     ee_m, ee_s = sim.ee_positions()
     clamps = sim.barrier_clamps
     msg: dict[str, Any] = {
         "type": schema.STATE,
         "seq": status.seq,
-        "t": float(s["t"][0]),
-        "Tm": float(s["Tm"][0]),
-        "Ts": float(s["Ts"][0]),
+        "t": s["t"][0],
+        "Tm": s["Tm"][0],
+        "Ts": s["Ts"][0],
         "Tm_set": float(sim.channel.target[0]),
         "Ts_set": float(sim.channel.target[1]),
-        "xi_norm_m": float(np.linalg.norm(s["xim"])),
-        "xi_norm_s": float(np.linalg.norm(s["xis"])),
+        "xi_norm_m": _norm(s["xim"]),
+        "xi_norm_s": _norm(s["xis"]),
         "rtf": float(status.rtf),
         "lag": float(status.lag),
         "speed": float(status.speed),
@@ -175,5 +191,5 @@ def build_state(sim: Simulation, status: LoopStatus) -> dict[str, Any]:
         "fe_cart": np.asarray(sim.fe_cart, dtype=float).tolist(),
     }
     for name in schema.STATE_VECTORS:
-        msg[name] = np.asarray(s[name], dtype=float).tolist()
+        msg[name] = s[name]
     return msg

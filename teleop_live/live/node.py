@@ -45,7 +45,7 @@ node that joins late starts with its link down ("waiting") the same way. The oth
 liveliness token, dropped when its process or its session ends, takes the link down at once
 (docs/split.md, "Link health": the rule and the measurements behind ``link_timeout``).
 
-**The loop** wakes at most every ``wake_period`` (a node's CLI: 8 ms), takes the steps due,
+**The loop** wakes at most every ``wake_period`` (a node's CLI: 16 ms), takes the steps due,
 and sends them in one frame; it takes the frames received from a Zenoh ring channel (no
 Python callback per frame). A session recording at the master joins the slave's halves of the
 rows by step (:mod:`splitrec`).
@@ -122,8 +122,9 @@ PINGS = 5
 OFFSET_WARNING = 0.002
 """s: a clock offset above this is warned about (the grid assumes synchronised clocks)."""
 STALL = 0.02
-"""s between two loop iterations that count as this node stalling (its process starved): the
-silence of the link is measured from when the node runs again, not across its own stall."""
+"""s between two loop iterations that count as this node stalling (its process starved), or
+three wake periods if that is longer: the silence of the link is measured from when the node
+runs again, not across its own stall."""
 HISTOGRAM_BIN = 1e-5
 """s: the transport-delay histogram's bin (1 s range: bounded memory for any run length)."""
 DROP_REASONS = (
@@ -134,6 +135,8 @@ DROP_REASONS = (
 (malformed), another session's, and frames refused by their header (:mod:`wire`): another
 layout version (a JSON sample of layout 1 among them), another size or joint count, the
 wrong sender side."""
+SLAVE_STATES = 4
+"""The master's ring of the slave's node states (the loop reads the newest)."""
 TX_MAX = 64
 """Most samples in one frame (a catch-up after a stall sends its steps in frames this big)."""
 CONTROL_RATES = {
@@ -200,14 +203,14 @@ class TransportHistogram:
         self, span: float = 0.2, width: float = HISTOGRAM_BIN, refresh: float = 0.5
     ) -> None:
         self.width = width
-        self.counts = [0] * (int(round(span / width)) + 1)  # a list: add() is plain Python
+        self.counts = np.zeros(int(round(span / width)) + 1, dtype=np.int64)
         self.total = 0
         self.refresh = refresh
         self._cache: dict[float, float | None] = {}
         self._cached_at = -math.inf
 
     def add(self, delay: float) -> None:
-        i = min(max(int(delay / self.width), 0), len(self.counts) - 1)
+        i = min(max(int(delay / self.width), 0), self.counts.size - 1)
         self.counts[i] += 1
         self.total += 1
 
@@ -224,7 +227,7 @@ class TransportHistogram:
         if self.total == 0:
             return None
         i = int(np.searchsorted(np.cumsum(self.counts), q / 100.0 * self.total))
-        return (min(i, len(self.counts) - 1) + 1) * self.width
+        return (min(i, self.counts.size - 1) + 1) * self.width
 
 
 class NodeServer(SimServer):
@@ -304,6 +307,7 @@ class NodeServer(SimServer):
         # a session recording of both arms (splitrec.py): the master joins, the slave streams
         self._record: dict[str, int | None] | None = None  # {"from", "until"} as announced
         self._rows_sub: Any = None
+        self._slave_sub: Any = None  # master: the slave's node states (a ring the loop reads)
         self._rows_tx: FrameWriter | None = None
         self._rows_cols = slave_columns(self.sim.n)
         self._rows_first = 0
@@ -357,8 +361,13 @@ class NodeServer(SimServer):
                 s.declare_queryable(key(CLOCK), self._on_clock_query),
                 s.declare_queryable(key(PING), self._on_ping),
                 s.declare_subscriber(key(HELLO), self._on_hello),
-                s.declare_subscriber(key(NODE_STATE.format(side="slave")), self._on_slave_state),
             ]
+            # the slave's states wait in a ring too: the loop takes the newest before it
+            # publishes (no callback thread woken 60 times a second)
+            self._slave_sub = s.declare_subscriber(
+                key(NODE_STATE.format(side="slave")), zenoh.handlers.RingChannel(SLAVE_STATES)
+            )
+            self._decls.append(self._slave_sub)
             self._rows_sub = s.declare_subscriber(key(ROWS), zenoh.handlers.RingChannel(1024))
             self._decls.append(self._rows_sub)
         else:
@@ -435,10 +444,16 @@ class NodeServer(SimServer):
         if msg is not None:
             self._hello = (time.monotonic(), msg.get("session"))
 
-    def _on_slave_state(self, sample: zenoh.Sample) -> None:
-        msg = self._control(sample, "slave_state")
-        if msg is not None:
-            self._slave_state = msg
+    def _take_slave_state(self) -> None:
+        """Master: the newest of the slave's states waiting in the ring (older ones are
+        superseded, not read)."""
+        sub, newest = self._slave_sub, None
+        while sub is not None and (sample := sub.try_recv()) is not None:
+            newest = sample
+        if newest is not None:
+            msg = self._control(newest, "slave_state")
+            if msg is not None:
+                self._slave_state = msg
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         msg = self._control(sample, "clock")
@@ -501,24 +516,37 @@ class NodeServer(SimServer):
         if self.side == "master":
             super()._publish_info()
 
+    def _subscribed(self, name: str) -> bool:
+        """Whether some subscriber matches publisher ``name`` (Zenoh's matching status, which
+        a client learns from the router): a state nobody takes is not built."""
+        pub = self._pubs.get(name)
+        return pub is not None and bool(pub.matching_status.matching)
+
     def _publish_state(self, now: float) -> None:
         status = self._loop_status(now)
+        node_wanted = self._subscribed("node_state")  # the slave's: the master takes it
+        state_wanted = self.side == "master" and self._subscribed(schema.STATE)
+        if not (node_wanted or state_wanted):
+            return
+        if state_wanted:
+            self._take_slave_state()
         sim = self.sim
         full = build_state(sim, status)
         other = 1 - self.own
         if self.side == "master" and self._slave_state is None:
             full["qs"], full["dqs"] = sim.q[other].tolist(), sim.dq[other].tolist()
-        node = {
-            **own_fields(full, self.key_side),
-            "type": "node_state",
-            "side": self.key_side,
-            "session": self.session_id,
-            "stepping": self._stepping,
-            # figures not known yet are left out: a null costs schema.encode a json check
-            **{k: v for k, v in self.link_figures().items() if v is not None},
-        }
-        self._put("node_state", schema.encode(node))
-        if self.side == "master":
+        if node_wanted:
+            node = {
+                **own_fields(full, self.key_side),
+                "type": "node_state",
+                "side": self.key_side,
+                "session": self.session_id,
+                "stepping": self._stepping,
+                # figures not known yet are left out: a null costs schema.encode a json check
+                **{k: v for k, v in self.link_figures().items() if v is not None},
+            }
+            self._put("node_state", schema.encode(node))
+        if state_wanted:
             merged = merge_states(full, self._slave_state)
             slave_link = (self._slave_state or {}).get("link")
             merged["link"] = {"m": self.link, "s": slave_link or "unknown"}
@@ -880,6 +908,11 @@ class NodeServer(SimServer):
     # --- the loop (its own thread) --------------------------------------------------------
     def _run(self) -> None:
         period = 1.0 / self.config.publish_hz
+        wake = self.config.wake_period
+        stall = max(STALL, 3.0 * wake)
+        # a state falling due less than half a wake period after a wakeup goes out with it:
+        # the loop does not wake again for it (the rate holds: next_pub advances by period)
+        early = 0.5 * wake
         next_pub = last = time.monotonic()
         try:
             while not self._stop.is_set():
@@ -889,7 +922,7 @@ class NodeServer(SimServer):
                 now = time.monotonic()
                 if self._answers_refusals():
                     self._report_drops(now)
-                if now - last > STALL:
+                if now - last > stall:
                     self._woke = now  # this node was not running: the link is not to blame
                 self._session_tick(now)
                 self._take_samples()
@@ -911,12 +944,14 @@ class NodeServer(SimServer):
                     self._watch_link(now)
                 if stepped and self.every_sample:
                     next_pub = now + period
-                elif now >= next_pub:
+                elif now >= next_pub - (early if running else 0.0):
                     self._publish_state(now)
                     next_pub = max(next_pub + period, now + 0.2 * period)
                 if running:  # wake every wake_period at most: the steps due, in one frame
-                    due = max(self.pacer.next_deadline(), woke + self.config.wake_period)
-                    self.pacer.sleep_until(min(due, next_pub, now + 0.05))
+                    due = max(self.pacer.next_deadline(), woke + wake)
+                    if next_pub < due - early:  # a state due well before: wake for it
+                        due = next_pub
+                    self.pacer.sleep_until(min(due, now + 0.05))
                 else:
                     self._wake.wait(min(max(0.0, next_pub - now), 0.005))
                     self._wake.clear()

@@ -14,9 +14,13 @@ from teleop_live.samples import SIDES
 
 CLOCKS: dict[str, Callable[[], float]] = {"monotonic": time.monotonic, "realtime": time.time}
 """The clocks a split deployment's grid may run on: one host, or synchronised hosts."""
-NODE_WAKE_PERIOD = 0.008
+NODE_WAKE_PERIOD = 0.016
 """s: a node's loop wakes at most this often (``--wake-period``): the steps due, then one
 frame of them (docs/split.md, "Cost")."""
+NODE_RATE_HZ = 30.0
+"""A node's state messages a second (``--rate-hz``): the master's merged state is what the
+dashboard draws (its scene aims at 30 Hz); half the single process's 60 Hz, for the node's
+CPU (docs/split.md, "Cost")."""
 START_DELAY = 0.3
 """s between the master choosing an epoch and the session's first step."""
 
