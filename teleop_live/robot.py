@@ -157,6 +157,16 @@ class RobotModel:
         """URDF upper position limits, (n,) rad (inf: none)."""
         return self._limit("upper", np.inf)
 
+    def default_pose(self) -> np.ndarray:
+        """The initial pose when the scenario gives none, (n,) rad: zero where a joint's URDF
+        range allows it, else the middle of its range (its one bound if the range is open on
+        the other side), so every arm starts inside its limits."""
+        lower, upper = self.lower_limits, self.upper_limits
+        with np.errstate(invalid="ignore"):
+            mid = 0.5 * (lower + upper)
+        mid = np.where(np.isfinite(mid), mid, np.where(np.isfinite(lower), lower, upper))
+        return np.where((lower <= 0.0) & (upper >= 0.0), 0.0, mid)
+
     @property
     def effort_limits(self) -> np.ndarray:
         """URDF effort limits, (n,) N m (inf: none)."""

@@ -134,9 +134,10 @@ class InitialSection:
     """[initial]: initial joint positions and velocities (history before t = 0 is at rest)."""
 
     q_m: tuple[float, ...] = ()
-    """Master joint positions, rad (default zeros)."""
+    """Master joint positions, rad (default: zero where the joint's URDF range allows it,
+    else the range's middle; printed when not all zero)."""
     q_s: tuple[float, ...] = ()
-    """Slave joint positions, rad (default zeros)."""
+    """Slave joint positions, rad (default: as q_m, from the slave's URDF)."""
     dq_m: tuple[float, ...] = ()
     """Master joint velocities, rad/s (default zeros)."""
     dq_s: tuple[float, ...] = ()

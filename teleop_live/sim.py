@@ -145,9 +145,13 @@ class Simulation:
                 "joint-space teleoperation needs the same number"
             )
         self.n = n
-        self.q0 = np.stack(
-            [self._initial(sc.initial.q_m, "q_m"), self._initial(sc.initial.q_s, "q_s")]
-        )
+        self.q0 = np.stack([
+            self._initial(sc.initial.q_m, "q_m", self.nominal[0].default_pose()),
+            self._initial(sc.initial.q_s, "q_s", self.nominal[1].default_pose()),
+        ])  # fmt: skip
+        self.pose_note = self._pose_note(sc)
+        """One line naming the joints a default initial pose puts off zero (their URDF range
+        excludes it), or None: ``run`` and the live servers print it."""
         self.dq0 = np.stack(
             [self._initial(sc.initial.dq_m, "dq_m"), self._initial(sc.initial.dq_s, "dq_s")]
         )
@@ -222,9 +226,28 @@ class Simulation:
         self.reset()
 
     # --- construction helpers -------------------------------------------------------------
-    def _initial(self, values: tuple[float, ...], name: str) -> np.ndarray:
+    def _pose_note(self, sc: Scenario) -> str | None:
+        parts = []
+        given = (sc.initial.q_m, sc.initial.q_s)
+        for side, arm in enumerate(self.nominal):
+            if given[side]:
+                continue
+            names, pose = arm.joint_names, self.q0[side]
+            moved = [f"{names[j]} {pose[j]:.4g}" for j in range(arm.n) if pose[j] != 0.0]
+            if moved:
+                parts.append(f"initial.{('q_m', 'q_s')[side]}: {', '.join(moved)} rad")
+        if not parts:
+            return None
+        return (
+            "initial pose inside the joint limits (zero where the URDF's range allows it, else "
+            f"the range's middle): {'; '.join(parts)}; every other joint at 0"
+        )
+
+    def _initial(
+        self, values: tuple[float, ...], name: str, default: np.ndarray | None = None
+    ) -> np.ndarray:
         if not values:
-            return np.zeros(self.nominal[0].n)
+            return np.zeros(self.nominal[0].n) if default is None else default.astype(float)
         arr = np.asarray(values, dtype=float)
         if arr.size != self.nominal[0].n:
             raise ConfigError(

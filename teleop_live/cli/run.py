@@ -28,10 +28,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--out must end in .npz, .csv or .mcap, got '{args.out}'")
     if args.ros2 and (args.out is None or Path(args.out).suffix.lower() != ".mcap"):
         raise ConfigError("--ros2 writes a rosbag2 recording: it needs --out FILE.mcap")
+    from teleop_live.sim import Simulation  # noqa: PLC0415
+
+    start = Simulation(scenario)
+    if start.pose_note:
+        print(start.pose_note, file=sys.stderr)
     try:
         sim, rec, error = simulate(
-            scenario, args.out, progress=sys.stderr.isatty() and not args.json, ros2=args.ros2
-        )
+            scenario, args.out, progress=sys.stderr.isatty() and not args.json, ros2=args.ros2,
+            sim=start,
+        )  # fmt: skip
     except KeyboardInterrupt:
         if args.out:
             print(f"\ninterrupted: the recording so far is in {args.out}", file=sys.stderr)
