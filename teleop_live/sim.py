@@ -654,6 +654,7 @@ class Simulation:
         def law(F_: Any, I_: Any, P_: Any, M0: Any, M1: Any, h0: Any, h1: Any, ZW: Any) -> None:
             kernel.begin(F, I, P, O)
             if recover and not safe[0]:
+                assert floor is not None  # recover needs one
                 for s in sides:
                     floors[s] = floor(self.dt, f["xi"][s], f["dxi"][s], lp[s], ctl.work[s])
                 kernel.recover(F, I, P, O)
@@ -682,10 +683,9 @@ class Simulation:
         (m0, d0), (m1, d1) = ((m.model, m.data) for m in self.nominal)
         (a0, e0), (a1, e1) = ((m.model, m.data) for m in self.actual)
         fd0, fd1 = (  # pinocchio's ABA has no mimic joints: such an arm solves with M
-            (lambda q, dq, u, m=m: m.forward_dynamics(q, dq, u)) if m._has_mimic
-            else (lambda q, dq, u, a=m.model, d=m.data: aba(a, d, q, dq, u))
+            (lambda q, dq, u, m=m: m.forward_dynamics(q, dq, u)) if m._has_mimic else None
             for m in self.actual
-        )  # fmt: skip
+        )
         crba, nle, grav, aba = self._dynamics()
         finish = fns.finish
         ctl = self.controller
@@ -697,9 +697,8 @@ class Simulation:
         nom_m, act_s = self.nominal[0], self.actual[1]
         refill = self._refill()
         control = self._numpy_law(fns) if fns.control is None else fns.control
-        plain = uses_m and uses_h and not wall and not any(m._has_mimic for m in self.actual)
 
-        def step() -> np.ndarray:  # the general step
+        def step() -> np.ndarray:
             if handle[0]:
                 ee_p[0], ee_J[0] = nom_m.ee_position(q0), nom_m.ee_jacobian(q0)
             if wall:
@@ -712,24 +711,14 @@ class Simulation:
                 control(F, I, P, M0, M1, nle(m0, d0, q0, dq0), nle(m1, d1, q1, dq1), ZW)
             else:
                 control(F, I, P, M0, M1, grav(m0, d0, q0), grav(m1, d1, q1), ZW)
-            done = finish(F, I, P, fd0(q0, dq0, u0), fd1(q1, dq1, u1))
+            ddq0 = aba(a0, e0, q0, dq0, u0) if fd0 is None else fd0(q0, dq0, u0)
+            ddq1 = aba(a1, e1, q1, dq1, u1) if fd1 is None else fd1(q1, dq1, u1)
+            done = finish(F, I, P, ddq0, ddq1)
             if done:
                 refill(done)
             return row
 
-        def plain_step() -> np.ndarray:  # the same, for a law that needs M and h, no wall
-            if handle[0]:
-                ee_p[0], ee_J[0] = nom_m.ee_position(q0), nom_m.ee_jacobian(q0)
-            control(
-                F, I, P, crba(m0, d0, q0), crba(m1, d1, q1),
-                nle(m0, d0, q0, dq0), nle(m1, d1, q1, dq1), ZW,
-            )  # fmt: skip
-            done = finish(F, I, P, aba(a0, e0, q0, dq0, u0), aba(a1, e1, q1, dq1, u1))
-            if done:
-                refill(done)
-            return row
-
-        return plain_step if plain else step
+        return step
 
     def _refill(self) -> Callable[[int], None]:
         """What a step does when :func:`~teleop_live.kernel.step.finish_step` returns non-zero:

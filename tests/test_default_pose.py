@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from teleop_live.cli import main
+from teleop_live.errors import ConfigError
 from teleop_live.robot import RobotModel
 from teleop_live.scenario import load_scenario
 from teleop_live.sim import Simulation
@@ -73,5 +74,5 @@ def test_a_given_pose_is_kept_and_still_checked(tmp_path: Path) -> None:
     np.testing.assert_array_equal(sim.q0, [[1.0, 0.1], [1.0, 0.1]])
     assert sim.pose_note is None
     outside = _scenario(tmp_path, urdf, "[initial]\nq_m = [0.0, 0.0]\n")
-    with pytest.raises(Exception, match=r"initial\.q_m\[0\] = 0 rad is outside the limits"):
+    with pytest.raises(ConfigError, match=r"initial\.q_m\[0\] = 0 rad is outside the limits"):
         Simulation(load_scenario(outside))

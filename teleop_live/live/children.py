@@ -96,6 +96,31 @@ def read_json(path: Path) -> dict[str, Any] | None:
         return None
 
 
+class Supervision:
+    """The children of ``serve`` (or ``serve --split``) and the signals that stop them: while
+    it is open, SIGINT and SIGTERM set ``stopping["flag"]``; on leaving it every child is
+    stopped, the last started first, its exit status in ``codes``, and the handlers are put
+    back."""
+
+    def __init__(self) -> None:
+        self.children: list[Child] = []
+        self.stopping = {"flag": False}
+        self.codes: dict[str, int] = {}
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> Supervision:
+        def on_signal(signum: int, frame: object) -> None:
+            self.stopping["flag"] = True
+
+        self._old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.codes = {c.name: c.stop() for c in reversed(self.children)}
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
 def supervise(
     children: list[Child], other: Child, args: argparse.Namespace, stopping: dict[str, bool]
 ) -> None:

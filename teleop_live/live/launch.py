@@ -19,6 +19,7 @@ from teleop_live.live import bus
 from teleop_live.live.children import (
     HELPER_NICE,
     Child,
+    Supervision,
     default_scenario,
     read_json,
     scenario_dirs,
@@ -76,14 +77,8 @@ def serve_local(args: argparse.Namespace) -> int:
             *dirs,
             *ros2_cli.argv(args),
         ]
-        children: list[Child] = []
-        stopping = {"flag": False}
-
-        def on_signal(signum: int, frame: object) -> None:
-            stopping["flag"] = True
-
-        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
+        with Supervision() as run:
+            children, stopping = run.children, run.stopping
             sim = Child("sim", [*sim_argv, "--quiet"] if args.headless else sim_argv)
             children.append(sim)
             wait_ready(sim, ready, stopping)
@@ -125,10 +120,7 @@ def serve_local(args: argparse.Namespace) -> int:
                 )
             children.append(other)
             supervise(children, other, args, stopping)
-        finally:
-            codes = {c.name: c.stop() for c in reversed(children)}
-            for s, h in old.items():
-                signal.signal(s, h)
+        codes = run.codes
         if not args.headless:
             return 0 if all(code in (0, -signal.SIGINT, 130) for code in codes.values()) else 1
         return _headless_report(read_json(sim_sum), read_json(sub_sum))

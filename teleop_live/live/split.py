@@ -25,6 +25,7 @@ from teleop_live.live import bus
 from teleop_live.live.children import (
     HELPER_NICE,
     Child,
+    Supervision,
     default_scenario,
     read_json,
     scenario_dirs,
@@ -102,14 +103,8 @@ def serve_split(args: argparse.Namespace) -> int:
         client = ["--zenoh-config", str(client_file)]
         files = {name: Path(tmp, f"{name}.json") for name in ("router", "master", "slave", "sub")}
         ready = {name: Path(tmp, f"{name}.ready") for name in ("router", "master", "slave")}
-        children: list[Child] = []
-        stopping = {"flag": False}
-
-        def on_signal(signum: int, frame: object) -> None:
-            stopping["flag"] = True
-
-        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
+        with Supervision() as run:
+            children, stopping = run.children, run.stopping
             router = Child(
                 "router",
                 ["router", "--listen", endpoint, "--ready-file", str(ready["router"]), "--quiet"],
@@ -146,10 +141,7 @@ def serve_split(args: argparse.Namespace) -> int:
                 )
             children.append(other)
             supervise(children, other, args, stopping)
-        finally:
-            codes = {c.name: c.stop() for c in reversed(children)}
-            for s, h in old.items():
-                signal.signal(s, h)
+        codes = run.codes
         summaries = {side: read_json(files[side]) for side in ("master", "slave")}
         sub = read_json(files["sub"])
     bad = {name: code for name, code in codes.items() if code not in (0, -signal.SIGINT, 130)}
