@@ -23,6 +23,7 @@ from teleop_live import commands, schema
 from teleop_live.commands import COMMAND_TYPES, CommandError, command_params, command_table
 from teleop_live.controllers import REGISTRY
 from teleop_live.errors import ConfigError
+from teleop_live.live.config import ServerConfig
 from teleop_live.live.messages import build_info, controllers_info
 from teleop_live.live.server import SimServer
 from teleop_live.params import field_docs, params
@@ -159,10 +160,14 @@ class _Sample:
 @pytest.fixture(scope="module")
 def server() -> SimServer:
     """The sandbox with 1 s of channel history, so that the simulation (not the parser)
-    refuses delays in (1, 5] s. Never started: no Zenoh."""
+    refuses delays in (1, 5] s. Never started: no Zenoh. Its command budget is the widest
+    allowed: these tests drive the handlers directly, hundreds of commands in a fraction of a
+    second, and a command over the budget would be dropped unread, unchecked (the budget has
+    its own tests, tests/test_command_guard.py)."""
     sc = load_scenario("sandbox")
     sc = dataclasses.replace(sc, channel=dataclasses.replace(sc.channel, max_delay=1.0))
-    return SimServer(None, sc)  # type: ignore[arg-type]
+    config = ServerConfig(command_rate=1e5, command_burst=100_000)
+    return SimServer(None, sc, config)  # type: ignore[arg-type]
 
 
 def test_every_command_class_has_a_handler(server):
