@@ -397,6 +397,7 @@ class Simulation:
         self.dq = self.dq0
         self.ddq[:] = 0.0
         self.ddq_sent[:] = 0.0
+        self._f["ref"][:] = np.nan  # the reference lag starts at the first delivered sample
         self.env_t0 = 0.0
         self.controller.reset()
         self.channel.reset()
@@ -555,6 +556,7 @@ class Simulation:
             safe_B=self.safe_damping,
             law_z=ctl.z.shape[1], law_w=ctl.work.shape[1],
             rand_u_low=ch.stream.U.size - DRAWS_PER_STEP, rand_z_low=ch.stream.Z.size - 2,
+            ref_lag=ctl.reference_lag(),
         )  # fmt: skip
         for d, tag in ((0, "m"), (1, "s")):
             spec = ch.specs[d]

@@ -261,6 +261,12 @@ class Controller:
             kern.floor(self.dt, c(inp.xi[s]), c(inp.dxi[s]), p[s], self.work[s]) for s in range(2)
         ])  # fmt: skip
 
+    def reference_lag(self) -> float:
+        """beta of the reference lag the loop applies to what this law tracks, s: the errors
+        are taken against r, beta r' + r = q_other(t - T), and ``q_d``, ``dq_d``, ``ddq_d``
+        are r, r', r'' (0, the default: the delivered sample as it is)."""
+        return 0.0
+
     def state(self) -> dict[str, np.ndarray]:
         """The law's state for display and checkpoints (empty for static laws)."""
         return {}

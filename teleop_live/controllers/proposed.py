@@ -52,6 +52,10 @@ from teleop_live.surface import sig, surface
 D_MIN = 1e-3
 """The barrier margin D is never taken below this (a clamp, counted)."""
 
+REF_LAG_PRACTICE = 0.1
+"""The practice reference lag (SlidingGains.ref_lag), s: a swing at the sandbox's round trip
+(0.4 s) shrinks by 0.29 per round trip."""
+
 HOLD_PRACTICE = 0.2
 """The practice form's hand (SlidingGains.hold), N m per joint: a firm twist of a master's
 joint by hand."""
@@ -133,6 +137,17 @@ class SlidingGains:
     from (q, q'); the part of it in q'' (the inertia's error times q'') is left to the robust
     term, like the approximation error epsilon of (3) (see docs/findings.md,
     "The law in practice")."""
+    ref_lag: float = param(REF_LAG_PRACTICE, ge=0.0, le=2.0, unit="s", paper=0.0)
+    """beta, the reference lag: each side tracks r, with beta r' + r = q_other(t - T), instead
+    of q_other(t - T) itself (0: (16) and (38) as written, the paper presets). The errors of
+    (7) vanish on every motion of period T_m + T_s with the arms swinging in turn, so the law
+    as written holds whatever such swing a start or a released push leaves, against the arms'
+    damping; with the lag the arms' motion at zero error obeys (beta s + 1)^2 = exp(-s T),
+    whose roots but s = 0 all lie in the left half plane, so the swing dies (by
+    1/(1 + (beta w)^2) per round trip at frequency w) and the arms come to rest together. The
+    error e = q - r still converges in finite time; q - q_other(t - T) = e - beta r' then
+    lags by beta times the other arm's speed (teleop_live/kernel/step.py, _lag;
+    docs/findings.md, "The law in practice"), s."""
     inertia_ref: float = param(0.0094, ge=0.0, unit="kg m^2")
     """Inertia at which Gamma and delta1 are given (0: use them as they are): on an arm whose
     nominal M_o at the initial pose has smallest eigenvalue m the law uses Gamma
@@ -311,6 +326,9 @@ class NetworkLaw(Controller):
                                        ctx.torque_limit)  # fmt: skip
             self._holding_ctx, self._holding_key = ctx, key
         return self._holding
+
+    def reference_lag(self) -> float:
+        return float(self.gains.ref_lag)
 
     def note(self) -> str | None:
         held = self.holding()

@@ -36,6 +36,9 @@ def float_blocks(n: int, capacity: int) -> list[tuple[str, tuple[int, ...]]]:
         # effector (handle spring) and the slave's actual one (wall), position and Jacobian
         ("ee_p", (2, 3)), ("ee_J", (2, 3, n)),
         ("u", (2, n)),  # output: the plant's input torque
+        # the lagged reference r of each receiving side (the reference lag; NaN: not yet
+        # started, it starts at the delivered q_other(t - T))
+        ("ref", (2, n)),
     ]  # fmt: skip
     scratch = [
         ("other", (2, 3 * n)), ("e", (2, n)), ("de", (2, n)),
@@ -70,7 +73,7 @@ INT_BLOCKS: list[tuple[str, tuple[int, ...]]] = [
 F_SLOTS = (
     "q", "dq", "ddq", "ddq_sent", "row", "k0_force", "t0_force", "ages", "age_jump_t",
     "fh_cart", "fe_cart", "extra_fh", "handle_target", "handle_stiffness",
-    "ee_p", "ee_J", "u", "ring", "slewed", "target", "walk", "walk_t", "rand_u", "rand_z",
+    "ee_p", "ee_J", "u", "ref", "ring", "slewed", "target", "walk", "walk_t", "rand_u", "rand_z",
     "other", "e", "de", "kk", "kc", "k_act", "xi", "dxi", "tau", "ext", "B", "floors",
     "side_scalars", "stamp",
 )  # fmt: skip
@@ -95,6 +98,7 @@ SCALARS = (
     "side", "window", "safe_B",  # one side of a split (side -1: both arms, the single process)
     "law_z", "law_w",  # the sizes of a side's law state and scratch in the step's ZW
     "rand_u_low", "rand_z_low",  # past these draw indices, the channel's blocks are refilled
+    "ref_lag",  # beta of the reference lag, s (0: the delivered q_other(t - T) as it is)
 )  # fmt: skip
 HUMAN_KINDS = ("none", "constant", "profile", "sine", "operator", "cartesian", "cartesian_sine")
 DELAY_KINDS = ("constant", "sine", "random_walk")

@@ -49,6 +49,7 @@ F_HANDLE_STIFFNESS = f_slot("handle_stiffness")
 F_EE_P = f_slot("ee_p")
 F_EE_J = f_slot("ee_J")
 F_U = f_slot("u")
+F_REF = f_slot("ref")
 F_RING = f_slot("ring")
 F_SLEWED = f_slot("slewed")
 F_TARGET = f_slot("target")
@@ -159,6 +160,7 @@ S_LAW_Z = scalar("law_z")
 S_LAW_W = scalar("law_w")
 S_RAND_U_LOW = scalar("rand_u_low")
 S_RAND_Z_LOW = scalar("rand_z_low")
+S_REF_LAG = scalar("ref_lag")
 NEVER = -(10**9)
 
 
@@ -254,6 +256,39 @@ def _deliver(F, I, P, O, k, t):
             ages[receiver] = (k - F[O[F_STAMP] + (j % cap) * 2 + sender]) * dt
         else:
             ages[receiver] = (k - j) * dt
+
+
+@njit(**JIT)
+def _lag(F, P, O, n):
+    """The reference lag: each receiving side tracks r instead of the delivered q_d, with
+    beta r' + r = q_d, so r' = (q_d - r) / beta and r'' = (q_d' - r') / beta (the delivered
+    q_d' makes r'' exact); F["other"] then holds (r, r', r'') and r steps on exactly (the
+    zero-order hold of q_d). With beta = 0 F["other"] is left as delivered and r follows q_d,
+    so a lag switched on live starts where the arms are (teleop_live/lag.py)."""
+    sc = O[P_SCALARS]
+    beta = P[sc + S_REF_LAG]
+    side = int(P[sc + S_SIDE])
+    other = F[O[F_OTHER] : O[F_OTHER] + 2 * 3 * n].reshape((2, 3 * n))
+    ref = F[O[F_REF] : O[F_REF] + 2 * n].reshape((2, n))
+    for s in range(2):
+        if side >= 0 and s != side:
+            continue
+        if beta <= 0.0:
+            for j in range(n):
+                ref[s, j] = other[s, j]
+            continue
+        if math.isnan(ref[s, 0]):
+            for j in range(n):
+                ref[s, j] = other[s, j]
+        decay = math.exp(-P[sc + S_DT] / beta)
+        for j in range(n):
+            r = ref[s, j]
+            qd = other[s, j]
+            dr = (qd - r) / beta
+            other[s, j] = r
+            other[s, 2 * n + j] = (other[s, n + j] - dr) / beta
+            other[s, n + j] = dr
+            ref[s, j] = qd + (r - qd) * decay
 
 
 @njit(**JIT)
@@ -513,6 +548,7 @@ def begin_step(F, I, P, O):
     I[O[I_STARTED]] = -1
     I[O[I_STARTED] + 1] = -1
     _deliver(F, I, P, O, k, t)  # (7)
+    _lag(F, P, O, n)
     other = F[O[F_OTHER] : O[F_OTHER] + 6 * n].reshape((2, 3 * n))
     for s in range(2):
         for j in range(n):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from teleop_live.controllers import load
-from teleop_live.controllers.proposed import FF_PRACTICE, HOLD_PRACTICE
+from teleop_live.controllers.proposed import FF_PRACTICE, HOLD_PRACTICE, REF_LAG_PRACTICE
 from teleop_live.errors import ConfigError
 from teleop_live.runner import simulate
 from teleop_live.scenario import load_scenario
@@ -90,10 +90,12 @@ class RunResult:
 PRACTICAL = "reseed"
 """The recovery the practical law runs with; the presets keep the paper's "none"."""
 
-PRACTICE_GAINS = {"ff_gain": FF_PRACTICE, "hold": HOLD_PRACTICE, "net_accel": 0.0}
+PRACTICE_GAINS = {
+    "ff_gain": FF_PRACTICE, "hold": HOLD_PRACTICE, "net_accel": 0.0, "ref_lag": REF_LAG_PRACTICE,
+}
 """The practice forms (docs/findings.md, "The law in practice"): the share of the other arm's
-acceleration fed forward, the hand the reaching gains hold and the network without q'' in its
-input, the last two at their defaults outside the paper presets."""
+acceleration fed forward, the hand the reaching gains hold, the network without q'' in its
+input and the reference lag, the last three at their defaults outside the paper presets."""
 PRACTICE_RUNS = (("nftsm", ""), ("proposed", PRACTICAL))
 """The practice runs on paper_sim, drawn beside the paper's on Figs 3-8: (38), and (16) with
 the safe law and recovery (the practice form leans on both)."""
