@@ -91,7 +91,10 @@ PRACTICAL = "reseed"
 """The recovery the practical law runs with; the presets keep the paper's "none"."""
 
 PRACTICE_GAINS = {
-    "ff_gain": FF_PRACTICE, "hold": HOLD_PRACTICE, "net_accel": 0.0, "ref_lag": REF_LAG_PRACTICE,
+    "ff_gain": FF_PRACTICE,
+    "hold": HOLD_PRACTICE,
+    "net_accel": 0.0,
+    "ref_lag": REF_LAG_PRACTICE,
 }
 """The practice forms (docs/findings.md, "The law in practice"): the share of the other arm's
 acceleration fed forward, the hand the reaching gains hold, the network without q'' in its
