@@ -54,8 +54,9 @@ RECORDING = "recording"
 #: Arrays in a state message, each a list of n floats (joint order of the URDF).
 STATE_VECTORS = (
     "qm", "dqm", "qs", "dqs",
-    "qm_delayed",  # q_m(t - T_m): the master as the slave sees it
-    "qs_delayed",  # q_s(t - T_s): the slave as the master sees it
+    "qm_delayed",  # q_m(t - T_m), the master as the slave sees it (its lagged reference r
+    # when ref_lag > 0: what e_s is taken against)
+    "qs_delayed",  # q_s(t - T_s), the slave as the master sees it (or its lagged r)
     "em", "es", "kam", "kbm", "kas", "kbs", "xim", "xis",
     "taum", "taus", "fh", "fe",
 )  # fmt: skip

@@ -309,9 +309,9 @@ def test_gains_units_applied_and_refused(rig: Rig) -> None:
     )
     assert rig.info()["controllers"]["proposed"]["ff_gain"]["value"] == 0.5
     box.click()
-    page.get_by_text(re.compile(r"^practice on: hold = 0\.2 N m, net_accel = 0$")).first.wait_for(
-        timeout=WAIT * 1000
-    )
+    page.get_by_text(
+        re.compile(r"^practice on: hold = 0\.2 N m, net_accel = 0, ref_lag = 0\.1 s$")
+    ).first.wait_for(timeout=WAIT * 1000)
     assert rig.info()["controllers"]["proposed"]["ff_gain"]["value"] == 1.0
 
 

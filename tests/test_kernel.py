@@ -112,10 +112,13 @@ def test_interpolation(seed):
 # --- one step from random states ------------------------------------------------------------
 def _full_scenario(controller: str, recovery: str = "reseed") -> Scenario:
     """Every feature on: jitter, loss, random-walk and sine delays with a slew, a wall, a
-    scripted force, the handle, friction and disturbance, the torque limit."""
+    scripted force, the handle, friction and disturbance, the torque limit, the reference
+    lag of (16) and (38)."""
     sc = load_scenario("paper_sim").with_controller(controller)
+    lagged = dataclasses.replace(sc.gains["proposed"], ref_lag=0.15)
     return dataclasses.replace(
         sc,
+        gains={**sc.gains, "proposed": lagged},
         channel=dataclasses.replace(
             sc.channel,
             T_m=DelaySpec("random_walk", 0.3, step=0.4, lower=0.05, upper=0.8),
@@ -256,8 +259,8 @@ def test_an_arm_with_a_mimic_joint_equals_the_reference():
 
 
 def test_live_changes_mid_run_equal_the_reference():
-    """The commands a user sends (delays, the demo motion off and on, the handle, gains,
-    envelope, torque limit) applied at the same steps in both backends."""
+    """The commands a user sends (delays, the demo motion off and on, the handle, gains, the
+    reference lag off and on, envelope, torque limit) applied at the same steps in both backends."""
     sc = load_scenario("sandbox").with_duration(4.0)
     sims = [ReferenceSimulation(sc), Simulation(sc)]
     rows = [[], []]
@@ -275,6 +278,10 @@ def test_live_changes_mid_run_equal_the_reference():
                 sim.set_handle(None)
             if k == 2600:
                 sim.set_gains({"K1": 60.0})
+            if k == 2800:
+                sim.set_gains({"ref_lag": 0.0})  # the reference lag off, then on again
+            if k == 2900:
+                sim.set_gains({"ref_lag": 0.25})
             if k == 3000:
                 sim.set_envelope(k0=0.8, k_inf=0.05, l=2.0)
             if k == 3400:

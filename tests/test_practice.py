@@ -11,7 +11,12 @@ import pytest
 
 from teleop_live.cli import main
 from teleop_live.controllers.base import ControlInput
-from teleop_live.controllers.proposed import FF_PRACTICE, ProposedController, SlidingGains
+from teleop_live.controllers.proposed import (
+    FF_PRACTICE,
+    REF_LAG_PRACTICE,
+    ProposedController,
+    SlidingGains,
+)
 from teleop_live.reaching import hold_gains, holding_accel
 from teleop_live.scenario import HumanSection, load_scenario, scenario_from_dict
 from teleop_live.sim import Simulation
@@ -48,12 +53,15 @@ def test_the_paper_presets_keep_the_law_as_written_and_the_others_practice():
     for preset in ("paper_sim", "paper_exp_200ms", "paper_exp_600ms"):
         g = load_scenario(preset).gains_for("proposed")
         assert g.ff_gain == 1.0 and g.hold == 0.0 and g.net_accel == 1.0, preset
+        assert g.ref_lag == 0.0, preset
     for preset in ("so101", "ur5_600ms"):  # arms with friction: half the share fed forward
         g = load_scenario(preset).gains_for("proposed")
         assert g.ff_gain == FF_PRACTICE and g.hold > 0.0 and g.net_accel == 0.0
     own = scenario_from_dict({"robot": {"urdf": "ur5e.urdf"}}).gains_for("proposed")
     assert own.ff_gain == 1.0 and own.hold > 0.0  # a frictionless model: (16)'s share, the hold
     assert own.net_accel == 0.0 and load_scenario("sandbox").gains_for("proposed").net_accel == 0.0
+    for sc in (own, *(load_scenario(p).gains_for("proposed") for p in ("sandbox", "so101"))):
+        assert sc.ref_lag == REF_LAG_PRACTICE
 
 
 def _flips(tau: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -126,14 +134,23 @@ def test_so101_a_released_push_dies_within_two_round_trips():
     """1 N m on every joint of the master for 0.3 s, then let go (the arms otherwise at rest):
     two round trips later the torque differs from the one that held the arms before the push
     by less than a quarter of the limit."""
-    sc = dataclasses.replace(load_scenario("so101"), human=HumanSection())
-    sim = Simulation(sc)
+    sc = load_scenario("so101")
+    change, sim = _released_push(sc, np.ones(6))
+    print(f"\nso101 torque change two round trips after the release: {change:.3f} N m")
+    assert change < 0.25 * _limit(sim).min()
+    assert sim.recoveries.tolist() == [0, 0]
+
+
+def _released_push(sc, force: np.ndarray) -> tuple[float, Simulation]:
+    """``force`` on the master for 0.3 s at t = 4 s, then let go, the arms otherwise at rest:
+    the largest change of either arm's torque, two round trips after the release and up to
+    t = 10 s, from the torque that held them before the push."""
+    sim = Simulation(dataclasses.replace(sc, human=HumanSection()))
     rt = sc.channel.T_m.value + sc.channel.T_s.value
     t0, t1 = 4.0, 4.3
     rows = []
-    for _ in range(int(8.0 / sim.dt)):
-        on = t0 <= sim.t < t1
-        sim.set_human_force(np.full(sim.n, 1.0 if on else 0.0))
+    for _ in range(int(10.0 / sim.dt)):
+        sim.set_human_force(force if t0 <= sim.t < t1 else np.zeros(sim.n))
         rows.append(sim.step().copy())
     R = np.array(rows)
     t, lay = R[:, 0], sim.layout
@@ -142,9 +159,52 @@ def test_so101_a_released_push_dies_within_two_round_trips():
     change = max(
         np.abs(R[after][:, lay[key]] - R[rest, lay[key]]).max() for key in ("taum", "taus")
     )
-    print(f"\nso101 torque change two round trips after the release: {change:.3f} N m")
-    assert change < 0.25 * _limit(sim).min()
+    return float(change), sim
+
+
+def test_the_sandbox_a_released_push_dies_within_two_round_trips():
+    """[20, 10] N m on the master for 0.3 s: with the reference lag (as shipped) the arms come
+    to rest together and, two round trips after the release, the torque is within a quarter
+    of the limit of the one that held them; with the errors of (7) as written the arms keep
+    swinging in turn (a motion of period T_m + T_s that e = q - q_other(t - T) does not see)."""
+    sc = load_scenario("sandbox")
+    push = np.array([20.0, 10.0])
+    shipped, sim = _released_push(sc, push)
+    g = dataclasses.replace(sc.gains_for("proposed"), ref_lag=0.0)
+    written, _ = _released_push(dataclasses.replace(sc, gains={**sc.gains, "proposed": g}), push)
+    quarter = 0.25 * sim.torque_limit
+    print(f"\nsandbox torque change two round trips after the release: {shipped:.3f} N m "
+          f"(ref_lag {sc.gains_for('proposed').ref_lag} s), {written:.3f} (0, (7) as written); "
+          f"a quarter of the limit is {quarter}")  # fmt: skip
+    assert shipped < quarter
     assert sim.recoveries.tolist() == [0, 0]
+    assert written > quarter  # what the lag removes
+
+
+def test_the_reference_lag_is_a_first_order_lag_of_the_delivered_position():
+    """The master's reference r = q - e and its rate r' = q' - e', from its recording, obey
+    beta r' + r = q_s(t - T_s), with q_s read from the recording itself, and r' is the
+    finite difference of r to O(dt / beta); at beta = 0 r is q_s(t - T_s) exactly."""
+    from teleop_live.runner import simulate
+
+    base = load_scenario("sandbox").with_duration(3.0)
+    dt = base.sim.dt
+    lag = round(base.channel.T_s.value / dt)
+    for beta in (0.0, 0.1):
+        g = dataclasses.replace(base.gains_for("proposed"), ref_lag=beta)
+        _, rec, err = simulate(dataclasses.replace(base, gains={**base.gains, "proposed": g}))
+        assert err is None
+        a = rec.arrays()
+        r, rate = (a["qm"] - a["em"])[lag:], (a["dqm"] - a["dem"])[lag:]
+        delivered = a["qs"][:-lag]  # q_s(t - T_s)
+        if beta == 0.0:
+            np.testing.assert_allclose(r, delivered, rtol=0, atol=1e-14)
+            continue
+        np.testing.assert_allclose(beta * rate + r, delivered, rtol=0, atol=1e-12)
+        fd = np.diff(r, axis=0) / dt
+        # r steps exactly on the held q_d: its difference is r' (1 - dt / (2 beta) + ...)
+        np.testing.assert_allclose(fd, rate[:-1], rtol=dt / beta, atol=1e-12)
+        assert np.abs(r - delivered).max() > 1e-3  # it lags
 
 
 def test_the_holding_acceleration_grows_with_the_gains_and_the_envelope():
@@ -288,7 +348,7 @@ def test_the_gains_tab_switches_each_practice_option_and_says_which_are_on() -> 
     try:
         info = build_info(Simulation(load_scenario("so101")), 1.0)
         panel = GainsPanel(server, CommandFeedback(sent.append), info)
-        assert set(panel.switches) == {"ff_gain", "hold", "net_accel"}
+        assert set(panel.switches) == {"ff_gain", "hold", "net_accel", "ref_lag"}
         assert all(box.value for box in panel.switches.values())
         assert (
             panel.practice.content.startswith("practice on: ")
@@ -296,6 +356,7 @@ def test_the_gains_tab_switches_each_practice_option_and_says_which_are_on() -> 
         )
         assert "hold = 0.2 N m" in panel.practice.content
         assert "net_accel = 0" in panel.practice.content
+        assert "ref_lag = 0.1 s" in panel.practice.content
         panel.switches["net_accel"].value = False  # (4)'s input: the acceleration in
         panel._on_switch("net_accel")
         assert sent[-1].gains == {"net_accel": 1.0}

@@ -77,12 +77,10 @@ def fig_force(rec: Rec, path: Path) -> None:
 def _practice_label(rec: Rec) -> str:
     name = rec[1].get("controller", {}).get("name", "")
     law = rec[1].get("gains", {}).get(name, {})
+    common = f"net_accel {law.get('net_accel', '?')}, ref_lag {law.get('ref_lag', '?')} s"
     if name == "nftsm":  # (38) has no barrier: hold does not apply to it
-        return f"practice (c = {law.get('ff_gain', '?')}, net_accel {law.get('net_accel', '?')})"
-    return (
-        f"practice (c = {law.get('ff_gain', '?')}, hold {law.get('hold', '?')} N m, "
-        f"net_accel {law.get('net_accel', '?')})"
-    )
+        return f"practice (c = {law.get('ff_gain', '?')}, {common})"
+    return f"practice (c = {law.get('ff_gain', '?')}, hold {law.get('hold', '?')} N m, {common})"
 
 
 def fig_errors(rec: Rec, side: str, controller: str, path: Path,

@@ -58,6 +58,39 @@ class ReferenceSimulation(Simulation):
         if self.ref is not None:
             self.ref.reset()
 
+    def _lag(
+        self, q_d: np.ndarray, dq_d: np.ndarray, ddq_d: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reference lag beta r' + r = q_d of SlidingGains.ref_lag: (r, r', r'') in place
+        of the delivered sample on each receiving side; r (kept in the state's "ref") starts
+        at the first q_d and follows it exactly between samples (q_d held over the step)."""
+        beta = float(getattr(self.gains[self.controller.name], "ref_lag", 0.0))
+        sides = [0, 1] if self.side is None else [self.side]
+        r = self._f["ref"]
+        if beta <= 0.0:
+            r[sides] = q_d[sides]
+            return q_d, dq_d, ddq_d
+        q_d, dq_d, ddq_d = q_d.copy(), dq_d.copy(), ddq_d.copy()
+        for s in sides:
+            if np.isnan(r[s, 0]):
+                r[s] = q_d[s]
+            rate = (q_d[s] - r[s]) / beta  # r'
+            ddq_d[s] = (dq_d[s] - rate) / beta  # r'' = (q_d' - r') / beta
+            now = r[s].copy()
+            r[s] = q_d[s] + (now - q_d[s]) * np.exp(-self.dt / beta)
+            q_d[s], dq_d[s] = now, rate
+        return q_d, dq_d, ddq_d
+        if self._lagged is None or np.isnan(self._lagged).any():
+            self._lagged = q_d.copy()
+        r = self._lagged.copy()
+        q_d, dq_d, ddq_d = q_d.copy(), dq_d.copy(), ddq_d.copy()
+        for s in sides:
+            rate = (q_d[s] - r[s]) / beta  # r'
+            ddq_d[s] = (dq_d[s] - rate) / beta  # r'' = (q_d' - r') / beta
+            self._lagged[s] = r[s] + (1.0 - np.exp(-self.dt / beta)) * (q_d[s] - r[s])
+            q_d[s], dq_d[s] = r[s], rate
+        return q_d, dq_d, ddq_d
+
     def step(self) -> np.ndarray:
         """One step, each equation from its own numpy module (the old numpy backend)."""
         n, dt, k = self.n, self.dt, self.k
@@ -67,6 +100,7 @@ class ReferenceSimulation(Simulation):
         q, dq = self.q, self.dq
         other, ages = self.channel.deliver(k, t)  # (7)
         q_d, dq_d, ddq_d = other[:, :n], other[:, n : 2 * n], other[:, 2 * n :]
+        q_d, dq_d, ddq_d = self._lag(q_d, dq_d, ddq_d)
         e = q - q_d
         de = dq - dq_d
         kk, dk, ddk = self._envelope_in_force(t)  # (8)
