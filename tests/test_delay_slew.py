@@ -70,11 +70,19 @@ def test_zero_rate_jumps_at_once():
     assert out[1, 0] == 200 and age[1] == pytest.approx(0.3)
 
 
-def _with(sc: Scenario, rate: float, recovery: str) -> Scenario:
+def _with(sc: Scenario, rate: float, recovery: str, ref_lag: float | None = None) -> Scenario:
+    """``sc`` with a delay slew rate and a recovery (and a reference lag, if given)."""
+    gains = sc.gains
+    if ref_lag is not None:
+        gains = {
+            **gains,
+            "proposed": dataclasses.replace(sc.gains_for("proposed"), ref_lag=ref_lag),
+        }
     return dataclasses.replace(
         sc,
         channel=dataclasses.replace(sc.channel, max_delay_rate=(rate,)),
         controller=dataclasses.replace(sc.controller, recovery=recovery),
+        gains=gains,
     )
 
 
@@ -136,9 +144,13 @@ def test_sandbox_as_shipped_keeps_the_constraint_through_live_changes():
 
 
 def test_instant_jumps_are_recovered_within_two_seconds():
-    """max_delay_rate = 0: every change makes q_other(t - T) jump; the recovery brings the
-    error back inside the configured envelope within 2 s, and says the cause."""
-    run = play(_with(load_scenario("sandbox"), 0.0, "reseed"))
+    """max_delay_rate = 0: every change makes q_other(t - T) jump; with the errors of (7) as
+    written (no reference lag) the jump is in e, and the recovery brings the error back inside
+    the configured envelope within 2 s, and says the cause. With the sandbox's reference lag
+    the same jumps reach the reference only through the lag: nothing recovers."""
+    lagged = play(_with(load_scenario("sandbox"), 0.0, "reseed"))
+    assert lagged["sim"].controller.reference_lag() > 0.0 and not lagged["causes"]
+    run = play(_with(load_scenario("sandbox"), 0.0, "reseed", ref_lag=0.0))
     t = run["a"]["t"]
     assert run["causes"], "the jumps did reach the barrier"
     assert {c[2] for c in run["causes"]} == {"delay_change"}
@@ -159,10 +171,11 @@ def test_instant_jumps_are_recovered_within_two_seconds():
 
 
 def test_recording_follows_the_slew_and_rebuilds_e():
-    """Ts[k] is the slewed delay within one step, and e_m = q_m - q_s(t - Ts) rebuilds."""
+    """Ts[k] is the slewed delay within one step, and e_m = q_m - q_s(t - Ts) rebuilds (the
+    errors of (7) as written: no reference lag, which would put its r in place of q_s)."""
     sc = load_scenario("sandbox").with_duration(6.0)
     rate = 0.25
-    sim = Simulation(_with(sc, rate, "reseed"))
+    sim = Simulation(_with(sc, rate, "reseed", ref_lag=0.0))
     rec = Recorder(sim.n, sim.meta(), capacity=6001)
     for k in range(6000):
         if k == 1000:

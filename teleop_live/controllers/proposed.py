@@ -22,6 +22,13 @@ D can reach 0 in discrete time although the continuous law forbids it. Two forms
   floor; each step below it is counted in ``barrier_clamps``.
 
 In both forms the adaptive constants can follow the arm's inertia (``inertia_ref``).
+
+The practice options of :class:`SlidingGains` (``hold``, ``ff_gain``, ``net_accel``,
+``ref_lag``; each off, at its ``paper`` value, in the paper presets) are the remedies of
+docs/findings.md, "The law in practice". ``ref_lag`` changes what the errors compare, so the
+loop applies it to the delivered sample before (7) (:meth:`NetworkLaw.reference_lag`,
+teleop_live/kernel/step.py ``_lag``): the law then sees the lagged reference as its
+``q_d``, ``dq_d``, ``ddq_d``.
 """
 
 from __future__ import annotations

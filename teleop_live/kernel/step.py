@@ -260,11 +260,20 @@ def _deliver(F, I, P, O, k, t):
 
 @njit(**JIT)
 def _lag(F, P, O, n):
-    """The reference lag: each receiving side tracks r instead of the delivered q_d, with
-    beta r' + r = q_d, so r' = (q_d - r) / beta and r'' = (q_d' - r') / beta (the delivered
-    q_d' makes r'' exact); F["other"] then holds (r, r', r'') and r steps on exactly (the
-    zero-order hold of q_d). With beta = 0 F["other"] is left as delivered and r follows q_d,
-    so a lag switched on live starts where the arms are (teleop_live/lag.py)."""
+    """The reference lag (SlidingGains.ref_lag, beta > 0): each receiving side tracks r
+    instead of the delivered q_d, with beta r' + r = q_d, so r' = (q_d - r) / beta and
+    r'' = (q_d' - r') / beta (the delivered q_d' gives r'' with no differencing). F["other"]
+    then holds (r, r', r''), which the errors (7), the envelope, the recovery and the law see,
+    and r steps on exactly over the step (q_d held: the zero-order hold). With beta = 0
+    F["other"] is left as delivered and r follows q_d, so a lag switched on live starts where
+    the arms are.
+
+    Why: the errors of (7) vanish on every motion of period T_m + T_s with the arms swinging
+    in turn, which the law then keeps; at e = q - r = 0 the arms obey
+    (beta s + 1)^2 = exp(-s (T_m + T_s)), whose roots but s = 0 all have Re s < 0 (for
+    Re s >= 0, s != 0, the left side's modulus exceeds 1, the right side's does not), so the
+    swing dies by 1 / (1 + (beta w)^2) per round trip. docs/findings.md, "The law in
+    practice"."""
     sc = O[P_SCALARS]
     beta = P[sc + S_REF_LAG]
     side = int(P[sc + S_SIDE])

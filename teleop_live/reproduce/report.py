@@ -416,7 +416,9 @@ def practical_section(runs: dict[str, dict[str, Any]]) -> list[str]:
         "re-seeds the envelope if an error reaches its barrier (teleop_live/barrier.py, "
         "teleop_live/recovery.py). Samples outside are counted against the envelope in force. "
         "On paper_sim the practice forms run too (`reseed + practice`: a share ff_gain of the "
-        "other arm's acceleration fed forward and reaching gains sized to hold a hand, "
+        "other arm's acceleration fed forward, reaching gains sized to hold a hand, the "
+        "network without q'' in its input, and the errors taken against the other arm's "
+        "delayed position through a 0.1 s lag, so their e is q - r; "
         'docs/findings.md, "The law in practice"); Figs 3-8 draw them dashed.',
         "",
         "| scenario | recovery | peak norm xi m / s | samples outside m / s | "
