@@ -22,14 +22,15 @@ The compiled torque is called once per side per step (side 0 master, 1 slave)::
            M, h, p, z, c, work, tau)
 
 with (n,) float arrays unless noted: the own side's ``q``, ``dq`` and ``ddq`` (the low-passed
-q'' it sends); the other side's delayed ``q_d``, ``dq_d``, ``ddq_d``; the errors (7) ``e``,
-``de``; the active envelope bound of (9) ``k`` and its derivatives; the transformed errors
-(10)-(11) ``xi``, ``dxi``; ``M`` (n, n) M_o(q) (zeros unless the law needs "M"); ``h`` the
-nominal C_o q' + G_o when the law needs "h", else G_o(q); ``p`` the side's row of
-:meth:`params`; ``z`` the side's law state (:meth:`state_size` floats, kept between steps);
-``c`` (2,) int64 counters the loop reports (0: steps at which the law departed from its
-equation at a barrier, 1: steps at which it capped an adaptive gain); ``work``
-(:meth:`work_size` floats of scratch); ``tau`` the output torque, N m. It must not allocate.
+q'' it sends); the other side's delayed ``q_d``, ``dq_d``, ``ddq_d`` (their lagged reference r,
+r', r'' when :meth:`Controller.reference_lag` is above 0); the errors (7) ``e``, ``de``; the
+active envelope bound of (9) ``k`` and its derivatives; the transformed errors (10)-(11)
+``xi``, ``dxi``; ``M`` (n, n) M_o(q) (zeros unless the law needs "M"); ``h`` the nominal
+C_o q' + G_o when the law needs "h", else G_o(q); ``p`` the side's row of :meth:`params`; ``z`` the
+side's law state (:meth:`state_size` floats, kept between steps); ``c`` (2,) int64 counters the
+loop reports (0: steps at which the law departed from its equation at a barrier, 1: steps at
+which it capped an adaptive gain); ``work`` (:meth:`work_size` floats of scratch); ``tau`` the
+output torque, N m. It must not allocate.
 A law with ``uses_barrier`` also gives ``floor(dt, xi, dxi, p, work) -> float``: the smallest
 barrier margin D its sampled loop integrates at, which the envelope recovery of
 :mod:`teleop_live.recovery` uses.
@@ -99,7 +100,8 @@ class ControlInput:
     """Own joint accelerations as sent (low-passed), rad/s^2."""
     q_d: np.ndarray
     """The other side's delayed positions: q_s(t - T_s) at the master, q_m(t - T_m) at the
-    slave."""
+    slave (their lagged reference r, and below r' and r'', when the law's
+    :meth:`Controller.reference_lag` is above 0)."""
     dq_d: np.ndarray
     """The other side's delayed velocities, rad/s."""
     ddq_d: np.ndarray

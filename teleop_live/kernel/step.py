@@ -272,8 +272,8 @@ def _lag(F, P, O, n):
     in turn, which the law then keeps; at e = q - r = 0 the arms obey
     (beta s + 1)^2 = exp(-s (T_m + T_s)), whose roots but s = 0 all have Re s < 0 (for
     Re s >= 0, s != 0, the left side's modulus exceeds 1, the right side's does not), so the
-    swing dies by 1 / (1 + (beta w)^2) per round trip. docs/findings.md, "The law in
-    practice"."""
+    swing dies by 1 / (1 + (beta w)^2) per round trip (docs/findings.md,
+    "The law in practice")."""
     sc = O[P_SCALARS]
     beta = P[sc + S_REF_LAG]
     side = int(P[sc + S_SIDE])
