@@ -533,6 +533,9 @@ class Simulation:
         P = np.zeros(layout.size)
         v = layout.views(P)
         s: dict[str, float] = {name: 0.0 for name in SCALARS}
+        lag = ctl.reference_lag()
+        if lag <= 0.0:  # no reference lag: r waits (NaN) to start at the first sample once on
+            self._f["ref"][:] = np.nan
         ch = self.channel
         env = self.scenario.environment
         dist = self.disturbance
@@ -556,7 +559,7 @@ class Simulation:
             safe_B=self.safe_damping,
             law_z=ctl.z.shape[1], law_w=ctl.work.shape[1],
             rand_u_low=ch.stream.U.size - DRAWS_PER_STEP, rand_z_low=ch.stream.Z.size - 2,
-            ref_lag=ctl.reference_lag(),
+            ref_lag=lag, ref_decay=math.exp(-self.dt / lag) if lag > 0.0 else 0.0,
         )  # fmt: skip
         for d, tag in ((0, "m"), (1, "s")):
             spec = ch.specs[d]

@@ -98,7 +98,7 @@ SCALARS = (
     "side", "window", "safe_B",  # one side of a split (side -1: both arms, the single process)
     "law_z", "law_w",  # the sizes of a side's law state and scratch in the step's ZW
     "rand_u_low", "rand_z_low",  # past these draw indices, the channel's blocks are refilled
-    "ref_lag",  # beta of the reference lag, s (0: the delivered q_other(t - T) as it is)
+    "ref_lag", "ref_decay",  # beta of the reference lag, s (0: none), and exp(-dt / beta)
 )  # fmt: skip
 HUMAN_KINDS = ("none", "constant", "profile", "sine", "operator", "cartesian", "cartesian_sine")
 DELAY_KINDS = ("constant", "sine", "random_walk")

@@ -161,6 +161,7 @@ S_LAW_W = scalar("law_w")
 S_RAND_U_LOW = scalar("rand_u_low")
 S_RAND_Z_LOW = scalar("rand_z_low")
 S_REF_LAG = scalar("ref_lag")
+S_REF_DECAY = scalar("ref_decay")
 NEVER = -(10**9)
 
 
@@ -265,8 +266,8 @@ def _lag(F, P, O, n):
     r'' = (q_d' - r') / beta (the delivered q_d' gives r'' with no differencing). F["other"]
     then holds (r, r', r''), which the errors (7), the envelope, the recovery and the law see,
     and r steps on exactly over the step (q_d held: the zero-order hold). With beta = 0
-    F["other"] is left as delivered and r follows q_d, so a lag switched on live starts where
-    the arms are.
+    F["other"] is left as delivered and the loop keeps r at NaN (teleop_live/sim.py), so a lag
+    switched on live starts at the next delivered sample, where the arms are.
 
     Why: the errors of (7) vanish on every motion of period T_m + T_s with the arms swinging
     in turn, which the law then keeps; at e = q - r = 0 the arms obey
@@ -276,20 +277,18 @@ def _lag(F, P, O, n):
     "The law in practice")."""
     sc = O[P_SCALARS]
     beta = P[sc + S_REF_LAG]
+    if beta <= 0.0:
+        return
+    decay = P[sc + S_REF_DECAY]  # exp(-dt / beta), packed with beta
     side = int(P[sc + S_SIDE])
     other = F[O[F_OTHER] : O[F_OTHER] + 2 * 3 * n].reshape((2, 3 * n))
     ref = F[O[F_REF] : O[F_REF] + 2 * n].reshape((2, n))
     for s in range(2):
         if side >= 0 and s != side:
             continue
-        if beta <= 0.0:
-            for j in range(n):
-                ref[s, j] = other[s, j]
-            continue
         if math.isnan(ref[s, 0]):
             for j in range(n):
                 ref[s, j] = other[s, j]
-        decay = math.exp(-P[sc + S_DT] / beta)
         for j in range(n):
             r = ref[s, j]
             qd = other[s, j]

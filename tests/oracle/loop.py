@@ -67,8 +67,8 @@ class ReferenceSimulation(Simulation):
         beta = float(getattr(self.gains[self.controller.name], "ref_lag", 0.0))
         sides = [0, 1] if self.side is None else [self.side]
         r = self._f["ref"]
-        if beta <= 0.0:
-            r[sides] = q_d[sides]
+        if beta <= 0.0:  # r waits, to start at the first sample once the lag is on
+            r[sides] = np.nan
             return q_d, dq_d, ddq_d
         q_d, dq_d, ddq_d = q_d.copy(), dq_d.copy(), ddq_d.copy()
         for s in sides:
@@ -77,7 +77,7 @@ class ReferenceSimulation(Simulation):
             rate = (q_d[s] - r[s]) / beta  # r'
             ddq_d[s] = (dq_d[s] - rate) / beta  # r'' = (q_d' - r') / beta
             now = r[s].copy()
-            r[s] = q_d[s] + (now - q_d[s]) * np.exp(-self.dt / beta)
+            r[s] = q_d[s] + (now - q_d[s]) * math.exp(-self.dt / beta)
             q_d[s], dq_d[s] = now, rate
         return q_d, dq_d, ddq_d
         if self._lagged is None or np.isnan(self._lagged).any():
