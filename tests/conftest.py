@@ -27,8 +27,8 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     machine with a compile. The default law compiles here (with the pieces every step
     shares), the others in a process each, side by side."""
     from teleop_live.controllers import DEFAULT, SHIPPED
-    from teleop_live.scenario import load_scenario
-    from teleop_live.sim import Simulation
+    from teleop_live.engine.simulation import Simulation
+    from teleop_live.spec.scenario import load_scenario
 
     paper = load_scenario("paper_sim")
     Simulation(paper.with_controller(DEFAULT)).prepare()

@@ -1,6 +1,6 @@
 """Helpers of the split-deployment tests: child processes on a loopback router, a watcher.
 
-Every process is a ``python -m teleop_live.live`` child on a free loopback port, started and
+Every process is a ``python -m teleop_live.cli.live`` child on a free loopback port, started and
 stopped by the test (SIGKILL on the way out if it does not stop); the watcher is a Zenoh
 client of the same router that keeps the state messages and events it hears.
 """
@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from teleop_live import schema
 from teleop_live.live import bus
+from teleop_live.wire import schema
 
 SCENARIO = "paper_sim"
 
@@ -40,7 +40,7 @@ class Procs:
     def start(self, name: str, argv: list[str]) -> subprocess.Popen[bytes]:
         log = (self.tmp / f"{name}.log").open("ab")
         proc = subprocess.Popen(
-            [sys.executable, "-m", "teleop_live.live", *argv], stdout=log, stderr=log
+            [sys.executable, "-m", "teleop_live.cli.live", *argv], stdout=log, stderr=log
         )
         self.procs[name] = proc
         return proc

@@ -2,7 +2,7 @@
 
 The step map of the sampled loop (controller at t_k, forward dynamics, semi-implicit Euler) is
 linearised by central differences at a state on the barrier, with D held at D_c; its spectral
-radius is compared with the derivation of teleop_live/barrier.py (fast eigenvalue 1 - a,
+radius is compared with the derivation of teleop_live/maths/barrier.py (fast eigenvalue 1 - a,
 a = dt lambda_max(K1 + lambda'(xi) + lambda(xi) xi^T / D_c)).
 """
 
@@ -18,8 +18,8 @@ from oracle.surface import dlam, lam
 
 import teleop_live.controllers.proposed as proposed
 from teleop_live.controllers import make_gains
-from teleop_live.scenario import HumanSection, PlantSection, load_scenario
-from teleop_live.sim import Simulation
+from teleop_live.engine.simulation import Simulation
+from teleop_live.spec.scenario import HumanSection, PlantSection, load_scenario
 
 T = 30.0  # late enough that the envelope is at k_inf (k' ~ 0)
 XI = np.array([0.8, 0.62])  # ||xi|| > 1: on the far side of the barrier, so D_eff = D_c

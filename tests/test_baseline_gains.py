@@ -14,15 +14,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from teleop_live.channel import DelaySpec
 from teleop_live.controllers import REGISTRY, ArmContext, ControlInput
 from teleop_live.controllers import p_damping as pdm
 from teleop_live.controllers.p_damping import PDampingController, PDampingGains
 from teleop_live.controllers.pd_damping import PDDampingController, PDDampingGains
+from teleop_live.engine.simulation import Simulation
 from teleop_live.live.access import preset_path
-from teleop_live.runner import simulate
-from teleop_live.scenario import Scenario, load_scenario
-from teleop_live.sim import Simulation
+from teleop_live.run.runner import simulate
+from teleop_live.spec.channel import DelaySpec
+from teleop_live.spec.scenario import Scenario, load_scenario
 
 DT = 1e-3
 BASELINES = ("p_d", "pd_d")

@@ -7,11 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from teleop_live.channel import Channel, DelaySpec
-from teleop_live.errors import ConfigError
-from teleop_live.recording import read_recording
-from teleop_live.runner import simulate
-from teleop_live.scenario import load_scenario
+from teleop_live.core.errors import ConfigError
+from teleop_live.run.recordings.npz import read_recording
+from teleop_live.run.runner import simulate
+from teleop_live.spec.channel import Channel, DelaySpec
+from teleop_live.spec.scenario import load_scenario
 
 DT = 1e-3
 

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from teleop_live.cli import main
-from teleop_live.recording import read_recording
-from teleop_live.sim import RECORDED
+from teleop_live.engine.simulation import RECORDED
+from teleop_live.run.recordings.npz import read_recording
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = (ROOT / "web_config" / "scenarios" / "paper_sim.toml").read_text()

@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import teleop_live.sim as sim_module
+import teleop_live.engine.simulation as sim_module
 from teleop_live.dashboard.status import format_status
-from teleop_live.kernel import warm
-from teleop_live.kernel.interpret import interpreted
-from teleop_live.kernel.step import begin_step
-from teleop_live.scenario import load_scenario
-from teleop_live.sim import Simulation
+from teleop_live.engine.kernel import warm
+from teleop_live.engine.kernel.interpret import interpreted
+from teleop_live.engine.kernel.step import begin_step
+from teleop_live.engine.simulation import Simulation
+from teleop_live.spec.scenario import load_scenario
 
 
 class FakeCompiler:

@@ -11,8 +11,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from teleop_live import commands, schema
-from teleop_live.live.flood import hostile, hostile_stream
+from teleop_live.bench.hostile import hostile, hostile_stream
 from teleop_live.live.guard import (
     ID_MARKER,
     MAX_COMMAND_BYTES,
@@ -22,6 +21,7 @@ from teleop_live.live.guard import (
     Refusal,
     echoable_id,
 )
+from teleop_live.wire import commands, schema
 
 
 def refused(payload: bytes | str, n: int = 2) -> Refusal:

@@ -1,4 +1,4 @@
-"""Commands defined once (teleop_live/commands.py): the parser, the server's dispatch, the
+"""Commands defined once (teleop_live/wire/commands.py): the parser, the server's dispatch, the
 dashboard's ranges, the info message's bounds and the table in docs/zenoh.md all derive from them.
 
 Hypothesis fuzzes the parser with arbitrary JSON (it raises nothing but CommandError), and the
@@ -19,16 +19,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from teleop_live import commands, schema
-from teleop_live.commands import COMMAND_TYPES, CommandError, command_params, command_table
 from teleop_live.controllers import REGISTRY
-from teleop_live.errors import ConfigError
+from teleop_live.core.errors import ConfigError
+from teleop_live.core.params import field_docs, params
+from teleop_live.engine.simulation import SimulationDiverged
 from teleop_live.live.config import ServerConfig
-from teleop_live.live.messages import build_info, controllers_info
 from teleop_live.live.server import SimServer
-from teleop_live.params import field_docs, params
-from teleop_live.scenario import load_scenario
-from teleop_live.sim import SimulationDiverged
+from teleop_live.spec.scenario import load_scenario
+from teleop_live.wire import commands, schema
+from teleop_live.wire.commands import COMMAND_TYPES, CommandError, command_params, command_table
+from teleop_live.wire.messages import build_info, controllers_info
 
 ROOT = Path(__file__).resolve().parent.parent
 N = 2

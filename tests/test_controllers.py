@@ -11,8 +11,8 @@ from oracle.surface import dlam, lam, sig
 
 from teleop_live.controllers import REGISTRY, ControlInput, make_gains
 from teleop_live.controllers.proposed import ProposedController, SlidingGains
-from teleop_live.errors import ConfigError
-from teleop_live.params import build
+from teleop_live.core.errors import ConfigError
+from teleop_live.core.params import build
 
 
 def _input(rng, n=2, t=0.5):
@@ -107,7 +107,7 @@ def test_gains_validation_names_the_field():
 
 
 def test_every_controller_has_documented_frozen_gains():
-    from teleop_live.params import field_docs
+    from teleop_live.core.params import field_docs
 
     for cls in REGISTRY.values():
         gains = cls.Gains()

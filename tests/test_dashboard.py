@@ -16,7 +16,6 @@ import viser
 import zenoh
 from test_dashboard_support import BASE, FakeSim, free_port, make_state, peer_config
 
-from teleop_live import schema
 from teleop_live.dashboard import (
     Dashboard,
     DashboardConfig,
@@ -27,6 +26,7 @@ from teleop_live.dashboard import (
 )
 from teleop_live.dashboard.history import History
 from teleop_live.dashboard.status import NOT_CONNECTED
+from teleop_live.wire import schema
 
 PREFIX = "test_dash"
 

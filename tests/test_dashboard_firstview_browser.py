@@ -57,7 +57,7 @@ from teleop_live.dashboard.scene import base_offsets
 from teleop_live.live.bus import peer_config
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.server import SimServer
-from teleop_live.mcap_recording import read_mcap
+from teleop_live.run.recordings.mcap import read_mcap
 
 PREFIX = "test_dash_firstview"
 SIZES = ((1600, 1000), (1280, 800))

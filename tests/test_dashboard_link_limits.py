@@ -8,9 +8,9 @@ import time
 import zenoh
 from test_live_support import plain_peer
 
-from teleop_live import schema
 from teleop_live.dashboard.link import MAX_BYTES, RATES, ZenohLink
 from teleop_live.live import bus
+from teleop_live.wire import schema
 
 
 def _wait(predicate, timeout: float = 5.0) -> bool:

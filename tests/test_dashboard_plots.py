@@ -8,11 +8,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from teleop_live import commands
 from teleop_live.dashboard.feedback import CommandFeedback
 from teleop_live.dashboard.history import History
 from teleop_live.dashboard.plots import STRIP, decimate, error_series, xi_series
 from teleop_live.dashboard.scene import ArmScene
+from teleop_live.wire import commands
 
 
 def _history(e: np.ndarray, k: float = 0.5, xi: np.ndarray | None = None) -> History:

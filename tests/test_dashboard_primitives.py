@@ -25,8 +25,8 @@ from teleop_live.dashboard.primitives import (
     rpy_matrix,
 )
 from teleop_live.dashboard.scene import ArmScene, arm_drawing, camera_pose, load_urdf
-from teleop_live.robot import RobotModel
-from teleop_live.urdf_tree import parse_urdf
+from teleop_live.spec.robot import RobotModel
+from teleop_live.spec.urdf_tree import parse_urdf
 
 HERE = Path(__file__).resolve().parent / "urdf"
 ROOT = Path(__file__).resolve().parents[1] / "urdf"

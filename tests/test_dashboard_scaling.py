@@ -23,11 +23,11 @@ from teleop_live.dashboard.arm import (
 from teleop_live.dashboard.feedback import CommandFeedback
 from teleop_live.dashboard.layout import Layout
 from teleop_live.dashboard.panels import ControlPanel
-from teleop_live.live.messages import build_info
-from teleop_live.robot import RobotModel
-from teleop_live.scenario import load_scenario
-from teleop_live.sim import Simulation
-from teleop_live.urdf_tree import parse_urdf
+from teleop_live.engine.simulation import Simulation
+from teleop_live.spec.robot import RobotModel
+from teleop_live.spec.scenario import load_scenario
+from teleop_live.spec.urdf_tree import parse_urdf
+from teleop_live.wire.messages import build_info
 
 ROOT = Path(__file__).resolve().parents[1] / "urdf"
 HERE = Path(__file__).resolve().parent / "urdf"

@@ -15,7 +15,7 @@ from typing import Any
 
 import zenoh
 
-from teleop_live import schema
+from teleop_live.wire import schema
 
 URDF = (Path(__file__).resolve().parents[1] / "urdf" / "planar_2dof.urdf").read_text()
 BASE = {"master": [0.0, -0.6, 0.0], "slave": [0.0, 0.6, 0.0]}

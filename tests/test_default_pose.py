@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from teleop_live.cli import main
-from teleop_live.errors import ConfigError
-from teleop_live.robot import RobotModel
-from teleop_live.scenario import load_scenario
-from teleop_live.sim import Simulation
+from teleop_live.core.errors import ConfigError
+from teleop_live.engine.simulation import Simulation
+from teleop_live.spec.robot import RobotModel
+from teleop_live.spec.scenario import load_scenario
 
 PLANAR = Path(__file__).resolve().parents[1] / "urdf" / "planar_2dof.urdf"
 FULL = '<limit lower="-3.1416" upper="3.1416"'

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from oracle.envelope import exp_envelope
 
-from teleop_live.channel import Channel, DelaySpec
-from teleop_live.recording import Recorder
-from teleop_live.scenario import Scenario, load_scenario
-from teleop_live.sim import Simulation
+from teleop_live.engine.simulation import Simulation
+from teleop_live.run.recordings.npz import Recorder
+from teleop_live.spec.channel import Channel, DelaySpec
+from teleop_live.spec.scenario import Scenario, load_scenario
 
 DT = 1e-3
 #: The sequence a user plays with the sliders: (time, T_m = T_s), one change every 2.5 s.

@@ -19,9 +19,9 @@ from typing import Any
 import pytest
 
 from teleop_live.controllers import REGISTRY
-from teleop_live.errors import ConfigError
-from teleop_live.params import params
-from teleop_live.scenario import SECTIONS, list_presets, load_scenario, scenario_from_dict
+from teleop_live.core.errors import ConfigError
+from teleop_live.core.params import params
+from teleop_live.spec.scenario import SECTIONS, list_presets, load_scenario, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -273,8 +273,8 @@ def test_each_bound_is_the_one_the_loader_applies(section, cls, row):
 
 def test_the_choices_are_all_there():
     rows = {(name, _code(r["key"])): r for name, _, r in SCHEMA_ROWS}
-    from teleop_live.recovery import METHODS
-    from teleop_live.scenario import HUMAN_KINDS
+    from teleop_live.maths.recovery import METHODS
+    from teleop_live.spec.scenario import HUMAN_KINDS
 
     assert set(_choices(rows["human", "kind"]["bounds"])) == set(HUMAN_KINDS)
     assert set(_choices(rows["controller", "recovery"]["bounds"])) == set(METHODS)
@@ -373,7 +373,7 @@ RECORDINGS = DOCS / "recordings.md"
 
 
 def test_the_arrays_table_is_the_recorded_arrays():
-    from teleop_live.samples import RECORDED, SCALARS
+    from teleop_live.spec.row import RECORDED, SCALARS
 
     rows = _table(_section(_text(RECORDINGS), "## Arrays (`.npz`, `.csv`)"))
     names: list[str] = []
@@ -388,7 +388,7 @@ def test_the_arrays_table_is_the_recorded_arrays():
 
 
 def test_the_mcap_table_is_the_recorded_topics():
-    from teleop_live.mcap_recording import CHANNELS, DELAYS_SCHEMA, JOINT_FIELDS, topics
+    from teleop_live.run.recordings.mcap import CHANNELS, DELAYS_SCHEMA, JOINT_FIELDS, topics
 
     rows = _table(_section(_text(RECORDINGS), "## MCAP (`--out run.mcap`), for Foxglove and Rerun"))
     written: list[str] = []
@@ -419,7 +419,7 @@ ZENOH = DOCS / "zenoh.md"
 
 
 def test_the_state_fields_are_the_schemas():
-    from teleop_live import schema
+    from teleop_live.wire import schema
 
     state = _section(_text(ZENOH), "## state")
     vectors = state[state.rindex("n floats each") :]
@@ -431,7 +431,7 @@ def test_the_state_fields_are_the_schemas():
 
 
 def test_the_event_kinds_are_the_schemas():
-    from teleop_live import schema
+    from teleop_live.wire import schema
 
     keys = _table(_section(_text(ZENOH), "## Keys"))
     event = next(r for r in keys if r["key"] == "`teleop/event`")
@@ -454,7 +454,7 @@ def test_the_heavy_command_budgets_are_the_guards():
 
 # --- docs/benchmarks.md -------------------------------------------------------------------
 def test_the_bench_live_targets_are_the_benchs():
-    from teleop_live.live.benchlive import TARGETS
+    from teleop_live.bench.live import TARGETS
 
     text = _text(DOCS / "benchmarks.md")
     rows = _table(text[text.index("<!-- bench live targets:") :])
@@ -462,7 +462,7 @@ def test_the_bench_live_targets_are_the_benchs():
 
 
 def test_the_bench_core_ratios_are_the_benchs():
-    from teleop_live import bench
+    from teleop_live.bench import core as bench
 
     section = _section(_text(DOCS / "benchmarks.md"), "## bench core")
     assert f"a ratio of {bench.TARGET_RATIO:.1f}" in section
@@ -572,8 +572,8 @@ def _side_names(*names: str) -> set[str]:
 
 
 def test_the_split_keys_are_the_nodes():
-    from teleop_live import schema
-    from teleop_live.live import node
+    from teleop_live.nodes import node
+    from teleop_live.wire import schema
 
     rows = _table(_section(_text(DOCS / "split.md"), "## Keys"))
     written = {k for r in rows for k in re.findall(r"`teleop/([^`]+)`", r["key"])}

@@ -1,11 +1,11 @@
-"""The compiled code's cache follows every compiled source (teleop_live.jit): a caller's cache
+"""The compiled code's cache follows every compiled source (teleop_live.core.jit): a caller's cache
 is dropped when a callee in another file changes, and kept while nothing changes."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from teleop_live import jit
+from teleop_live.core import jit
 
 
 def _package(root: Path) -> tuple[Path, Path]:
@@ -38,7 +38,7 @@ def test_a_callee_edited_drops_every_cache_and_nothing_else_does(tmp_path: Path)
 
 
 def test_the_import_stamps_the_package_with_its_compiled_sources() -> None:
-    """Importing teleop_live.jit ran the check on the package itself: the stamp beside its
+    """Importing teleop_live.core.jit ran the check on the package itself: the stamp beside its
     caches is the digest of its compiled sources, so a second check drops nothing."""
     stamp = jit.ROOT / "__pycache__" / jit.STAMP
     assert stamp.read_text(encoding="ascii").strip() == jit.sources_digest()

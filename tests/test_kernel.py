@@ -1,7 +1,7 @@
 """The compiled step against the numpy reference of tests/oracle/: per equation on random
 inputs (hypothesis, to 1e-12), per step from random states, and over whole runs (to 1e-9;
 they are in fact equal to the last bit, which the sliding-mode loop needs, see
-teleop_live/linalg.py)."""
+teleop_live/maths/linalg.py)."""
 
 from __future__ import annotations
 
@@ -16,19 +16,19 @@ from oracle import numerics
 from oracle import surface as ref_surface
 from oracle.loop import ReferenceSimulation
 
-from teleop_live import barrier, linalg, surface
-from teleop_live.channel import DelaySpec
-from teleop_live.kernel.layout import N_OFFSETS, SCRATCH
-from teleop_live.metrics import run_metrics
-from teleop_live.runner import simulate
-from teleop_live.samples import BLOCKS
-from teleop_live.scenario import (
+from teleop_live.engine.kernel.slots import N_OFFSETS, SCRATCH
+from teleop_live.engine.simulation import Simulation
+from teleop_live.maths import barrier, linalg, surface
+from teleop_live.run.metrics import run_metrics
+from teleop_live.run.runner import simulate
+from teleop_live.spec.channel import DelaySpec
+from teleop_live.spec.row import BLOCKS
+from teleop_live.spec.scenario import (
     EnvironmentSection,
     HumanSection,
     Scenario,
     load_scenario,
 )
-from teleop_live.sim import Simulation
 
 SEEDS = st.integers(0, 2**32 - 1)
 FAST = settings(max_examples=60, deadline=None)
@@ -233,7 +233,7 @@ def test_a_cartesian_human_force_equals_the_reference():
     constant kind is the same code with the sine's factor 1), on the UR5e."""
     import dataclasses
 
-    from teleop_live.scenario import HumanSection
+    from teleop_live.spec.scenario import HumanSection
 
     sc = load_scenario("ur5_600ms").with_duration(1.0)
     human = HumanSection(kind="cartesian_sine", force=(5.0, -3.0, 2.0), frequency=0.5)
@@ -244,7 +244,7 @@ def test_an_arm_with_a_mimic_joint_equals_the_reference():
     """pinocchio's ABA has no mimic joints: that arm's forward dynamics solves with M."""
     from pathlib import Path
 
-    from teleop_live.scenario import scenario_from_dict
+    from teleop_live.spec.scenario import scenario_from_dict
 
     urdf = Path(__file__).parent / "urdf" / "real_arm.urdf"
     sc = scenario_from_dict(

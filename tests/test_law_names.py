@@ -11,7 +11,7 @@ from teleop_live.controllers import ALIASES, SHIPPED
 
 PACKAGE = Path(__file__).resolve().parent.parent / "teleop_live"
 ALLOWED = ("controllers", "reproduce")
-EXAMPLES = {("commands.py", "p_d")}
+EXAMPLES = {("wire/commands.py", "p_d")}
 """Strings that name a law as an example only: the command table's example (docs/zenoh.md);
 nothing breaks or needs an edit when a law is added."""
 

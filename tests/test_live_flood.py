@@ -14,10 +14,10 @@ from collections import Counter
 import zenoh
 from test_live_support import PlainClient, plain_peer
 
+from teleop_live.bench.flood import expected_answers, report, run_flood_bench, verdict
+from teleop_live.bench.hostile import hostile
 from teleop_live.live import bus
-from teleop_live.live.benchflood import expected_answers, report, run_flood_bench, verdict
 from teleop_live.live.config import ServerConfig
-from teleop_live.live.flood import hostile
 from teleop_live.live.guard import ID_MARKER
 from teleop_live.live.server import SimServer
 

@@ -1,4 +1,4 @@
-"""NodeServer (teleop_live/live/node.py) in process, on an in-process loopback router: bad
+"""NodeServer (teleop_live/nodes/node.py) in process, on an in-process loopback router: bad
 samples from a fake slave are dropped or held and never applied out of order; which node a
 command concerns; the merged view (merge.py) and the transport histogram.
 """
@@ -16,11 +16,9 @@ import numpy as np
 import pytest
 import zenoh
 
-from teleop_live import commands, schema
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
-from teleop_live.live.merge import SIDE_FIELDS, merge, own_fields
-from teleop_live.live.node import (
+from teleop_live.nodes.node import (
     CHANNEL_IN,
     CLOCK,
     HELLO,
@@ -29,8 +27,10 @@ from teleop_live.live.node import (
     TransportHistogram,
     concerns,
 )
-from teleop_live.live.wire import KIND_SAMPLES, encode, session_code
-from teleop_live.samples import sample_layout
+from teleop_live.spec.row import sample_layout
+from teleop_live.wire import commands, schema
+from teleop_live.wire.frames import KIND_SAMPLES, encode, session_code
+from teleop_live.wire.node_state import SIDE_FIELDS, merge, own_fields
 
 CODE = 1e-4
 """rad per step index: the fake slave's q_1 is its sample's index times CODE."""
@@ -205,7 +205,8 @@ def test_the_live_commands_parser_does_not_import_the_simulation() -> None:
         "import argparse, sys\n"
         "from teleop_live.cli import LIVE_COMMAND_MODULES, register_all\n"
         "register_all(argparse.ArgumentParser().add_subparsers(), LIVE_COMMAND_MODULES)\n"
-        "print(sorted(m for m in ('teleop_live.sim', 'pinocchio', 'numba') if m in sys.modules))"
+        "heavy = ('teleop_live.engine.simulation', 'pinocchio', 'numba')\n"
+        "print(sorted(m for m in heavy if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from teleop_live.errors import TeleopError
+from teleop_live.core.errors import TeleopError
 from teleop_live.live import bus
 
 CLI = [sys.executable, "-m", "teleop_live"]

@@ -15,8 +15,8 @@ import pytest
 import zenoh
 from test_live_support import PlainClient, plain_peer
 
-from teleop_live import resources
-from teleop_live.errors import ConfigError
+from teleop_live.core import resources
+from teleop_live.core.errors import ConfigError
 from teleop_live.live import access, bus
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.server import SimServer

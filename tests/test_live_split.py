@@ -1,5 +1,5 @@
 """The split deployment end to end: a router, a master node and a slave node as processes on
-loopback (teleop_live/live/split.py, node.py), against the single-process loop and through
+loopback (teleop_live/nodes/launch.py, node.py), against the single-process loop and through
 the faults of a real link: a slave killed and started again, a router killed and restarted.
 """
 
@@ -29,14 +29,14 @@ from split_support import (
 )
 from test_dashboard_support import free_port
 
-from teleop_live.commands import Delay, HumanForce
 from teleop_live.dashboard import Dashboard, load_config
 from teleop_live.live import bus
-from teleop_live.live.merge import merge_recordings
-from teleop_live.metrics import run_metrics
-from teleop_live.recording import read_recording
-from teleop_live.runner import simulate
-from teleop_live.scenario import load_scenario
+from teleop_live.run.metrics import run_metrics
+from teleop_live.run.recordings.npz import read_recording
+from teleop_live.run.recordings.split import merge_recordings
+from teleop_live.run.runner import simulate
+from teleop_live.spec.scenario import load_scenario
+from teleop_live.wire.commands import Delay, HumanForce
 
 UNTIL = 3.0
 """s of simulated time of the equivalence runs (paper_sim converges in 0.3 s)."""

@@ -1,6 +1,6 @@
 """Helpers of the live tests: a plain Zenoh client (zenoh + json only, as docs/zenoh.md shows).
 
-It deliberately does not use :mod:`teleop_live.schema` to decode: a client that reads only
+It deliberately does not use :mod:`teleop_live.wire.schema` to decode: a client that reads only
 docs/zenoh.md must be able to do what this one does.
 """
 

@@ -16,9 +16,9 @@ import pytest
 import zenoh
 from split_support import Procs, Watcher, link_event
 
-from teleop_live import schema
 from teleop_live.cli import main
 from teleop_live.live import bus
+from teleop_live.wire import schema
 
 pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="needs openssl")
 

@@ -1,7 +1,7 @@
-"""The split deployment's binary frames (teleop_live/live/wire.py): the documented layout field
+"""The split deployment's binary frames (teleop_live/wire/frames.py): the documented layout field
 by field, the refusals (size, version, side; the JSON sample of layout 1 named; a layout-1
 node refusing a layout-2 frame), the channel's block receive, and the join of a recording's
-two halves (teleop_live/live/splitrec.py)."""
+two halves (teleop_live/run/recordings/split.py)."""
 
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ import msgspec
 import numpy as np
 import pytest
 
-from teleop_live import schema
-from teleop_live.channel import Channel, DelaySpec
-from teleop_live.live import wire
-from teleop_live.live.splitrec import RowJoiner, slave_columns
-from teleop_live.samples import row_width
+from teleop_live.run.recordings.split import RowJoiner, slave_columns
+from teleop_live.spec.channel import Channel, DelaySpec
+from teleop_live.spec.row import row_width
+from teleop_live.wire import frames as wire
+from teleop_live.wire import schema
 
 
 def test_the_frame_layout_is_the_documented_one() -> None:

@@ -17,11 +17,11 @@ import viser
 from test_dashboard_primitives import drawn_position
 from test_dashboard_support import free_port
 
+from teleop_live.core.errors import RobotModelError
 from teleop_live.dashboard.scene import ArmScene, arms_locked_note
 from teleop_live.dashboard.status import format_status
-from teleop_live.errors import RobotModelError
-from teleop_live.robot import RobotModel
-from teleop_live.urdf_tree import (
+from teleop_live.spec.robot import RobotModel
+from teleop_live.spec.urdf_tree import (
     LockedJoint,
     axis_rotation,
     lock_joint,

@@ -17,8 +17,9 @@ import pytest
 from mcap.reader import make_reader
 
 from teleop_live.cli import main
-from teleop_live.errors import TeleopError
-from teleop_live.mcap_recording import (
+from teleop_live.core.errors import TeleopError
+from teleop_live.core.resources import urdf_dir
+from teleop_live.run.recordings.mcap import (
     JOINT_STATES_SCHEMA,
     McapRecorder,
     read_contents,
@@ -26,11 +27,10 @@ from teleop_live.mcap_recording import (
     topics,
     write_mcap,
 )
-from teleop_live.recording import read_recording
-from teleop_live.resources import urdf_dir
-from teleop_live.runner import simulate
-from teleop_live.samples import RECORDED, SCALARS, sample_layout
-from teleop_live.scenario import load_scenario
+from teleop_live.run.recordings.npz import read_recording
+from teleop_live.run.runner import simulate
+from teleop_live.spec.row import RECORDED, SCALARS, sample_layout
+from teleop_live.spec.scenario import load_scenario
 
 #: recorded array -> (topic, how to take it from one message); checks read_mcap independently.
 SIDE = {"m": "master", "s": "slave"}

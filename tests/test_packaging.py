@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from teleop_live import resources
+from teleop_live.core import resources
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ("pyproject.toml", "README.md", "teleop_live", "urdf", "web_config")
@@ -115,7 +115,7 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_from_another_directory(tmp_pa
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     where = _run(
-        [str(python), "-c", "import teleop_live, teleop_live.resources as r; "
+        [str(python), "-c", "import teleop_live, teleop_live.core.resources as r; "
          "print(teleop_live.__file__); print(r.presets_dir()); print(r.urdf_dir())"],
         cwd=elsewhere,
     ).stdout.split()  # fmt: skip

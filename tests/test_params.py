@@ -1,4 +1,4 @@
-"""Param (teleop_live/params.py): a value is accepted exactly when it lies within the declared
+"""Param (teleop_live/core/params.py): a value is accepted exactly when it lies within the declared
 bounds; GUI ranges stay within them; the messages name the field and the interval."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from teleop_live.errors import ConfigError
-from teleop_live.params import check_params, param, params
+from teleop_live.core.errors import ConfigError
+from teleop_live.core.params import check_params, param, params
 
 FINITE = st.floats(-1e6, 1e6, allow_nan=False)
 

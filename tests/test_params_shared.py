@@ -1,4 +1,4 @@
-"""The quantities the scenario and the commands share (teleop_live/params.py): each is declared
+"""The quantities the scenario and the commands share (teleop_live/core/params.py): each is declared
 once, and the scenario loader and the command parser refuse and accept the same edge values."""
 
 from __future__ import annotations
@@ -7,8 +7,18 @@ import math
 
 import pytest
 
-from teleop_live import params, schema
-from teleop_live.commands import (
+from teleop_live.core import params
+from teleop_live.core.errors import ConfigError
+from teleop_live.core.params import Param
+from teleop_live.dashboard.config import DashboardConfig, DashboardConfigError
+from teleop_live.spec.scenario import (
+    ChannelSection,
+    ControllerSection,
+    EnvelopeBound,
+    scenario_from_dict,
+)
+from teleop_live.wire import schema
+from teleop_live.wire.commands import (
     CommandError,
     Delay,
     Envelope,
@@ -16,16 +26,7 @@ from teleop_live.commands import (
     command_params,
     parse_command,
 )
-from teleop_live.commands import Controller as ControllerCommand
-from teleop_live.dashboard.config import DashboardConfig, DashboardConfigError
-from teleop_live.errors import ConfigError
-from teleop_live.params import Param
-from teleop_live.scenario import (
-    ChannelSection,
-    ControllerSection,
-    EnvelopeBound,
-    scenario_from_dict,
-)
+from teleop_live.wire.commands import Controller as ControllerCommand
 
 
 def _edges(spec: Param) -> list[float]:

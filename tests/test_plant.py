@@ -10,17 +10,17 @@ import pytest
 from oracle.plant import stop_torque
 from oracle.plant import stops as oracle_stops
 
-from teleop_live.errors import ConfigError
-from teleop_live.plant import (
+from teleop_live.core.errors import ConfigError
+from teleop_live.engine.simulation import Simulation
+from teleop_live.spec.plant import (
     HANDLE_OMEGA,
     STOP_OMEGA_DT,
     JointStops,
     effort_limits,
     handle_stiffness,
 )
-from teleop_live.robot import ModelPerturbation, RobotModel
-from teleop_live.scenario import ControllerSection, InitialSection, load_scenario
-from teleop_live.sim import Simulation
+from teleop_live.spec.robot import ModelPerturbation, RobotModel
+from teleop_live.spec.scenario import ControllerSection, InitialSection, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1] / "urdf"
 
@@ -115,7 +115,7 @@ def test_handle_stiffness_keeps_200_on_the_planar_arm_and_scales_with_mass() -> 
 
 def test_the_handle_spring_is_capped_by_the_torque_limit() -> None:
     """A drag of a quarter of the reach, the worst way, brings the first joint to its limit."""
-    from teleop_live.plant import HANDLE_REACH_SHARE
+    from teleop_live.spec.plant import HANDLE_REACH_SHARE
 
     sim = Simulation(load_scenario("so101"))
     arm, q = sim.nominal[0], sim.q0[0]

@@ -17,9 +17,9 @@ from teleop_live.controllers.proposed import (
     ProposedController,
     SlidingGains,
 )
-from teleop_live.reaching import hold_gains, holding_accel
-from teleop_live.scenario import HumanSection, load_scenario, scenario_from_dict
-from teleop_live.sim import Simulation
+from teleop_live.engine.simulation import Simulation
+from teleop_live.maths.reaching import hold_gains, holding_accel
+from teleop_live.spec.scenario import HumanSection, load_scenario, scenario_from_dict
 
 URDF = Path(__file__).parent / "urdf"
 
@@ -74,7 +74,7 @@ def test_the_sandbox_as_shipped_does_not_chatter():
     """The demo motion for 12 s: after 2 s the step-to-step change of every joint's torque
     flips sign at most 30 times a second (336 and 437 with the network reading q'' as (4)
     writes it, measured here too), inside the envelope with no recovery."""
-    from teleop_live.runner import simulate
+    from teleop_live.run.runner import simulate
 
     sc = load_scenario("sandbox").with_duration(12.0)
     flips = {}
@@ -185,7 +185,7 @@ def test_the_reference_lag_is_a_first_order_lag_of_the_delivered_position():
     """The master's reference r = q - e and its rate r' = q' - e', from its recording, obey
     beta r' + r = q_s(t - T_s), with q_s read from the recording itself, and r' is the
     finite difference of r to O(dt / beta); at beta = 0 r is q_s(t - T_s) exactly."""
-    from teleop_live.runner import simulate
+    from teleop_live.run.runner import simulate
 
     base = load_scenario("sandbox").with_duration(3.0)
     dt = base.sim.dt
@@ -265,7 +265,7 @@ def test_the_ur5e_urdf_alone_holds_a_hand_by_the_law(human):
     person's sine on the master for 20 s: the law raises its reaching gains (the last wrist
     joint is 3e-4 kg m^2: 0.2 N m there is 670 rad/s^2) and holds the envelope with no
     recovery; the slave follows inside its own."""
-    from teleop_live.runner import simulate
+    from teleop_live.run.runner import simulate
 
     sc = scenario_from_dict(
         {
@@ -313,7 +313,7 @@ def test_a_cartesian_hand_is_the_jacobian_transpose_of_its_force(kind):
 
 
 def test_a_cartesian_kind_needs_three_components():
-    from teleop_live.errors import ConfigError
+    from teleop_live.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="3 components"):
         scenario_from_dict({"human": {"kind": "cartesian", "force": [1.0, 2.0]}})
@@ -321,9 +321,9 @@ def test_a_cartesian_kind_needs_three_components():
 
 def test_the_floor_at_rest_is_the_barrier_floor():
     """reaching.rest_floor (vectorised, for the gains search) against barrier.barrier_floor."""
-    from teleop_live.barrier import barrier_floor
-    from teleop_live.reaching import X_GRID, rest_floor
-    from teleop_live.surface import dlam, lam
+    from teleop_live.maths.barrier import barrier_floor
+    from teleop_live.maths.reaching import X_GRID, rest_floor
+    from teleop_live.maths.surface import dlam, lam
 
     for K1, a in ((100.0, 2.0), (250.0, 12.0)):
         floors, lams = rest_floor(X_GRID, K1, a, a, 1.5, 0.6, 0.05, 1e-3)
@@ -338,10 +338,10 @@ def test_the_gains_tab_switches_each_practice_option_and_says_which_are_on() -> 
     import viser
     from test_dashboard_support import free_port
 
-    from teleop_live import commands
     from teleop_live.dashboard.feedback import CommandFeedback
     from teleop_live.dashboard.gains import GainsPanel
-    from teleop_live.live.messages import build_info
+    from teleop_live.wire import commands
+    from teleop_live.wire.messages import build_info
 
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     sent: list[commands.Command] = []

@@ -15,9 +15,9 @@ import pytest
 from oracle.envelope import exp_envelope
 from oracle.recovery import fits, reseed_bounds
 
-from teleop_live.recovery import cause
-from teleop_live.runner import simulate
-from teleop_live.scenario import HumanSection, Scenario, load_scenario, scenario_from_dict
+from teleop_live.maths.recovery import cause
+from teleop_live.run.runner import simulate
+from teleop_live.spec.scenario import HumanSection, Scenario, load_scenario, scenario_from_dict
 
 PUSH_T, PUSH_LEN = 10.0, 0.5
 

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from teleop_live.cli import main
-from teleop_live.metrics import run_metrics
-from teleop_live.recording import read_recording
 from teleop_live.reproduce.claims import claim_b
 from teleop_live.reproduce.report import COLUMNS, TABLE_HEAD, window_section
 from teleop_live.reproduce.runs import CONTROLLERS, PRACTICE_RUNS, SCENARIOS, run_matrix, run_one
 from teleop_live.reproduce.window import CLAIM_B, judge_window
+from teleop_live.run.metrics import run_metrics
+from teleop_live.run.recordings.npz import read_recording
 from teleop_live.sweep import read_results
 
 FIGURES = (

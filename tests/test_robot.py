@@ -10,8 +10,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from teleop_live.errors import RobotModelError
-from teleop_live.robot import ModelPerturbation, RobotModel
+from teleop_live.core.errors import RobotModelError
+from teleop_live.spec.robot import ModelPerturbation, RobotModel
 
 # planar_2dof.urdf (nominal): uniform rods
 M1, M2, L1, L2, G = 1.0, 0.8, 0.40, 0.35, 9.81

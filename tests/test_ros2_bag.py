@@ -11,8 +11,9 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.typesys import Stores, get_typestore
 from ruamel.yaml import YAML
 
-from teleop_live.runner import simulate
-from teleop_live.scenario import load_scenario
+from teleop_live.ros2.bag import Ros2BagRecorder
+from teleop_live.run.runner import simulate
+from teleop_live.spec.scenario import load_scenario
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 
@@ -20,7 +21,7 @@ TS = get_typestore(Stores.ROS2_JAZZY)
 def test_a_run_writes_a_rosbag2_mcap_that_decodes(tmp_path):
     out = tmp_path / "run.mcap"
     scenario = load_scenario("paper_sim").with_duration(0.3)
-    sim, rec, error = simulate(scenario, out, ros2=True)
+    sim, rec, error = simulate(scenario, out, writer=Ros2BagRecorder)
     assert error is None
     arrays = rec.arrays()
     with out.open("rb") as f:

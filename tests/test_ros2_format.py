@@ -18,7 +18,7 @@ from teleop_live.ros2 import cdr
 from teleop_live.ros2 import format as fmt
 from teleop_live.ros2 import types as rt
 from teleop_live.ros2.tf import ArmFrames, quat_matrix
-from teleop_live.urdf_tree import parse_urdf
+from teleop_live.spec.urdf_tree import parse_urdf
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
@@ -225,8 +225,8 @@ def test_encoding_a_joint_state_is_cheap():
 def test_link_transforms_match_pinocchio():
     import pinocchio as pin
 
-    from teleop_live import resources
-    from teleop_live.robot import RobotModel
+    from teleop_live.core import resources
+    from teleop_live.spec.robot import RobotModel
 
     robot = RobotModel.from_urdf(resources.urdf_dir() / "ur5e.urdf")
     assert robot.tree is not None
@@ -262,7 +262,7 @@ def test_a_mimic_joint_follows_its_master():
 def test_the_rviz_config_shows_both_arms_from_the_published_topics():
     from ruamel.yaml import YAML
 
-    from teleop_live import resources
+    from teleop_live.core import resources
     from teleop_live.ros2 import topics
     from teleop_live.ros2.tf import WORLD
 
@@ -283,7 +283,7 @@ def test_the_rviz_config_shows_both_arms_from_the_published_topics():
 def test_the_options_and_their_checks(monkeypatch):
     import argparse
 
-    from teleop_live.errors import ConfigError
+    from teleop_live.core.errors import ConfigError
     from teleop_live.ros2 import cli
     from teleop_live.ros2.config import Ros2Config
 

@@ -24,12 +24,12 @@ import zenoh.ext as zext
 from rosbags.typesys import Stores, get_typestore
 from test_live_support import PlainClient, plain_peer
 
-from teleop_live import resources
+from teleop_live.core import resources
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.server import SimServer
-from teleop_live.robot import RobotModel
 from teleop_live.ros2.config import Ros2Config
+from teleop_live.spec.robot import RobotModel
 
 IN_WRENCH = "teleop/cmd/human_wrench"  # the bridge's counters are by relative topic name
 

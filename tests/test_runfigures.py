@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from teleop_live.cli import main
-from teleop_live.recording import read_recording
-from teleop_live.runfigures import write_run_figures
+from teleop_live.run.figures import write_run_figures
+from teleop_live.run.recordings.npz import read_recording
 
 FILES = {
     "errors_master.png",
@@ -50,8 +50,8 @@ def test_default_gains_hold_on_the_real_arms(preset: str) -> None:
     network's constants scaled by each arm's inertia) keep the constraint too."""
     import dataclasses
 
-    from teleop_live.runner import simulate
-    from teleop_live.scenario import load_scenario
+    from teleop_live.run.runner import simulate
+    from teleop_live.spec.scenario import load_scenario
 
     sc = load_scenario(preset)
     sc = dataclasses.replace(sc, gains={k: v for k, v in sc.gains.items() if k != "proposed"})

@@ -11,10 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from teleop_live import schema
-from teleop_live.live.messages import LoopStatus, build_info, build_state
-from teleop_live.scenario import load_scenario
-from teleop_live.sim import Simulation
+from teleop_live.engine.simulation import Simulation
+from teleop_live.spec.scenario import load_scenario
+from teleop_live.wire import schema
+from teleop_live.wire.messages import LoopStatus, build_info, build_state
 
 
 def _json(msg: dict[str, Any]) -> bytes:

@@ -1,4 +1,4 @@
-"""Recordings of the live session (teleop_live/live/session_recording.py) and the server's
+"""Recordings of the live session (teleop_live/run/recordings/session.py) and the server's
 ``record`` command and ``<prefix>/recording`` queryable (driven without a browser)."""
 
 from __future__ import annotations
@@ -13,14 +13,14 @@ import zenoh
 from test_dashboard_support import free_port
 from test_live_support import PlainClient
 
-from teleop_live.errors import TeleopError
+from teleop_live.core.errors import TeleopError
+from teleop_live.engine.simulation import Simulation
 from teleop_live.live.bus import peer_config
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.server import SimServer
-from teleop_live.live.session_recording import SessionRecorder
-from teleop_live.recording import read_recording
-from teleop_live.scenario import load_scenario
-from teleop_live.sim import Simulation
+from teleop_live.run.recordings.npz import read_recording
+from teleop_live.run.recordings.session import SessionRecorder
+from teleop_live.spec.scenario import load_scenario
 
 
 def _saved() -> tuple[list[Any], threading.Event, Any]:

@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from teleop_live.metrics import run_metrics
-from teleop_live.runner import simulate
-from teleop_live.scenario import EnvelopeSection, InitialSection, load_scenario
-from teleop_live.sim import Simulation
+from teleop_live.engine.simulation import Simulation
+from teleop_live.run.metrics import run_metrics
+from teleop_live.run.runner import simulate
+from teleop_live.spec.scenario import EnvelopeSection, InitialSection, load_scenario
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """Hand-written derivatives against finite differences; continuity of the switch at mu.
 
-The product's functions are compiled scalars (teleop_live/surface.py, envelope.py); here they
+The product's functions are compiled scalars (teleop_live/maths/surface.py, envelope.py); here they
 are vectorised with np.vectorize, element by element, the way the laws call them."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from teleop_live import envelope, surface
+from teleop_live.maths import envelope, surface
 
 sig, beta, dbeta = (np.vectorize(f) for f in (surface.sig, surface.beta, surface.dbeta))
 lam, dlam = np.vectorize(surface.lam), np.vectorize(surface.dlam)

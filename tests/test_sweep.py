@@ -21,9 +21,9 @@ import psutil
 import pytest
 
 from teleop_live.cli import main
-from teleop_live.errors import ConfigError
-from teleop_live.params import check
-from teleop_live.scenario import SECTIONS, ControllerSection
+from teleop_live.core.errors import ConfigError
+from teleop_live.core.params import check
+from teleop_live.spec.scenario import SECTIONS, ControllerSection
 from teleop_live.sweep import (
     Axis,
     DaskExecutor,

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from teleop_live.errors import RobotModelError
-from teleop_live.robot import RobotModel
-from teleop_live.urdf_tree import Mimic, parse_urdf
+from teleop_live.core.errors import RobotModelError
+from teleop_live.spec.robot import RobotModel
+from teleop_live.spec.urdf_tree import Mimic, parse_urdf
 
 HERE = Path(__file__).resolve().parent / "urdf"
 ROOT = Path(__file__).resolve().parents[1] / "urdf"

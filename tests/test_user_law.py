@@ -19,12 +19,12 @@ import zenoh
 from test_live_support import PlainClient, plain_peer
 
 from teleop_live.controllers import REGISTRY, load
-from teleop_live.errors import ConfigError
+from teleop_live.core.errors import ConfigError
+from teleop_live.engine.simulation import Simulation
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.server import SimServer
-from teleop_live.scenario import load_scenario
-from teleop_live.sim import Simulation
+from teleop_live.spec.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "docs" / "examples" / "pi_damping.py"

@@ -2,5 +2,5 @@
 ``teleop_live.web_config``.
 
 Only data lives here; this file lets every kind of install (wheel or editable) map the folder
-into the package, where :mod:`teleop_live.resources` reads it through importlib.resources.
+into the package, where :mod:`teleop_live.core.resources` reads it through importlib.resources.
 """

@@ -2,7 +2,7 @@
 
 Each module of :data:`COMMAND_MODULES` defines ``register(subparsers)``, which adds its
 subcommand's parser (and imports nothing heavy: the simulation is imported by the handler);
-the handler it sets returns the exit status. A :class:`~teleop_live.errors.TeleopError` (bad
+the handler it sets returns the exit status. A :class:`~teleop_live.core.errors.TeleopError` (bad
 scenario, URDF, argument) prints one line and exits 2; there is no traceback for a user's
 mistake.
 """
@@ -14,7 +14,7 @@ import importlib
 import sys
 
 from teleop_live import __version__
-from teleop_live.errors import TeleopError
+from teleop_live.core.errors import TeleopError
 
 LIVE_COMMAND_MODULES = (
     "teleop_live.cli.serve",
@@ -25,7 +25,7 @@ LIVE_COMMAND_MODULES = (
     "teleop_live.cli.node",
     "teleop_live.cli.tls",
 )
-"""The live subcommands (also ``python -m teleop_live.live``, how ``serve`` starts its
+"""The live subcommands (also ``python -m teleop_live.cli.live``, how ``serve`` starts its
 children)."""
 
 COMMAND_MODULES = (

@@ -1,6 +1,6 @@
 """``teleop-live bench``: performance figures: the core step cost of every law against
-the bare pinocchio loop (:mod:`teleop_live.bench`), or the live server, the split nodes, a
-command flood, the encoders (:mod:`teleop_live.live.benchlive` and its siblings)."""
+the bare pinocchio loop (:mod:`teleop_live.bench.core`), or the live server, the split nodes, a
+command flood, the encoders (:mod:`teleop_live.bench.live` and its siblings)."""
 
 from __future__ import annotations
 
@@ -11,22 +11,22 @@ import sys
 
 def cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "live":
-        from teleop_live.live.benchlive import main as live_main  # noqa: PLC0415
+        from teleop_live.bench.live import main as live_main  # noqa: PLC0415
 
         return live_main(args)
     if args.what == "split":
-        from teleop_live.live.benchsplit import main as split_main  # noqa: PLC0415
+        from teleop_live.bench.split import main as split_main  # noqa: PLC0415
 
         return split_main(args)
     if args.what == "flood":
-        from teleop_live.live.benchflood import main as flood_main  # noqa: PLC0415
+        from teleop_live.bench.flood import main as flood_main  # noqa: PLC0415
 
         return flood_main(args)
     if args.what == "encode":
-        from teleop_live.live.benchencode import main as encode_main  # noqa: PLC0415
+        from teleop_live.bench.encode import main as encode_main  # noqa: PLC0415
 
         return encode_main(args)
-    from teleop_live.bench import ARMS, report, run_core  # noqa: PLC0415 (pinocchio: when run)
+    from teleop_live.bench.core import ARMS, report, run_core  # noqa: PLC0415 (pinocchio: when run)
 
     extra = tuple(c for c in (args.controllers or "").split(",") if c.strip())
     arms = tuple(a for a in args.arms.split(",") if a.strip()) if args.arms else ARMS

@@ -1,7 +1,7 @@
 """``teleop-live node master|slave [SCENARIO]``: one side of a split deployment.
 
 One arm, its half of the controller and its end of the delayed channel
-(:class:`~teleop_live.live.node.NodeServer`), a client of the router, paced to this machine's
+(:class:`~teleop_live.nodes.node.NodeServer`), a client of the router, paced to this machine's
 clock.
 """
 
@@ -11,12 +11,12 @@ import argparse
 import time
 from pathlib import Path
 
-from teleop_live import schema
 from teleop_live.cli.options import rate_arg, record_dir_arg, scenario_dir_arg
-from teleop_live.errors import TeleopError
-from teleop_live.live.nodeconfig import CLOCKS, NODE_RATE_HZ, NODE_WAKE_PERIOD, NodeConfig
+from teleop_live.core.errors import TeleopError
+from teleop_live.nodes.config import CLOCKS, NODE_RATE_HZ, NODE_WAKE_PERIOD, NodeConfig
 from teleop_live.ros2 import cli as ros2_cli
-from teleop_live.samples import SIDES
+from teleop_live.spec.row import SIDES
+from teleop_live.wire import schema
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -74,9 +74,9 @@ def cmd_node(args: argparse.Namespace) -> int:
     from teleop_live.live import bus  # noqa: PLC0415
     from teleop_live.live.children import default_scenario, scenario_dirs  # noqa: PLC0415
     from teleop_live.live.config import ServerConfig  # noqa: PLC0415
-    from teleop_live.live.node import NodeServer  # noqa: PLC0415 (pinocchio only when run)
     from teleop_live.live.processes import stop_on_signals, write_json  # noqa: PLC0415
-    from teleop_live.live.split import format_node_summary, node_channel, open_client  # noqa: PLC0415
+    from teleop_live.nodes.launch import format_node_summary, node_channel, open_client  # noqa: PLC0415
+    from teleop_live.nodes.node import NodeServer  # noqa: PLC0415 (pinocchio only when run)
 
     if args.out is not None and Path(args.out).suffix.lower() not in (".npz", ".csv"):
         raise TeleopError(f"--out must end in .npz or .csv, got '{args.out}'")

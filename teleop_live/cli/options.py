@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import argparse
 
-from teleop_live import schema
 from teleop_live.live.config import ServerConfig
+from teleop_live.wire import schema
 
 
 def zenoh_args(p: argparse.ArgumentParser, *, listen: bool) -> None:

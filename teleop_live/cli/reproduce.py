@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from teleop_live.errors import ConfigError
+from teleop_live.core.errors import ConfigError
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from teleop_live.errors import TeleopError
+from teleop_live.core.errors import TeleopError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,7 +34,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     from teleop_live.live import bus  # noqa: PLC0415
     from teleop_live.live.processes import stop_on_signals, write_json  # noqa: PLC0415
-    from teleop_live.live.split import ensure_listenable  # noqa: PLC0415
+    from teleop_live.nodes.launch import ensure_listenable  # noqa: PLC0415
 
     if args.zenoh_config is None:
         ensure_listenable(bus.check_endpoint(args.listen or bus.DEFAULT_ENDPOINT))

@@ -8,14 +8,14 @@ import math
 import sys
 from pathlib import Path
 
-from teleop_live.errors import ConfigError
+from teleop_live.core.errors import ConfigError
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from teleop_live.metrics import format_metrics  # noqa: PLC0415 (pinocchio only when run)
-    from teleop_live.recording import SUFFIXES  # noqa: PLC0415
-    from teleop_live.runner import simulate, summary  # noqa: PLC0415
-    from teleop_live.scenario import load_scenario  # noqa: PLC0415
+    from teleop_live.run.metrics import format_metrics  # noqa: PLC0415 (pinocchio only when run)
+    from teleop_live.run.recordings.npz import SUFFIXES  # noqa: PLC0415
+    from teleop_live.run.runner import simulate, summary  # noqa: PLC0415
+    from teleop_live.spec.scenario import load_scenario  # noqa: PLC0415
 
     scenario = load_scenario(args.scenario)
     if args.controller:
@@ -28,14 +28,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--out must end in .npz, .csv or .mcap, got '{args.out}'")
     if args.ros2 and (args.out is None or Path(args.out).suffix.lower() != ".mcap"):
         raise ConfigError("--ros2 writes a rosbag2 recording: it needs --out FILE.mcap")
-    from teleop_live.sim import Simulation  # noqa: PLC0415
+    from teleop_live.engine.simulation import Simulation  # noqa: PLC0415
 
     start = Simulation(scenario)
     for note in start.notes():
         print(note, file=sys.stderr)
     try:
+        writer = None
+        if args.ros2:
+            from teleop_live.ros2.bag import Ros2BagRecorder  # noqa: PLC0415
+
+            writer = Ros2BagRecorder
         sim, rec, error = simulate(
-            scenario, args.out, progress=sys.stderr.isatty() and not args.json, ros2=args.ros2,
+            scenario, args.out, progress=sys.stderr.isatty() and not args.json, writer=writer,
             sim=start,
         )  # fmt: skip
     except KeyboardInterrupt:
@@ -62,7 +67,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.out:
             print(f"recording: {args.out}")
     if args.figures:
-        from teleop_live.runfigures import write_run_figures  # noqa: PLC0415
+        from teleop_live.run.figures import write_run_figures  # noqa: PLC0415
 
         files = write_run_figures(rec.arrays(), rec.meta, Path(args.figures))
         print(

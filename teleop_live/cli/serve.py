@@ -40,9 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def cmd_serve(args: argparse.Namespace) -> int:
     """The sim and the dashboard (:mod:`teleop_live.live.launch`), or with ``--split`` the
-    router, both nodes and the dashboard (:mod:`teleop_live.live.split`)."""
+    router, both nodes and the dashboard (:mod:`teleop_live.nodes.launch`)."""
     if args.split:
-        from teleop_live.live.split import serve_split  # noqa: PLC0415
+        from teleop_live.nodes.launch import serve_split  # noqa: PLC0415
 
         return serve_split(args)
     from teleop_live.live.launch import serve_local  # noqa: PLC0415

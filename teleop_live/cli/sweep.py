@@ -17,7 +17,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from teleop_live.errors import ConfigError
+from teleop_live.core.errors import ConfigError
 
 if TYPE_CHECKING:
     from teleop_live.sweep.grid import SweepPlan

@@ -30,8 +30,8 @@ from teleop_live.controllers.nftsm import NftsmController
 from teleop_live.controllers.p_damping import PDampingController
 from teleop_live.controllers.pd_damping import PDDampingController
 from teleop_live.controllers.proposed import ProposedController
-from teleop_live.errors import ConfigError
-from teleop_live.params import build
+from teleop_live.core.errors import ConfigError
+from teleop_live.core.params import build
 
 SHIPPED: tuple[type[Controller], ...] = (
     ProposedController, NftsmController, PDampingController, PDDampingController,

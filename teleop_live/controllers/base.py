@@ -3,7 +3,7 @@
 A law is one class (usually one file) with
 
 - ``name`` and ``Gains``: a frozen dataclass whose fields are declared with
-  :func:`teleop_live.params.param` (default, bounds, unit, doc). The scenario's
+  :func:`teleop_live.core.params.param` (default, bounds, unit, doc). The scenario's
   ``[gains.<name>]``, the ``gains`` command, the dashboard's Gains tab and the docs' tables are
   all derived from it;
 - ``needs``: which nominal-model terms the step computes for it, from ``"M"`` (M_o(q)),
@@ -33,10 +33,10 @@ which it capped an adaptive gain); ``work`` (:meth:`work_size` floats of scratch
 output torque, N m. It must not allocate.
 A law with ``uses_barrier`` also gives ``floor(dt, xi, dxi, p, work) -> float``: the smallest
 barrier margin D its sampled loop integrates at, which the envelope recovery of
-:mod:`teleop_live.recovery` uses.
+:mod:`teleop_live.maths.recovery` uses.
 
 Options every law accepts (and may ignore): ``safe`` asks for the discrete-time-safe form of
-a barrier law (:mod:`teleop_live.barrier`); ``inertia`` is the smallest eigenvalue of each
+a barrier law (:mod:`teleop_live.maths.barrier`); ``inertia`` is the smallest eigenvalue of each
 arm's nominal M_o at its initial pose, (2,), for laws whose constants scale with it.
 """
 

@@ -32,9 +32,9 @@ from teleop_live.controllers.proposed import (
     _scratch,
     network_step,
 )  # fmt: skip
-from teleop_live.jit import JIT
-from teleop_live.linalg import solve
-from teleop_live.surface import sig, surface
+from teleop_live.core.jit import JIT
+from teleop_live.maths.linalg import solve
+from teleop_live.maths.surface import sig, surface
 
 
 @njit(**JIT)

@@ -47,8 +47,8 @@ import numpy as np
 from numba import njit
 
 from teleop_live.controllers.base import ArmContext, Controller, Kernel
-from teleop_live.jit import JIT
-from teleop_live.params import check_params, param
+from teleop_live.core.jit import JIT
+from teleop_live.core.params import check_params, param
 
 OMEGA = 10.0
 """rad/s, CHOSEN: the coupling's natural frequency sqrt(Kp_j / m_j) before the caps."""

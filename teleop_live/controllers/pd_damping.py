@@ -47,8 +47,8 @@ from teleop_live.controllers.p_damping import (
     delay_ratio,
     derived_kp,
 )
-from teleop_live.jit import JIT
-from teleop_live.params import check_params, param
+from teleop_live.core.jit import JIT
+from teleop_live.core.params import check_params, param
 
 FALLBACK = {"Kp": 10.0, "Kd": 1.0, "Kdis": 4.0, "Peps": 3.0}
 """The value of a gain left at 0 when the law has no :class:`ArmContext`."""

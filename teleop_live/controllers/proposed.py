@@ -7,7 +7,7 @@
     w    = M_o^-1 (s / k) / D
     tau2 = -W_hat^T phi(X) - (psi_hat / (2 delta1)) w                          (19)
 
-with D = 1 - xi^T xi and the adaptation (20) in :mod:`teleop_live.rbf`. With this torque the
+with D = 1 - xi^T xi and the adaptation (20) in :mod:`teleop_live.maths.rbf`. With this torque the
 derivative of V1 = 1/2 s^T s / D is -s^T K1 s / D - s^T K2 sig(s)^rho / D^((rho+1)/2) plus the
 NN terms (checked in tests/test_controllers.py).
 
@@ -17,7 +17,7 @@ D can reach 0 in discrete time although the continuous law forbids it. Two forms
   clamps, and counts each clamped step in ``barrier_clamps``. This is (16) as written, kept
   bit for bit for the reproduction; one clamped step is enough to destabilise it;
 - the discrete-time-safe form (``safe=True``): D_eff = max(D, barrier_floor(...)) and the
-  robust coefficient is capped (:mod:`teleop_live.barrier`), so no gain times dt ever leaves
+  robust coefficient is capped (:mod:`teleop_live.maths.barrier`), so no gain times dt ever leaves
   the sampled loop's stability region. It equals (16) bit for bit while D is above the
   floor; each step below it is counted in ``barrier_clamps``.
 
@@ -27,7 +27,7 @@ The practice options of :class:`SlidingGains` (``hold``, ``ff_gain``, ``net_acce
 ``ref_lag``; each off, at its ``paper`` value, in the paper presets) are the remedies of
 docs/findings.md, "The law in practice". ``ref_lag`` changes what the errors compare, so the
 loop applies it to the delivered sample before (7) (:meth:`NetworkLaw.reference_lag`,
-teleop_live/kernel/step.py ``_lag``): the law then sees the lagged reference as its
+teleop_live/engine/kernel/step.py ``_lag``): the law then sees the lagged reference as its
 ``q_d``, ``dq_d``, ``ddq_d``.
 """
 
@@ -39,7 +39,10 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from teleop_live.barrier import (
+from teleop_live.controllers.base import Controller, Kernel
+from teleop_live.core.jit import JIT
+from teleop_live.core.params import check_params, param
+from teleop_live.maths.barrier import (
     A_MAX,
     C_POSITION,
     C_VELOCITY,
@@ -48,13 +51,10 @@ from teleop_live.barrier import (
     robust_coefficient,
     velocity_gain,
 )  # fmt: skip
-from teleop_live.controllers.base import Controller, Kernel
-from teleop_live.jit import JIT
-from teleop_live.linalg import inverse_norm, solve
-from teleop_live.params import check_params, param
-from teleop_live.rbf import adapt, features, output, rbf_centres
-from teleop_live.reaching import Holding, hold_gains
-from teleop_live.surface import sig, surface
+from teleop_live.maths.linalg import inverse_norm, solve
+from teleop_live.maths.rbf import adapt, features, output, rbf_centres
+from teleop_live.maths.reaching import Holding, hold_gains
+from teleop_live.maths.surface import sig, surface
 
 D_MIN = 1e-3
 """The barrier margin D is never taken below this (a clamp, counted)."""
@@ -118,7 +118,7 @@ class SlidingGains:
     """The hand torque per joint the barrier law's reaching gains are sized to hold inside the
     envelope (0: K1, a1 and a2 as given, the paper presets). Where the given gains cannot hold
     it on the arm, K1 is raised and a1, a2 scaled together to the smallest choice that does
-    (:mod:`teleop_live.reaching`, (H1)-(H2)); (38) takes the given gains. Per joint, N m."""
+    (:mod:`teleop_live.maths.reaching`, (H1)-(H2)); (38) takes the given gains. Per joint, N m."""
     ff_gain: float = param(1.0, ge=0.0, le=1.0, paper=1.0, practice=FF_PRACTICE)
     """c, the share of the other side's delayed acceleration that (16) and (38) feed forward,
     M_o c q''_other(t - T): 1 is the law as written (the paper presets). The feed-forward
@@ -153,7 +153,7 @@ class SlidingGains:
     whose roots but s = 0 all lie in the left half plane, so the swing dies (by
     1/(1 + (beta w)^2) per round trip at frequency w) and the arms come to rest together. The
     error e = q - r still converges in finite time; q - q_other(t - T) = e - beta r' then
-    lags by beta times the other arm's speed (teleop_live/kernel/step.py, _lag;
+    lags by beta times the other arm's speed (teleop_live/engine/kernel/step.py, _lag;
     docs/findings.md, "The law in practice"), s."""
     inertia_ref: float = param(0.0094, ge=0.0, unit="kg m^2")
     """Inertia at which Gamma and delta1 are given (0: use them as they are): on an arm whose
@@ -238,7 +238,8 @@ def network_step(dt, q, dq, ddq, ddq_d, M, h, p, z, work, v, w, coef, hold, tau)
 
 @njit(**JIT)
 def proposed_floor(dt, xi, dxi, p, work):
-    """The smallest D the sampled loop integrates (16) at, one side (:mod:`teleop_live.barrier`)."""
+    """The smallest D the sampled loop integrates (16) at, one side
+    (:mod:`teleop_live.maths.barrier`)."""
     n = xi.size
     s, dl = work[0:n], work[n : 2 * n]
     surface(xi, dxi, p[A1], p[A2], p[G1], p[G2], p[MU], s, dl)  # (12)
@@ -321,8 +322,8 @@ class NetworkLaw(Controller):
         self.inv_two_b2 = 1.0 / (2.0 * spread * spread)
 
     def holding(self) -> Holding | None:
-        """What the reaching gains hold on the arm (:mod:`teleop_live.reaching`), for a barrier
-        law with ``hold`` > 0 inside a simulation; None otherwise."""
+        """What the reaching gains hold on the arm (:mod:`teleop_live.maths.reaching`), for a
+        barrier law with ``hold`` > 0 inside a simulation; None otherwise."""
         g: SlidingGains = self.gains
         ctx = self.context
         if not self.uses_barrier or g.hold <= 0.0 or ctx is None:

@@ -1,6 +1,6 @@
 """The viser dashboard: both arms in 3D, live plots, sliders; talks to the sim only over Zenoh.
 
-It imports :mod:`teleop_live.schema` and nothing else of the package (never the simulation).
+It imports :mod:`teleop_live.wire.schema` and nothing else of the package (never the simulation).
 """
 
 from teleop_live.dashboard.app import Dashboard, run_dashboard

@@ -22,8 +22,6 @@ import numpy as np
 import viser
 import zenoh
 
-from teleop_live import schema
-from teleop_live.commands import Command
 from teleop_live.dashboard.arm import limits_in_force
 from teleop_live.dashboard.config import DashboardConfig, load_config
 from teleop_live.dashboard.feedback import CommandFeedback
@@ -53,6 +51,8 @@ from teleop_live.dashboard.status import (
     format_status,
     violation_badge,
 )
+from teleop_live.wire import schema
+from teleop_live.wire.commands import Command
 
 log = logging.getLogger(__name__)
 

@@ -19,8 +19,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from teleop_live.errors import RobotModelError
-from teleop_live.urdf_tree import UrdfTree, parse_urdf
+from teleop_live.core.errors import RobotModelError
+from teleop_live.spec.urdf_tree import UrdfTree, parse_urdf
 
 #: F_h slider half-range, N m, for a joint with no limit in force whose arm has no masses
 #: (the command's own bound is far larger; a person dragging a slider wants a span an arm

@@ -14,8 +14,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from teleop_live.params import HANDLE_STIFFNESS_MAX, Param, bound
-from teleop_live.resources import dashboard_config_path
+from teleop_live.core.params import HANDLE_STIFFNESS_MAX, Param, bound
+from teleop_live.core.resources import dashboard_config_path
 
 #: The file shipped with the package (web_config/dashboard.toml).
 DEFAULT_CONFIG_PATH = dashboard_config_path()
@@ -42,7 +42,7 @@ _TOML_FIELDS: dict[tuple[str, str], str] = {
     ("layout", "plots_width"): "plots_width",
 }
 
-# field -> its bounds (inclusive), in the package's one parameter system (teleop_live.params)
+# field -> its bounds (inclusive), in the package's one parameter system (teleop_live.core.params)
 _BOUNDS: dict[str, Param] = {
     "plot_window": bound(ge=0.5, le=600.0),
     "plot_rate": bound(ge=1.0, le=60.0),

@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
-from teleop_live.commands import Command
+from teleop_live.wire.commands import Command
 
 ID_PREFIX = "dash-"
 KEEP = 512

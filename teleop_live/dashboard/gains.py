@@ -22,11 +22,11 @@ from typing import Any
 
 import viser
 
-from teleop_live import commands
+from teleop_live.core.params import RECOVERY_METHODS
 from teleop_live.dashboard.feedback import CommandFeedback, Outcome, refusal_markdown
 from teleop_live.dashboard.numbers import NumberField
 from teleop_live.dashboard.sync import is_quiet, quiet, set_quietly
-from teleop_live.params import RECOVERY_METHODS
+from teleop_live.wire import commands
 
 #: Folder -> the gain fields it holds (the paper's grouping); any other field goes to "other".
 GROUPS: dict[str, tuple[str, ...]] = {

@@ -2,7 +2,7 @@
 inside a grab zone that forgives a press that misses it.
 
 While dragged, the gizmo's world position minus the master's base offset is sent as a
-:class:`~teleop_live.commands.Handle` command (``active``, ``target`` [x, y, z] in the master
+:class:`~teleop_live.wire.commands.Handle` command (``active``, ``target`` [x, y, z] in the master
 base frame) at most ``rate`` times a second; on release ``active=False`` is sent and the gizmo
 snaps back to the end effector. The GUI callback and the Python methods :meth:`drag` /
 :meth:`release` go through the same :meth:`_on_phase`.
@@ -34,7 +34,7 @@ import numpy as np
 import viser
 import viser.transforms as tf
 
-from teleop_live import commands
+from teleop_live.wire import commands
 
 ZONE_TAU = 0.4
 """Time constant of the grab zone's centre following the end effector, s."""

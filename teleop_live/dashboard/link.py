@@ -20,9 +20,9 @@ from typing import Any
 
 import zenoh
 
-from teleop_live import schema
-from teleop_live.budget import Budget
-from teleop_live.commands import Command
+from teleop_live.core.ratelimit import Budget
+from teleop_live.wire import schema
+from teleop_live.wire.commands import Command
 
 log = logging.getLogger(__name__)
 
@@ -118,7 +118,7 @@ class ZenohLink:
             self._refuse(expected, f"its handler failed: {type(exc).__name__}: {exc}"[:200])
 
     def send(self, command: Command | dict[str, Any]) -> None:
-        """Publish one command: a :class:`~teleop_live.commands.Command`, or a dict with a
+        """Publish one command: a :class:`~teleop_live.wire.commands.Command`, or a dict with a
         ``"type"`` from :data:`schema.COMMAND_TYPES`."""
         msg = command.to_json() if isinstance(command, Command) else command
         if msg.get("type") not in schema.COMMAND_TYPES:

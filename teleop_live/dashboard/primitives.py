@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from teleop_live.urdf_tree import UrdfTree, matrix_rpy, rpy_matrix
+from teleop_live.spec.urdf_tree import UrdfTree, matrix_rpy, rpy_matrix
 
 __all__ = [  # rpy_matrix and matrix_rpy are urdf_tree's, re-exported
     "link_segments", "matrix_rpy", "mesh_filenames", "package_dirs", "primitive_urdf",

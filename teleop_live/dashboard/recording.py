@@ -16,8 +16,8 @@ from typing import Any
 
 import viser
 
-from teleop_live import commands
 from teleop_live.dashboard.feedback import CommandFeedback, Outcome
+from teleop_live.wire import commands
 
 START = {"start .npz": "npz", "start .mcap": "mcap"}
 STOP = "stop and save"

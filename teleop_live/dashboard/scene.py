@@ -4,7 +4,7 @@ World frame: each arm's base stands at ``info["base_offset"][side]`` (no rotatio
 ``p_base`` in an arm's base frame is ``p_world = base_offset + p_base``. Vectors (forces) are
 the same in both frames.
 
-Each arm is drawn from its URDF's kept kinematic tree (:mod:`teleop_live.urdf_tree`, the
+Each arm is drawn from its URDF's kept kinematic tree (:mod:`teleop_live.spec.urdf_tree`, the
 same reading as the simulation's, with its ``info["ee_frame"]``: the joints off the chain are
 fixed at their locked value, named in :attr:`ArmScene.locked_note`, which the status shows):
 with its own visuals when every mesh file resolves (see
@@ -34,9 +34,9 @@ from trimesh.visual import TextureVisuals
 from trimesh.visual.material import PBRMaterial
 from viser.extras import ViserUrdf
 
+from teleop_live.core.errors import RobotModelError
 from teleop_live.dashboard.primitives import primitive_urdf, resolved_meshes
-from teleop_live.errors import RobotModelError
-from teleop_live.urdf_tree import UrdfTree, parse_urdf
+from teleop_live.spec.urdf_tree import UrdfTree, parse_urdf
 
 #: Base offsets used when the info message carries none, m.
 DEFAULT_BASE_OFFSET = {"master": (0.0, -0.6, 0.0), "slave": (0.0, 0.6, 0.0)}

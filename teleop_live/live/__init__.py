@@ -2,14 +2,14 @@
 
 - :mod:`~teleop_live.live.bus`: Zenoh configurations (embedded default, router, test peers);
 - :mod:`~teleop_live.live.config`: :class:`ServerConfig`, the server's validated settings;
-- :mod:`~teleop_live.live.messages`: pure builders of the state and info messages;
-- :mod:`~teleop_live.live.pacer`: wall-clock pacing with bounded catch-up;
+- :mod:`~teleop_live.wire.messages`: pure builders of the state and info messages;
+- :mod:`~teleop_live.core.pacer`: wall-clock pacing with bounded catch-up;
 - :mod:`~teleop_live.live.server`: :class:`SimServer`, the loop thread and its Zenoh side;
 - :mod:`~teleop_live.live.processes`: the processes ``serve`` starts (sim, listener, dashboard);
 - :mod:`~teleop_live.live.children`: the child processes of ``serve`` (start, wait, stop);
 - :mod:`~teleop_live.live.launch`: ``serve``, the sim and dashboard processes;
-- :mod:`~teleop_live.live.split`: ``serve --split``, the router and the two nodes;
-- :mod:`~teleop_live.live.benchlive`: ``bench live``, the figures of docs/benchmarks.md.
+- :mod:`~teleop_live.nodes.launch`: ``serve --split``, the router and the two nodes;
+- :mod:`~teleop_live.bench.live`: ``bench live``, the figures of docs/benchmarks.md.
 
-The simulation side never imports the dashboard; the two share only :mod:`teleop_live.schema`.
+The simulation side never imports the dashboard; the two share only :mod:`teleop_live.wire.schema`.
 """

@@ -12,8 +12,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from teleop_live.errors import TeleopError
-from teleop_live.scenario import PRESETS_DIR, list_presets
+from teleop_live.core.errors import TeleopError
+from teleop_live.spec.scenario import PRESETS_DIR, list_presets
 
 PATH_REFUSED = (
     "scenario path refused: only .toml files inside the server's --scenario-dir directories "

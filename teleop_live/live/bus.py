@@ -16,8 +16,8 @@ from pathlib import Path
 
 import zenoh
 
-from teleop_live.errors import TeleopError
-from teleop_live.resources import zenoh_dir
+from teleop_live.core.errors import TeleopError
+from teleop_live.core.resources import zenoh_dir
 
 ZENOH_DIR = zenoh_dir()
 EMBEDDED = ZENOH_DIR / "embedded.json5"

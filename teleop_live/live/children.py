@@ -1,6 +1,6 @@
 """Child processes of ``serve``, ``serve --split`` and ``bench live``: start, wait, stop.
 
-Each child is ``python -m teleop_live.live ...``: it loads only the live part of the package.
+Each child is ``python -m teleop_live.cli.live ...``: it loads only the live part of the package.
 A child writes its *ready file* once it serves and its *summary file* (JSON) on the way out.
 """
 
@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from teleop_live.errors import TeleopError
+from teleop_live.core.errors import TeleopError
 
 DEFAULT_SCENARIO = "sandbox"
 READY_TIMEOUT = 60.0  # s for the sim process to import, load and listen
@@ -26,7 +26,7 @@ HELPER_NICE = 5  # the dashboard and the listener yield the CPU to the 1 kHz loo
 
 def default_scenario() -> str:
     """``sandbox`` if that preset exists, else ``paper_sim``."""
-    from teleop_live.scenario import list_presets  # noqa: PLC0415 (pinocchio only when run)
+    from teleop_live.spec.scenario import list_presets  # noqa: PLC0415 (pinocchio only when run)
 
     return DEFAULT_SCENARIO if DEFAULT_SCENARIO in list_presets() else "paper_sim"
 
@@ -49,13 +49,13 @@ def be_nice(increment: int) -> None:
 
 
 class Child:
-    """A ``python -m teleop_live.live ...`` child process."""
+    """A ``python -m teleop_live.cli.live ...`` child process."""
 
     def __init__(self, name: str, argv: list[str], *, quiet: bool = False) -> None:
         self.name = name
         out = subprocess.DEVNULL if quiet else None
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "teleop_live.live", *argv], stdout=out, stderr=out
+            [sys.executable, "-m", "teleop_live.cli.live", *argv], stdout=out, stderr=out
         )
 
     def alive(self) -> bool:

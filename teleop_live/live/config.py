@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from teleop_live import schema
-from teleop_live.errors import ConfigError
+from teleop_live.core.errors import ConfigError
+from teleop_live.core.params import SPEED
 from teleop_live.live.guard import COMMAND_BURST, COMMAND_RATE, MAX_COMMAND_BYTES
-from teleop_live.params import SPEED
 from teleop_live.ros2.config import Ros2Config
+from teleop_live.wire import schema
 
 
 def _check(ok: bool, name: str, message: str) -> None:
@@ -27,7 +27,7 @@ class ServerConfig:
     """Rate of state messages, Hz (the ``publish`` command can switch to every sample)."""
     speed: float = 1.0
     """Initial speed factor: simulated seconds per wall second, in (0, 10] (as the ``speed``
-    command: :data:`teleop_live.params.SPEED`)."""
+    command: :data:`teleop_live.core.params.SPEED`)."""
     max_catch_up: int = 50
     """Most steps taken in one wakeup at speed 1 (times the speed above it: the same wall
     time of backlog); a larger backlog is dropped and counted as a miss."""

@@ -15,7 +15,7 @@ goes through one :class:`CommandGuard`, in this order, each step cheaper than th
    :data:`MAX_LIST` scalars, or one level of objects of those (``gains``), strings of at most
    :data:`MAX_STRING` characters. That bounds the nesting at 3 levels. ``NaN``, ``Infinity``
    and numbers that overflow a double are not JSON and are refused here.
-4. **Fields**: :func:`teleop_live.commands.parse_command` (types, lengths, bounds, rules).
+4. **Fields**: :func:`teleop_live.wire.commands.parse_command` (types, lengths, bounds, rules).
 5. **Heavy commands**: a budget of their own per type (:data:`HEAVY_RATES`: two scenario
    loads a second, ...), spent by the commands applied; over it the command is refused and
    answered (by the loop, before applying it).
@@ -44,10 +44,10 @@ from typing import Annotated, Any, Union
 
 import msgspec
 
-from teleop_live.budget import Budget
-from teleop_live.commands import Command, CommandError, parse_command
-from teleop_live.params import short_repr
-from teleop_live.schema import decode
+from teleop_live.core.params import short_repr
+from teleop_live.core.ratelimit import Budget
+from teleop_live.wire.commands import Command, CommandError, parse_command
+from teleop_live.wire.schema import decode
 
 log = logging.getLogger("teleop_live.live")
 

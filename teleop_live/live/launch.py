@@ -2,7 +2,7 @@
 
 The sim listens (on the embedded loopback endpoint, or as ``--zenoh-config`` says) and the
 other process connects to it; they talk only over Zenoh. The split deployment's ``serve
---split`` is :func:`teleop_live.live.split.serve_split`.
+--split`` is :func:`teleop_live.nodes.launch.serve_split`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from teleop_live.errors import TeleopError
+from teleop_live.core.errors import TeleopError
 from teleop_live.live import bus
 from teleop_live.live.children import (
     HELPER_NICE,

@@ -18,10 +18,10 @@ from typing import Any
 
 import zenoh
 
-from teleop_live import schema
-from teleop_live.errors import TeleopError
+from teleop_live.core.errors import TeleopError
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.server import SimServer
+from teleop_live.wire import schema
 
 
 @contextmanager

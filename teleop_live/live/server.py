@@ -2,8 +2,8 @@
 
 Threads: Zenoh's callback threads only parse commands (:func:`schema.parse_command`) and put
 them on a queue, or answer the ``info`` query from a cached payload; the loop thread alone
-touches the :class:`~teleop_live.sim.Simulation`. Between steps it drains the queue, applies
-each command, and acknowledges it with an ``info`` event; a command that cannot be applied
+touches the :class:`~teleop_live.engine.simulation.Simulation`. Between steps it drains the queue,
+applies each command, and acknowledges it with an ``info`` event; a command that cannot be applied
 becomes an ``error`` event and changes nothing.
 
 Pacing: each wakeup computes the steps due from the monotonic clock times the speed factor and
@@ -29,18 +29,18 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from teleop_live import commands, schema
-from teleop_live.budget import Budget
-from teleop_live.errors import ConfigError, TeleopError
+from teleop_live.core.errors import ConfigError, TeleopError
+from teleop_live.core.pacer import Pacer
+from teleop_live.core.ratelimit import Budget
+from teleop_live.engine.simulation import Simulation, SimulationDiverged
 from teleop_live.live.access import allowed_path, preset_path
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.guard import ID_MARKER, CommandGuard, Refusal
-from teleop_live.live.messages import LoopStatus, build_info, build_state
-from teleop_live.live.pacer import Pacer
-from teleop_live.live.session_recording import RecordingFile, SessionRecorder
-from teleop_live.samples import SIDES
-from teleop_live.scenario import Scenario, load_scenario
-from teleop_live.sim import Simulation, SimulationDiverged
+from teleop_live.run.recordings.session import RecordingFile, SessionRecorder
+from teleop_live.spec.row import SIDES
+from teleop_live.spec.scenario import Scenario, load_scenario
+from teleop_live.wire import commands, schema
+from teleop_live.wire.messages import LoopStatus, build_info, build_state
 
 SIDE_KEYS = ("m", "s")
 SIDE_NAMES = SIDES

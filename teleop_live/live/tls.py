@@ -29,7 +29,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from teleop_live.errors import TeleopError
+from teleop_live.core.errors import TeleopError
 from teleop_live.live import bus
 
 IDENTITIES = ("router", "master", "slave", "operator")

@@ -18,7 +18,6 @@ def reproduce(out: str | Path, quick: bool = False, jobs: int = 2) -> dict[str, 
     """Run everything into ``out``; return the metrics written to ``out/metrics.json``."""
     # Imported here, not at the top: matplotlib and the simulation are slow to load, and a
     # caller may want only claim_b_window or WINDOW_FIGURE.
-    from teleop_live.recording import read_recording  # noqa: PLC0415
     from teleop_live.reproduce.figures import make_figures  # noqa: PLC0415
     from teleop_live.reproduce.report import (  # noqa: PLC0415
         build_metrics,
@@ -27,6 +26,7 @@ def reproduce(out: str | Path, quick: bool = False, jobs: int = 2) -> dict[str, 
         write_report,
     )
     from teleop_live.reproduce.runs import run_all, run_matrix  # noqa: PLC0415
+    from teleop_live.run.recordings.npz import read_recording  # noqa: PLC0415
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -67,7 +67,7 @@ def claim_b_window(out: Path, quick: bool, jobs: int) -> tuple[dict[str, Any], i
     """Run the claim (b) sweep into ``out/sweep_claim_b`` (replacing an earlier one), draw its
     figure, and judge it from the rows read back from its results.csv."""
     from teleop_live.reproduce.window import CLAIM_B, judge_window, preset_value  # noqa: PLC0415
-    from teleop_live.scenario import load_scenario  # noqa: PLC0415
+    from teleop_live.spec.scenario import load_scenario  # noqa: PLC0415
     from teleop_live.sweep import InlineExecutor, PoolExecutor, plan_sweep, run_sweep  # noqa: PLC0415
     from teleop_live.sweep.figures import plot_sweep  # noqa: PLC0415
     from teleop_live.sweep.results import RESULTS, read_results  # noqa: PLC0415

@@ -17,144 +17,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from teleop_live.reproduce.runs import EXP_200, EXP_600, LABELS, SCENARIOS, SIM  # noqa: E402
+from teleop_live.run.figures import (  # noqa: E402
+    Rec,
+    fig_errors,
+    fig_force,
+    fig_slave_positions,
+    save,
+    shade,
+    title_suffix,
+)
 
-DPI = 110
 COLORS = {"proposed": "tab:blue", "nftsm": "tab:orange", "p_d": "tab:green", "pd_d": "tab:purple"}
-Rec = tuple[dict[str, np.ndarray], dict[str, Any]]
-
-
-def _shade(ax: Any, t: np.ndarray, mask: np.ndarray, label: str | None = None) -> None:
-    """Shade the time spans where ``mask`` holds, the full height of the axes."""
-    if mask.any():
-        ax.fill_between(
-            t,
-            0,
-            1,
-            where=mask,
-            color="red",
-            alpha=0.25,
-            step="mid",
-            transform=ax.get_xaxis_transform(),
-            label=label,
-            linewidth=0,
-        )
-
-
-def _ylim(e: np.ndarray, k: float) -> float:
-    finite = np.abs(e[np.isfinite(e)])
-    peak = float(finite.max()) if finite.size else k
-    return max(1.15 * k, min(1.1 * peak, 3.0 * k))
-
-
-def _save(fig: Any, path: Path) -> None:
-    for ax in fig.axes:
-        ax.title.set_fontsize(10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-
-
-def _title_suffix(meta: dict[str, Any]) -> str:
-    ch = meta["channel"]
-    return f"T_m = {ch['T_m']['value'] * 1e3:.0f} ms, T_s = {ch['T_s']['value'] * 1e3:.0f} ms"
-
-
-def fig_force(rec: Rec, path: Path) -> None:
-    a, meta = rec
-    fig, ax = plt.subplots(figsize=(7, 3.6))
-    for j in range(a["fh"].shape[1]):
-        ax.plot(a["t"], a["fh"][:, j], label=f"F_h{j + 1}")
-    ax.set(
-        xlabel="time t (s)",
-        ylabel="F_h (N m, joint space)",
-        title=f"Human force on the master ({meta['sim']['name']})",
-    )
-    ax.grid(True, alpha=0.4)
-    ax.legend()
-    _save(fig, path)
-
-
-def _practice_label(rec: Rec) -> str:
-    name = rec[1].get("controller", {}).get("name", "")
-    law = rec[1].get("gains", {}).get(name, {})
-    common = f"net_accel {law.get('net_accel', '?')}, ref_lag {law.get('ref_lag', '?')} s"
-    if name == "nftsm":  # (38) has no barrier: hold does not apply to it
-        return f"practice (c = {law.get('ff_gain', '?')}, {common})"
-    return f"practice (c = {law.get('ff_gain', '?')}, hold {law.get('hold', '?')} N m, {common})"
-
-
-def fig_errors(rec: Rec, side: str, controller: str, path: Path,
-               practice: Rec | None = None) -> None:  # fmt: skip
-    """e_j(t) against [-k_a(t), k_b(t)], one panel per joint; red where |xi_j| >= 1. The
-    practice form's run, if given, is drawn thin and dashed beside it."""
-    a, meta = rec
-    s = "m" if side == "master" else "s"
-    t, e, xi = a["t"], a[f"e{s}"], a[f"xi{s}"]
-    n = e.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(7.5, 2.4 * n + 0.6), sharex=True, squeeze=False)
-    for j, ax in enumerate(axes[:, 0]):
-        out = np.abs(xi[:, j]) >= 1.0
-        ax.plot(t, e[:, j], color="tab:blue", label=f"e_{s}{j + 1}")
-        if practice is not None:
-            b = practice[0]
-            ax.plot(b["t"], b[f"e{s}"][:, j], color="tab:orange", ls="--", lw=0.9,
-                    label=_practice_label(practice))  # fmt: skip
-        ax.plot(t, a[f"kb{s}"][:, j], "k--", lw=1, label="k_b (upper bound)")
-        ax.plot(t, -a[f"ka{s}"][:, j], "k:", lw=1.2, label="-k_a (lower bound)")
-        _shade(ax, t, out, label=f"outside envelope ({int(out.sum())} samples)")
-        lim = _ylim(e[:, j], float(max(a[f"kb{s}"][0, j], a[f"ka{s}"][0, j])))
-        ax.set_ylim(-lim, lim)
-        # Linear inside the final band, logarithmic outside: the start (k0) and the end
-        # (k_inf) of the envelope are both readable.
-        k_inf = float(min(a[f"kb{s}"][-1, j], a[f"ka{s}"][-1, j])) if t.size else 0.05
-        ax.set_yscale("symlog", linthresh=k_inf, linscale=1.0)
-        ticks = [v for v in (0.2, 0.5, 1.0, 2.0, 4.0) if v < lim and v > 2 * k_inf]
-        ticks = sorted({0.0, k_inf, -k_inf, *ticks, *(-v for v in ticks)})
-        ax.set_yticks(ticks, [f"{v:g}" for v in ticks])
-        ax.set_ylabel(f"e_{s}{j + 1} (rad, symlog)")
-        ax.grid(True, alpha=0.4)
-        ax.legend(loc="upper right", fontsize=8, ncol=2)
-    axes[-1, 0].set_xlabel("time t (s)")
-    axes[0, 0].set_title(
-        f"{side.capitalize()} position errors and the constraint, "
-        f"{LABELS[controller]} ({_title_suffix(meta)})",
-        fontsize=10,
-    )
-    _save(fig, path)
-
-
-def fig_slave_positions(rec: Rec, controller: str, path: Path,
-                        practice: Rec | None = None) -> None:  # fmt: skip
-    """q_s against the band q_m(t - T_m) + [-k_a, k_b] the constraint allows (and the practice
-    form's q_s, thin and dashed, if given)."""
-    a, meta = rec
-    t, qs = a["t"], a["qs"]
-    ref = qs - a["es"]  # q_m(t - T_m), as the slave received it
-    n = qs.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(7.5, 2.4 * n + 0.6), sharex=True, squeeze=False)
-    for j, ax in enumerate(axes[:, 0]):
-        out = np.abs(a["xis"][:, j]) >= 1.0
-        ax.fill_between(
-            t,
-            ref[:, j] - a["kas"][:, j],
-            ref[:, j] + a["kbs"][:, j],
-            color="tab:gray",
-            alpha=0.25,
-            label="allowed: q_m(t-T_m) - k_a .. + k_b",
-        )
-        ax.plot(t, ref[:, j], "k--", lw=1, label="q_m(t - T_m)")
-        ax.plot(t, qs[:, j], color="tab:blue", label=f"q_s{j + 1}")
-        if practice is not None:
-            b = practice[0]
-            ax.plot(b["t"], b["qs"][:, j], color="tab:orange", ls="--", lw=0.9,
-                    label=_practice_label(practice))  # fmt: skip
-        _shade(ax, t, out, label=f"outside ({int(out.sum())} samples)")
-        ax.set_ylabel(f"q_s{j + 1} (rad)")
-        ax.grid(True, alpha=0.4)
-        ax.legend(loc="upper right", fontsize=8)
-    axes[-1, 0].set_xlabel("time t (s)")
-    axes[0, 0].set_title(f"Slave joint positions, {LABELS[controller]} ({_title_suffix(meta)})")
-    _save(fig, path)
 
 
 def fig_exp_positions(rec: Rec, path: Path) -> None:
@@ -180,8 +53,8 @@ def fig_exp_positions(rec: Rec, path: Path) -> None:
         fontsize=8,
         frameon=False,
     )
-    fig.suptitle(f"Joint positions of the master and the slave, (16) ({_title_suffix(meta)})")
-    _save(fig, path)
+    fig.suptitle(f"Joint positions of the master and the slave, (16) ({title_suffix(meta)})")
+    save(fig, path)
 
 
 def fig_exp_xi(rec: Rec, path: Path) -> None:
@@ -194,17 +67,17 @@ def fig_exp_xi(rec: Rec, path: Path) -> None:
     ax.axhline(1.0, color="k", ls="--", lw=1, label="+1 / -1 (constraint)")
     ax.axhline(-1.0, color="k", ls="--", lw=1)
     out = np.asarray((np.abs(xi) >= 1.0).any(axis=1))
-    _shade(ax, t, out, label=f"some |xi_sj| >= 1 ({int(out.sum())} samples)")
+    shade(ax, t, out, label=f"some |xi_sj| >= 1 ({int(out.sum())} samples)")
     lim = max(1.2, min(1.1 * float(np.nanmax(np.abs(xi))) if xi.size else 1.2, 3.0))
     ax.set_ylim(-lim, lim)
     ax.set(
         xlabel="time t (s)",
         ylabel="xi_sj = e_sj / k_j (-)",
-        title=f"Transformed slave errors with the constraint, (16) ({_title_suffix(meta)})",
+        title=f"Transformed slave errors with the constraint, (16) ({title_suffix(meta)})",
     )
     ax.grid(True, alpha=0.4)
     ax.legend(loc="upper right", fontsize=8, ncol=2)
-    _save(fig, path)
+    save(fig, path)
 
 
 def fig_exp_torque(rec: Rec, path: Path) -> None:
@@ -220,11 +93,11 @@ def fig_exp_torque(rec: Rec, path: Path) -> None:
     ax.set(
         xlabel="time t (s)",
         ylabel="tau_s (N m)",
-        title=f"Control torque at the slave side, (16) ({_title_suffix(meta)})",
+        title=f"Control torque at the slave side, (16) ({title_suffix(meta)})",
     )
     ax.grid(True, alpha=0.4)
     ax.legend(loc="upper right", fontsize=8)
-    _save(fig, path)
+    save(fig, path)
 
 
 def fig_compare(recs: dict[str, Rec], scenario: str, path: Path) -> None:
@@ -265,8 +138,20 @@ def fig_compare(recs: dict[str, Rec], scenario: str, path: Path) -> None:
             axes[r, col].grid(True, which="both", alpha=0.3)
             axes[r, col].legend(loc="upper right", fontsize=8)
     if meta0 is not None:
-        fig.suptitle(f"All controllers on {scenario} ({_title_suffix(meta0)})")
-    _save(fig, path)
+        fig.suptitle(f"All controllers on {scenario} ({title_suffix(meta0)})")
+    save(fig, path)
+
+
+def practice_label(rec: Rec | None) -> str:
+    """The practice form's legend: its gains (the run's own, from its meta)."""
+    if rec is None:
+        return ""
+    name = rec[1].get("controller", {}).get("name", "")
+    law = rec[1].get("gains", {}).get(name, {})
+    common = f"net_accel {law.get('net_accel', '?')}, ref_lag {law.get('ref_lag', '?')} s"
+    if name == "nftsm":  # (38) has no barrier: hold does not apply to it
+        return f"practice (c = {law.get('ff_gain', '?')}, {common})"
+    return f"practice (c = {law.get('ff_gain', '?')}, hold {law.get('hold', '?')} N m, {common})"
 
 
 def make_figures(recs: dict[str, Rec], fig_dir: Path) -> list[tuple[str, str]]:
@@ -297,6 +182,7 @@ def make_figures(recs: dict[str, Rec], fig_dir: Path) -> list[tuple[str, str]]:
             "master",
             "nftsm",
             practice=prac_n,
+            practice_label=practice_label(prac_n),
         )
         add(
             "fig04_slave_errors_nftsm.png",
@@ -306,6 +192,7 @@ def make_figures(recs: dict[str, Rec], fig_dir: Path) -> list[tuple[str, str]]:
             "slave",
             "nftsm",
             practice=prac_n,
+            practice_label=practice_label(prac_n),
         )
         add(
             "fig05_slave_positions_nftsm.png",
@@ -314,6 +201,7 @@ def make_figures(recs: dict[str, Rec], fig_dir: Path) -> list[tuple[str, str]]:
             sim_n,
             "nftsm",
             practice=prac_n,
+            practice_label=practice_label(prac_n),
         )
     if sim_p is not None:
         add(
@@ -324,6 +212,7 @@ def make_figures(recs: dict[str, Rec], fig_dir: Path) -> list[tuple[str, str]]:
             "master",
             "proposed",
             practice=prac_p,
+            practice_label=practice_label(prac_p),
         )
         add(
             "fig07_slave_errors_proposed.png",
@@ -333,6 +222,7 @@ def make_figures(recs: dict[str, Rec], fig_dir: Path) -> list[tuple[str, str]]:
             "slave",
             "proposed",
             practice=prac_p,
+            practice_label=practice_label(prac_p),
         )
         add(
             "fig08_slave_positions_proposed.png",
@@ -341,6 +231,7 @@ def make_figures(recs: dict[str, Rec], fig_dir: Path) -> list[tuple[str, str]]:
             sim_p,
             "proposed",
             practice=prac_p,
+            practice_label=practice_label(prac_p),
         )
     for scn, first in ((EXP_200, 10), (EXP_600, 13)):
         rec = recs.get(f"{scn}__proposed")

@@ -1,6 +1,6 @@
 """metrics.json and report.md, computed only from the recordings on disk.
 
-Every number comes from :func:`teleop_live.metrics.run_metrics` applied to the recording a
+Every number comes from :func:`teleop_live.run.metrics.run_metrics` applied to the recording a
 run wrote (plus the per-joint max |xi_j| the claims need), so anyone can recompute it. No
 timestamps or wall times enter metrics.json; the wall time is one separate line of report.md.
 """
@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from teleop_live.metrics import run_metrics
 from teleop_live.reproduce.claims import judge_all
 from teleop_live.reproduce.runs import LABELS, QUICK_DURATION, SCENARIOS, SIM, RunSpec
+from teleop_live.run.metrics import run_metrics
 
 COLUMNS = (
     ("peak norm xi", "peak_xi", 4),
@@ -413,8 +413,9 @@ def practical_section(runs: dict[str, dict[str, Any]]) -> list[str]:
         'The presets run the paper\'s (16) (`[controller] recovery = "none"`); each is run '
         'once more with `recovery = "reseed"`: the law departs from (16) only where a 1 ms '
         "step cannot integrate it (steps below the barrier floor, robust gain capped) and "
-        "re-seeds the envelope if an error reaches its barrier (teleop_live/barrier.py, "
-        "teleop_live/recovery.py). Samples outside are counted against the envelope in force. "
+        "re-seeds the envelope if an error reaches its barrier (teleop_live/maths/barrier.py, "
+        "teleop_live/maths/recovery.py). Samples outside are counted against the envelope in "
+        "force. "
         "On paper_sim the practice forms run too (`reseed + practice`: a share ff_gain of the "
         "other arm's acceleration fed forward, reaching gains sized to hold a hand, the "
         "network without q'' in its input, and the errors taken against the other arm's "

@@ -19,9 +19,9 @@ from pathlib import Path
 
 from teleop_live.controllers import load
 from teleop_live.controllers.proposed import FF_PRACTICE, HOLD_PRACTICE, REF_LAG_PRACTICE
-from teleop_live.errors import ConfigError
-from teleop_live.runner import simulate
-from teleop_live.scenario import load_scenario
+from teleop_live.core.errors import ConfigError
+from teleop_live.run.runner import simulate
+from teleop_live.spec.scenario import load_scenario
 
 SIM = "paper_sim"
 EXP_200 = "paper_exp_200ms"

@@ -27,14 +27,14 @@ from typing import TYPE_CHECKING, Any
 from mcap.writer import CompressionType, Writer
 
 from teleop_live import __version__
-from teleop_live.errors import TeleopError
+from teleop_live.core.errors import TeleopError
 from teleop_live.ros2 import format as fmt
 from teleop_live.ros2 import types as rt
 from teleop_live.ros2.config import SIDES
 from teleop_live.ros2.messages import LabMessages, lab_topics
 
 if TYPE_CHECKING:
-    from teleop_live.sim import Simulation
+    from teleop_live.engine.simulation import Simulation
 
 PROFILE = "ros2"
 BAG_VERSION = 9  # rosbag2's metadata version of Jazzy
@@ -79,7 +79,7 @@ def _yaml_list(profiles: list[dict[str, Any]]) -> str:
 
 class Ros2BagRecorder:
     """Streams a run's samples as a rosbag2 MCAP file; the interface of
-    :class:`~teleop_live.mcap_recording.McapRecorder` (append after each step, close)."""
+    :class:`~teleop_live.run.recordings.mcap.McapRecorder` (append after each step, close)."""
 
     def __init__(self, path: str | Path, sim: Simulation, tf_period: float = 0.02) -> None:
         self.path = Path(path)

@@ -31,21 +31,21 @@ import pinocchio as pin
 import zenoh
 import zenoh.ext as zext
 
-from teleop_live import commands
-from teleop_live.budget import Budget
-from teleop_live.commands import Command, CommandError
-from teleop_live.errors import TeleopError
-from teleop_live.params import HUMAN_FORCE_MAX
+from teleop_live.core.errors import TeleopError
+from teleop_live.core.params import HUMAN_FORCE_MAX
+from teleop_live.core.ratelimit import Budget
 from teleop_live.ros2 import format as fmt
 from teleop_live.ros2 import types as rt
 from teleop_live.ros2.config import Ros2Config
 from teleop_live.ros2.messages import LabMessages, lab_topics
 from teleop_live.ros2.tf import WORLD
 from teleop_live.ros2.topics import IN_DELAYS, IN_EFFORT, IN_PAUSE, IN_WRENCH
+from teleop_live.wire import commands
+from teleop_live.wire.commands import Command, CommandError
 
 if TYPE_CHECKING:
-    from teleop_live.live.pacer import Pacer
-    from teleop_live.sim import Simulation
+    from teleop_live.core.pacer import Pacer
+    from teleop_live.engine.simulation import Simulation
 
 MAX_FORCE = HUMAN_FORCE_MAX  # N: the largest wrench force component taken (human_force's bound)
 REPORT_INTERVAL = 1.0  # s between two refusal events of one topic

@@ -6,9 +6,9 @@ import math
 import os
 from dataclasses import dataclass
 
-from teleop_live.errors import ConfigError
+from teleop_live.core.errors import ConfigError
 from teleop_live.ros2.format import FormatError, check_namespace, check_node_name
-from teleop_live.samples import SIDES
+from teleop_live.spec.row import SIDES
 
 MAX_DOMAIN_ID = 232  # ROS 2's largest domain ID
 

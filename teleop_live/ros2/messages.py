@@ -33,10 +33,10 @@ from teleop_live.ros2.topics import (
     WRENCH_OUT,
     constraint_labels,
 )  # fmt: skip
-from teleop_live.samples import sample_layout
+from teleop_live.spec.row import sample_layout
 
 if TYPE_CHECKING:
-    from teleop_live.sim import Simulation
+    from teleop_live.engine.simulation import Simulation
 
 
 def lab_topics(sides: tuple[str, ...], clock: bool) -> list[tuple[str, str, fmt.QoS]]:

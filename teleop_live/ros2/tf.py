@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from teleop_live.urdf_tree import Joint, UrdfTree
+from teleop_live.spec.urdf_tree import Joint, UrdfTree
 
 WORLD = "world"
 

@@ -23,7 +23,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from types import TracebackType
 from typing import Any, Protocol
 
-from teleop_live.errors import ConfigError, TeleopError
+from teleop_live.core.errors import ConfigError, TeleopError
 from teleop_live.sweep.worker import ignore_sigint, run_point
 
 Task = tuple[dict[str, Any], str]

@@ -1,7 +1,7 @@
 """The grid of a sweep: every point's scenario, built from the parsed TOML and validated.
 
 A point's scenario is the scenario file's parsed TOML with the point's values written at
-their dotted paths, handed to :func:`~teleop_live.scenario.scenario_from_dict`, exactly as if
+their dotted paths, handed to :func:`~teleop_live.spec.scenario.scenario_from_dict`, exactly as if
 the file had said so. So any key the loader knows can be swept, including keys added to the
 loader later, and a bad key or value fails with the loader's own message before any run.
 """
@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from teleop_live.controllers import resolve_name, spec_of
-from teleop_live.errors import ConfigError
-from teleop_live.scenario import load_scenario, scenario_from_dict
+from teleop_live.core.errors import ConfigError
+from teleop_live.spec.scenario import load_scenario, scenario_from_dict
 from teleop_live.sweep.values import Axis, cell
 
 RESERVED = {

@@ -19,7 +19,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import IO, Any
 
-from teleop_live.errors import TeleopError
+from teleop_live.core.errors import TeleopError
 from teleop_live.sweep.grid import Point, SweepPlan
 from teleop_live.sweep.values import cell
 from teleop_live.sweep.worker import FAILED

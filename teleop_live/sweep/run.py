@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from teleop_live import __version__
-from teleop_live.errors import ConfigError
+from teleop_live.core.errors import ConfigError
 from teleop_live.sweep.executors import Executor
 from teleop_live.sweep.grid import Point, SweepPlan
 from teleop_live.sweep.results import (

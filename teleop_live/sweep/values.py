@@ -17,7 +17,7 @@ import tomllib
 from dataclasses import dataclass
 from typing import Any
 
-from teleop_live.errors import ConfigError
+from teleop_live.core.errors import ConfigError
 
 MAX_VALUES = 10_000
 """Most values one ``--set`` may expand to (a guard against a mistyped range)."""

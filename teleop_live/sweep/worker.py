@@ -1,8 +1,8 @@
 """The work of one sweep point, as any executor runs it (a top-level, picklable function).
 
 A point is a normal run: the scenario is rebuilt from its TOML document by the loader, run by
-:func:`teleop_live.runner.simulate` and summarised by :func:`teleop_live.runner.summary`, so a
-row's metrics are exactly what ``teleop-live run --json`` prints for that scenario. The run
+:func:`teleop_live.run.runner.simulate` and summarised by :func:`teleop_live.run.runner.summary`,
+so a row's metrics are exactly what ``teleop-live run --json`` prints for that scenario. The run
 is deterministic per scenario and seed, so the executor changes the wall time, never a number.
 """
 
@@ -13,8 +13,8 @@ import time
 import traceback
 from typing import Any
 
-from teleop_live.runner import simulate, summary
-from teleop_live.scenario import scenario_from_dict
+from teleop_live.run.runner import simulate, summary
+from teleop_live.spec.scenario import scenario_from_dict
 
 OK = "ok"
 """The run reached its duration."""

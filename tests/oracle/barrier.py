@@ -1,4 +1,4 @@
-"""The numpy reference of teleop_live/barrier.py.
+"""The numpy reference of teleop_live/maths/barrier.py.
 
 The barrier of (16) in discrete time: how close to D = 0 an explicit step can integrate it, in
 numpy over both sides at once: the independent version the compiled code is held equal to. The

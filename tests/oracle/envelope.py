@@ -1,4 +1,4 @@
-"""The numpy reference of teleop_live/envelope.py.
+"""The numpy reference of teleop_live/maths/envelope.py.
 
 Time-varying constraint envelopes (8) and the transformed errors (9)-(11), in numpy over both
 sides at once: the independent version the compiled code is held equal to. The derivation is

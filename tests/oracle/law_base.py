@@ -23,11 +23,11 @@ class Controller(ABC):
     Stateful laws (adaptation) integrate their state inside :meth:`torque` with step ``dt``.
 
     Options every law accepts (and may ignore): ``safe`` asks for the discrete-time-safe form
-    of a barrier law (:mod:`teleop_live.barrier`); ``inertia`` is the smallest eigenvalue of
+    of a barrier law (:mod:`teleop_live.maths.barrier`); ``inertia`` is the smallest eigenvalue of
     each arm's nominal M_o at its initial pose, (2,), for laws whose constants scale with it.
     A law that uses the envelope's barrier sets ``uses_barrier`` and implements
     :meth:`barrier_floor`; only such a law gets the envelope recovery of
-    :mod:`teleop_live.recovery`.
+    :mod:`teleop_live.maths.recovery`.
     """
 
     name: ClassVar[str]
@@ -65,7 +65,7 @@ class Controller(ABC):
         self.robust_capped[:] = 0
 
     def bind_state(self, floats: dict[str, np.ndarray], ints: dict[str, np.ndarray]) -> None:
-        """Keep the law's state in the loop's state arrays (views, teleop_live/state.py), so
+        """Keep the law's state in the loop's state arrays (views, teleop_live/core/blocks.py), so
         the compiled step and the numpy path share it; the state starts fresh."""
         self.barrier_clamps = ints["barrier_clamps"]
         self.robust_capped = ints["robust_capped"]

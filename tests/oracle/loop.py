@@ -1,6 +1,7 @@
 """The whole loop in numpy: the independent reference the compiled step is held to.
 
-:class:`ReferenceSimulation` is a :class:`teleop_live.sim.Simulation` whose :meth:`step`
+:class:`ReferenceSimulation` is a :class:`teleop_live.engine.simulation.Simulation` whose
+:meth:`step`
 computes each equation from the numpy modules of this folder (the surface, the envelope, the
 barrier, the network, the recovery and the four laws, written out with numpy arrays over
 both sides) instead of the compiled step. It was the product's numpy backend until the laws
@@ -23,9 +24,9 @@ from oracle.pd_damping import PDDampingController
 from oracle.plant import disturbance, human_force, stops, wall_force
 from oracle.proposed import ProposedController
 from oracle.recovery import fits, reseed_bounds
-from teleop_live.recovery import CAUSES, DELAY_WINDOW, cause
-from teleop_live.scenario import Scenario
-from teleop_live.sim import Simulation
+from teleop_live.engine.simulation import Simulation
+from teleop_live.maths.recovery import CAUSES, DELAY_WINDOW, cause
+from teleop_live.spec.scenario import Scenario
 
 LAWS = {
     cls.name: cls
@@ -245,7 +246,8 @@ class ReferenceSimulation(Simulation):
 
     def _recover(self, inp: ControlInput, t: float, e: np.ndarray, kk: np.ndarray) -> bool:
         """Re-seed the envelope of a side at its barrier, hand it back once the error fits
-        the configured one (teleop_live/recovery.py). True if the envelope in force changed."""
+        the configured one (teleop_live/maths/recovery.py). True if the envelope in force
+        changed."""
         margin = self.recovery_margin
         D = 1.0 - rowdot(inp.xi, inp.xi)
         at_barrier = D <= self.ref.barrier_floor(inp)

@@ -1,4 +1,4 @@
-"""The numpy reference of teleop_live/linalg.py.
+"""The numpy reference of teleop_live/maths/linalg.py.
 
 Elementary operations with one defined result, for the numpy reference path, in numpy over both
 sides at once: the independent version the compiled code is held equal to. The derivation is

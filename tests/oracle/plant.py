@@ -1,6 +1,6 @@
-"""The forces of teleop_live/plant.py evaluated in numpy, for the reference loop.
+"""The forces of teleop_live/spec/plant.py evaluated in numpy, for the reference loop.
 
-The compiled step computes them (teleop_live/kernel/step.py: ``_disturbance``, ``_human``,
+The compiled step computes them (teleop_live/engine/kernel/step.py: ``_disturbance``, ``_human``,
 ``_environment``); these follow it operation for operation.
 """
 
@@ -11,8 +11,8 @@ import math
 import numpy as np
 
 from oracle.numerics import interp, rowdot, sin, tanh
-from teleop_live.plant import Disturbance, HumanForce, JointStops
-from teleop_live.scenario import EnvironmentSection
+from teleop_live.spec.plant import Disturbance, HumanForce, JointStops
+from teleop_live.spec.scenario import EnvironmentSection
 
 
 def disturbance(d: Disturbance, t: float, dq: np.ndarray) -> np.ndarray:

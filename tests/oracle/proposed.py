@@ -175,7 +175,7 @@ class ProposedController(NetworkLaw):
 
     def barrier_floor(self, inp: ControlInput) -> np.ndarray:
         """The smallest D the sampled loop can integrate (16) at, per side (2,); see
-        :mod:`teleop_live.barrier`."""
+        :mod:`teleop_live.maths.barrier`."""
         s, dl = self.surface(inp)
         return barrier_floor(inp.xi, inp.dxi, s, dl, self.gains.K1, self.dt)
 

@@ -1,4 +1,4 @@
-"""The numpy reference of teleop_live/rbf.py.
+"""The numpy reference of teleop_live/maths/rbf.py.
 
 The Gaussian RBF network of (3)-(4) and its adaptation law (20), in numpy over both sides at
 once: the independent version the compiled code is held equal to. The derivation is documented

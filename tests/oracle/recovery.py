@@ -1,4 +1,4 @@
-"""The numpy reference of teleop_live/recovery.py.
+"""The numpy reference of teleop_live/maths/recovery.py.
 
 Recovery of the constraint after an excursion: the envelope re-seeded from the error, in numpy
 over both sides at once: the independent version the compiled code is held equal to. The

@@ -1,4 +1,4 @@
-"""The numpy reference of teleop_live/surface.py.
+"""The numpy reference of teleop_live/maths/surface.py.
 
 The nonsingular fast terminal sliding surface (6), (12)-(14) and its derivatives, in numpy over
 both sides at once: the independent version the compiled code is held equal to. The derivation

@@ -1,0 +1,1062 @@
+"""The closed loop: two arms, the delayed channel, a controller, at a fixed step.
+
+One :meth:`Simulation.step` at t_k = k dt:
+
+1. the channel delivers each side the other's sample sent T ago (7);
+2. errors e, e', the envelopes (8) and the transformed errors (10)-(11);
+3. the nominal-model terms the controller needs (M_o, C_o q' + G_o, G_o), one arm at a time;
+4. the controller's torques, optionally saturated at the torque limit;
+5. F_h on the master (scenario script + GUI sliders + drag-handle spring J^T K (p* - p)),
+   F_e at the slave (wall), and the disturbance B(q', t);
+6. forward dynamics of the *actual* arms (articulated-body algorithm);
+7. the sample is recorded, both arms' samples are pushed into the channel;
+8. semi-implicit (symplectic) Euler: q' += dt q'', then q += dt q'.
+
+With ``[controller] recovery = "reseed"`` and a barrier law, step 2 uses the envelope in
+force, which :mod:`teleop_live.maths.recovery` re-seeds when a side reaches its barrier and hands
+back to the configured envelope once the error fits it again; the recording holds the
+envelope in force, so xi = e / k holds for every sample.
+
+Arrays carry a side axis first (0 master, 1 slave). A run is deterministic for a given
+scenario and seed. The loop never divides by D <= 0 (see the controllers), counts samples
+outside the envelope, and stops with :class:`SimulationDiverged` before a non-finite value
+could be recorded.
+
+Steps 1-5 and 7-8 run compiled (:mod:`teleop_live.engine.kernel`), around pinocchio's calls for
+steps 3 and 6. A law in the compiled style runs inside that step (one compiled step per
+law, :mod:`teleop_live.engine.kernel.compose`); a numpy-style law runs in Python between its two
+halves (:mod:`teleop_live.controllers.base`). tests/oracle/ holds an independent numpy
+reference of the whole loop the tests hold the step equal to.
+
+**One side** (``side="master"`` or ``"slave"``): the half of the loop one node of a split
+deployment runs (teleop_live/nodes/node.py). The other arm is neither integrated nor
+controlled here: the channel delivers only the direction into this side, from samples that
+arrive over the network (:meth:`Simulation.receive`, capped at the newest one received, see
+:mod:`teleop_live.spec.channel`); the own arm's sample is pushed for the node to send. The other
+side's half of the state stays as it was (its law state too) and its half of the recorded
+row is zero. While :meth:`set_link_safe` is on, the own arm runs the *safe law* instead of
+the controller: tau = G_o(q) - B q' (gravity compensation and the P+d damping B of the
+scenario's ``[gains.p_d]``): no coupling, no delayed feed-forward, no adaptation, no
+envelope recovery. A two-sided Simulation (``side=None``, the default) is unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from teleop_live import __version__
+from teleop_live.controllers import (
+    REGISTRY,
+    SAFE_LAW_GAINS,
+    ArmContext,
+    ControlInput,
+    Controller,
+    load,
+    make_gains,
+    spec_of,
+)  # fmt: skip
+from teleop_live.core.errors import ConfigError, TeleopError
+from teleop_live.core.params import DELAY_RATE, RECOVERY_MARGIN, to_dict, violation_of
+from teleop_live.engine.kernel.slots import (
+    DELAY_KINDS,
+    HUMAN_KINDS,
+    INT_BLOCKS,
+    SCALARS,
+    float_blocks,
+    offsets,
+    param_blocks,
+)  # fmt: skip
+from teleop_live.maths.recovery import CAUSES, DELAY_WINDOW, METHODS
+from teleop_live.spec.channel import Channel, DelaySpec, capacity
+from teleop_live.spec.plant import (
+    Disturbance,
+    HumanForce,
+    JointStops,
+    effort_limits,
+    handle_stiffness,
+    per_joint,
+)
+from teleop_live.spec.robot import ModelPerturbation, RobotModel
+from teleop_live.spec.row import BLOCKS, RECORDED, SIDES, row_width, sample_layout
+
+__all__ = [
+    "BLOCKS", "RECORDED", "SIDES", "Simulation", "SimulationDiverged",
+    "row_width", "sample_layout",
+]  # fmt: skip
+from teleop_live.core.blocks import Layout
+from teleop_live.core.random_stream import DRAWS_PER_STEP
+from teleop_live.spec.scenario import CARTESIAN_KINDS, Scenario
+
+LEAD = 1.0
+"""s: how far ahead of a side's clock the other side's samples may be and still be kept."""
+
+
+class _Kernels(NamedTuple):
+    """The compiled functions a step calls (or their interpreted copies)."""
+
+    control: Any  # the law's composed control step (None: a numpy-style law)
+    begin: Any
+    recover: Any
+    safe: Any
+    end: Any
+    finish: Any
+
+
+_READY: set[_Kernels] = set()
+"""The steps this process has compiled or loaded (a command's repack skips the check)."""
+_COMPILERS: dict[str, Any] = {}
+"""Law spec -> the process compiling its step (one per law, shared by every Simulation)."""
+
+
+class SimulationDiverged(TeleopError):
+    """The plant state became non-finite or absurdly large; the run stops before recording it."""
+
+
+class Simulation:
+    """The delayed master-slave loop. Not thread safe: drive it from one thread.
+
+    ``side`` ("master" or "slave") restricts the loop to one arm (a node of a split
+    deployment; see the module docstring).
+    """
+
+    def __init__(self, scenario: Scenario, side: str | None = None) -> None:
+        if side is not None and side not in SIDES:
+            raise ConfigError(f"side must be master or slave, got '{side}'")
+        self.scenario = scenario
+        self.side: int | None = None if side is None else SIDES.index(side)
+        """The arm this loop runs alone (0 master, 1 slave), or None for both."""
+        self._sides = (0, 1) if self.side is None else (self.side,)
+        sc = scenario
+        self.dt = sc.sim.dt
+        urdfs = (sc.urdf_path("master"), sc.urdf_path("slave"))
+        ee = sc.robot.ee_frame or None
+        pert = ModelPerturbation(sc.plant.mass_scale, sc.plant.inertia_scale, sc.plant.length_scale)
+        arm = sc.robot.armature
+        self.nominal = [RobotModel.from_urdf(u, None, ee, sc.robot.gravity, arm) for u in urdfs]
+        self.actual = [RobotModel.from_urdf(u, pert, ee, sc.robot.gravity, arm) for u in urdfs]
+        n = self.nominal[0].n
+        if self.nominal[1].n != n:
+            raise ConfigError(
+                f"robot.urdf_slave has {self.nominal[1].n} joints, the master has {n}: "
+                "joint-space teleoperation needs the same number"
+            )
+        self.n = n
+        self.q0 = np.stack([
+            self._initial(sc.initial.q_m, "q_m", self.nominal[0].default_pose()),
+            self._initial(sc.initial.q_s, "q_s", self.nominal[1].default_pose()),
+        ])  # fmt: skip
+        self.pose_note = self._pose_note(sc)
+        """One line naming the joints a default initial pose puts off zero (their URDF range
+        excludes it), or None: ``run`` and the live servers print it."""
+        self.dq0 = np.stack(
+            [self._initial(sc.initial.dq_m, "dq_m"), self._initial(sc.initial.dq_s, "dq_s")]
+        )
+        ch = sc.channel
+        lead = 0 if self.side is None else int(math.ceil(LEAD / self.dt))
+        # The persistent state: views into F and I (teleop_live/core/blocks.py).
+        self._f_layout = Layout(float_blocks(n, capacity(ch.max_delay, self.dt) + lead))
+        self._i_layout = Layout(INT_BLOCKS)
+        self.F = np.zeros(self._f_layout.size)
+        self.I = np.zeros(self._i_layout.size, dtype=np.int64)
+        self._f = f = self._f_layout.views(self.F)
+        self._i = i = self._i_layout.views(self.I)
+        self.channel = Channel(
+            n, self.dt, self.q0, (ch.T_m, ch.T_s), (ch.jitter_m, ch.jitter_s),
+            (ch.loss_m, ch.loss_s), ch.max_delay, sc.sim.seed,
+            tuple(per_joint(ch.max_delay_rate, 2, "channel.max_delay_rate")), f, i,
+            self.side, lead,
+        )  # fmt: skip
+        self._link_safe = i["link_safe"]
+        self._remote_cols = np.zeros(0, dtype=np.int64)
+        """Columns of the other side's half of the row (side mode: kept at zero)."""
+        if self.side is not None:
+            cols = sample_layout(n)
+            remote = [pair[1 - self.side] for pair in BLOCKS if len(pair) == 2]
+            self._remote_cols = np.concatenate(
+                [np.arange(cols[name].start, cols[name].stop) for name in remote]
+            )
+        fc = ch.accel_cutoff
+        self.accel_alpha = 1.0 if fc <= 0 else self.dt / (self.dt + 1.0 / (2.0 * np.pi * fc))
+        self.envelope = sc.envelope
+        self.env_t0 = 0.0
+        self._set_envelope_arrays()
+        self.human = HumanForce(sc.human, n)
+        self.disturbance = Disturbance(sc.plant, n, sc.sim.seed)
+        # The smallest eigenvalue of each arm's M_o at its initial pose (scales NN constants).
+        pairs = zip(self.nominal, self.q0, strict=True)
+        self._mass = np.array([m.mass_matrix(q) for m, q in pairs])  # the laws' ArmContext
+        self.inertia = np.array([np.linalg.eigvalsh(M)[0] for M in self._mass])
+        self.gains = {name: sc.gains_for(name) for name in REGISTRY}
+        """Gains by law name: the scenario's, else the law's defaults."""
+        self.recovery = sc.controller.recovery
+        self.recovery_margin = sc.controller.recovery_margin
+        self.torque_limit = sc.controller.torque_limit
+        self.effort_limit = effort_limits(self.nominal)  # (2, n) or None: when torque_limit = 0
+        self.stops = JointStops.for_arms(self.actual, self.q0, self.dt)  # URDF position limits
+        self.layout = sample_layout(n)
+        self.row = f["row"]
+        self.ddq, self.ddq_sent = f["ddq"], f["ddq_sent"]  # q'' and the q'' sent (low-passed)
+        self.handle_stiffness_box = f["handle_stiffness"]
+        limit = (
+            np.full(n, self.torque_limit) if self.torque_limit > 0.0
+            else None if self.effort_limit is None else self.effort_limit[0]
+        )  # fmt: skip
+        self.handle_stiffness_box[0] = handle_stiffness(self.nominal[0], self.q0[0], limit)
+        self.fh_cart, self.fe_cart = f["fh_cart"], f["fe_cart"]
+        self.k0_force, self.t0_force = f["k0_force"], f["t0_force"]  # the envelope in force
+        self._ages, self._age_jump_t = f["ages"], f["age_jump_t"]
+        self.violation_samples = i["violation_samples"]
+        self.in_violation = i["in_violation"]
+        self.recoveries = i["recoveries"]
+        """Recoveries started so far, per side."""
+        self.recovering = i["recovering"]
+        """1 while a side's envelope is a re-seeded one (a recovery in force)."""
+        self._clipped = i["clipped"]  # torque limit hit at the last step, per side
+        self._started = i["started"]  # cause index of a recovery started at the last step
+        self._k = i["k"]
+        self._handle_active = i["handle_active"]
+        self._script_on = i["script_on"]
+        self._script_on[0] = 1
+        self._params: np.ndarray | None = None
+        self._offsets: np.ndarray | None = None
+        self._control: Any = None  # the compiled control step of the current law
+        self._compiler: Any = None  # the process compiling it, while the steps run interpreted
+        self._compile_here = False
+        self._stepper = self._step_first
+        self.controller: Controller = self._make_controller(sc.controller.name)
+        self.reset()
+
+    # --- construction helpers -------------------------------------------------------------
+    def notes(self) -> list[str]:
+        """What ``run`` and the live servers print on start: the default pose where it is not
+        all zeros, the joints locked off the chain, how the law's gains follow from the arm."""
+        out = [self.pose_note] if self.pose_note else []
+        locked = {arm.locked_note for arm in self.nominal if arm.locked_note}
+        for i, note in enumerate(sorted(locked)):
+            if len(locked) == 1 or i == 0:
+                out.append(note if len(locked) == 1 else f"master: {note}")
+            else:
+                out.append(f"slave: {note}")
+        law = self.controller.note()
+        if law:
+            out.append(f"{self.controller.name}: {law}")
+        return out
+
+    def _pose_note(self, sc: Scenario) -> str | None:
+        parts = []
+        given = (sc.initial.q_m, sc.initial.q_s)
+        for side, arm in enumerate(self.nominal):
+            if given[side]:
+                continue
+            names, pose = arm.joint_names, self.q0[side]
+            moved = [f"{names[j]} {pose[j]:.4g}" for j in range(arm.n) if pose[j] != 0.0]
+            if moved:
+                parts.append(f"initial.{('q_m', 'q_s')[side]}: {', '.join(moved)} rad")
+        if not parts:
+            return None
+        return (
+            "initial pose inside the joint limits (zero where the URDF's range allows it, else "
+            f"the range's middle): {'; '.join(parts)}; every other joint at 0"
+        )
+
+    def _initial(
+        self, values: tuple[float, ...], name: str, default: np.ndarray | None = None
+    ) -> np.ndarray:
+        if not values:
+            return np.zeros(self.nominal[0].n) if default is None else default.astype(float)
+        arr = np.asarray(values, dtype=float)
+        if arr.size != self.nominal[0].n:
+            raise ConfigError(
+                f"initial.{name} has {arr.size} values, the arm has {self.nominal[0].n} joints"
+            )
+        return arr
+
+    def _set_envelope_arrays(self) -> None:
+        """Parameters of the four bounds as (2 bounds [a, b], 2 sides, n) arrays."""
+        n, env = self.n, self.envelope
+        params = {"k0": [], "k_inf": [], "l": []}
+        for bound in ("a", "b"):
+            rows = {key: [] for key in params}
+            for side in SIDES:
+                spec = env.bound(f"{side}_{bound}")
+                for key in params:
+                    rows[key].append(
+                        per_joint(getattr(spec, key), n, f"envelope.{side}_{bound}.{key}")
+                    )
+            for key, values in rows.items():
+                params[key].append(values)
+        self.k0, self.k_inf, self.l = (np.asarray(params[key]) for key in ("k0", "k_inf", "l"))
+        self._changed()
+
+    def _law_gains(self, key: str) -> Any:
+        if key not in self.gains:
+            self.gains[key] = self.scenario.gains_for(key)
+        return self.gains[key]
+
+    def _make_controller(self, name: str) -> Controller:
+        cls = load(name, self._scenario_dir)
+        safe = self.recovery != "none"
+        ctl = cls(self._law_gains(cls.name), self.n, self.dt, safe=safe, inertia=self.inertia)
+        ctl.context = self.arm_context()
+        ctl.bind_state(self._i["law_counts"])
+        self._changed()
+        return ctl
+
+    def arm_context(self) -> ArmContext:
+        """The arms and channel a law is built for (:class:`ArmContext`)."""
+        limit = None
+        if self.torque_limit > 0.0:
+            limit = np.full((2, self.n), self.torque_limit)
+        elif self.effort_limit is not None:
+            limit = np.asarray(self.effort_limit, dtype=float)
+        worst = [_largest_delay(spec) for spec in self.channel.specs]
+        return ArmContext(
+            mass=self._mass.copy(),
+            T_m=worst[0], T_s=worst[1],
+            torque_limit=limit, k_inf=self.k_inf.min(axis=0),
+        )  # fmt: skip
+
+    @property
+    def _scenario_dir(self) -> Any:
+        from pathlib import Path
+
+        return Path(self.scenario.path).parent if self.scenario.path else None
+
+    def _changed(self) -> None:
+        """The configuration changed: the step repacks it before the next step."""
+        self._params = None
+        self._stepper = self._step_first
+
+    @property
+    def recovering_enabled(self) -> bool:
+        """Whether the envelope recovery runs: a barrier law with recovery on."""
+        return self.recovery != "none" and self.controller.uses_barrier
+
+    # --- state ----------------------------------------------------------------------------
+    @property
+    def k(self) -> int:
+        """Index of the next step."""
+        return int(self._k[0])
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint positions of both arms, (2, n), rad (a view of the state)."""
+        return self._f["q"]
+
+    @q.setter
+    def q(self, value: np.ndarray) -> None:
+        self._f["q"][:] = value
+
+    @property
+    def dq(self) -> np.ndarray:
+        """Joint velocities, (2, n), rad/s."""
+        return self._f["dq"]
+
+    @dq.setter
+    def dq(self, value: np.ndarray) -> None:
+        self._f["dq"][:] = value
+
+    @property
+    def extra_fh(self) -> np.ndarray:
+        """F_h added to the scenario's (GUI sliders), (n,) N m (a view of the state)."""
+        return self._f["extra_fh"]
+
+    @extra_fh.setter
+    def extra_fh(self, value: np.ndarray) -> None:
+        self._f["extra_fh"][:] = value
+
+    @property
+    def handle_target(self) -> np.ndarray | None:
+        """The drag handle's target (master base frame, m), or None when released."""
+        return self._f["handle_target"].copy() if self._handle_active[0] else None
+
+    @property
+    def handle_stiffness(self) -> float:
+        return float(self.handle_stiffness_box[0])
+
+    @property
+    def started(self) -> np.ndarray:
+        """Cause index (recovery.CAUSES) of a recovery started at the last step, per side, -1
+        if none: the cheap per-step check (a view of the state)."""
+        return self._started
+
+    @property
+    def recovery_started(self) -> list[str | None]:
+        """The cause of a recovery that started at the last step, per side (else None)."""
+        return [CAUSES[c] if c >= 0 else None for c in self._started]
+
+    def reset(self) -> None:
+        """Back to t = 0: initial state, empty channel history, fresh adaptation."""
+        self._k[0] = 0
+        self.q = self.q0
+        self.dq = self.dq0
+        self.ddq[:] = 0.0
+        self.ddq_sent[:] = 0.0
+        self._f["ref"][:] = np.nan  # the reference lag starts at the first delivered sample
+        self.env_t0 = 0.0
+        self.controller.reset()
+        self.channel.reset()
+        self.violation_samples[:] = 0
+        self.in_violation[:] = 0
+        self.row[:] = 0.0
+        self.recoveries[:] = 0
+        self._link_safe[0] = 0
+        self._reset_recovery()
+
+    def _reset_recovery(self) -> None:
+        """The configured envelope in force on both sides; no recovery running."""
+        self.k0_force[:] = self.k0
+        self.t0_force[:] = self.env_t0
+        self.recovering[:] = 0
+        self._started[:] = -1
+        self._ages[:] = np.nan  # last delivered sample ages, per receiving side
+        self._age_jump_t[:] = -np.inf  # when the delivered delay last moved
+        self._clipped[:] = 0
+        self._changed()
+
+    @property
+    def t(self) -> float:
+        """Time of the next step, s."""
+        return self.k * self.dt
+
+    @property
+    def barrier_clamps(self) -> np.ndarray:
+        """Steps at which the law departed from its equation at the barrier, per side."""
+        return self.controller.barrier_clamps
+
+    def sample(self) -> dict[str, np.ndarray]:
+        """The last step's sample by name (views into the row: copy to keep)."""
+        return {name: self.row[sl] for name, sl in self.layout.items()}
+
+    # --- the loop -------------------------------------------------------------------------
+    def step(self) -> np.ndarray:
+        """Advance one step; returns the flat sample row of the step just taken."""
+        return self._stepper()
+
+    @property
+    def _stepper(self) -> Callable[[], np.ndarray]:
+        """The function one step is: bound as this instance's ``step`` too, so ``sim.step()``
+        calls it with no method frame in between (a step is a few microseconds); a subclass
+        that defines its own ``step`` keeps it."""
+        return self.__dict__["_step_fn"]  # type: ignore[no-any-return]
+
+    @_stepper.setter
+    def _stepper(self, fn: Callable[[], np.ndarray]) -> None:
+        self.__dict__["_step_fn"] = fn
+        if type(self).step is Simulation.step:
+            self.__dict__["step"] = fn
+
+    def _step_first(self) -> np.ndarray:
+        """The first step after a change of configuration: pack it, bind the step, take it."""
+        self._stepper = self._make_stepper()
+        return self._stepper()
+
+    def _diverged(self, t: float) -> SimulationDiverged:
+        return SimulationDiverged(
+            f"simulation diverged at t = {t:.3f} s (joint acceleration not finite or > 1e8 "
+            f"rad/s^2) under {self.controller.name}; lower the gains or set a torque limit"
+        )
+
+    def prepare(self, wait: bool = True) -> None:
+        """Bind the compiled step of the current law now, so a live loop's first steps never
+        stall; the state is not touched. It is loaded from numba's on-disk cache; if it is not
+        there, ``wait`` compiles it here (about 40 s of CPU, once per law and install), else
+        the compile runs in another process and the steps run interpreted until it is done
+        (:mod:`teleop_live.engine.kernel.warm`; :attr:`compiling` says so)."""
+        self._stepper = self._make_stepper(wait)
+
+    @property
+    def compiling(self) -> bool:
+        """Whether the step is being compiled in another process (the steps meanwhile run
+        interpreted: the same numbers, several times slower)."""
+        return self._compiler is not None
+
+    def _kernels(self, interpreted: bool = False) -> _Kernels:
+        from teleop_live.engine.kernel import step as kernel
+        from teleop_live.engine.kernel.interpret import interpreted as python
+
+        fns = _Kernels(
+            self._control, kernel.begin_step, kernel.recover_step, kernel.safe_torque,
+            kernel.end_step, kernel.finish_step,
+        )  # fmt: skip
+        if interpreted:
+            fns = _Kernels(*(None if f is None else python(f) for f in fns))
+        return fns
+
+    def _sample_calls(self, fns: _Kernels) -> list[tuple[Any, tuple[Any, ...]]]:
+        """Each compiled function this law's step calls, with arguments of the types the
+        step hands it (on scratch copies of the state)."""
+        arm = self.nominal[0]
+        M = arm.mass_matrix(self.q0[0])
+        h = arm.nonlinear_effects(self.q0[0], self.dq0[0])
+        F, I = self.F.copy(), self.I.copy()
+        P, O = self._params, self._offsets
+        ctl = self.controller
+        calls: list[tuple[Any, tuple[Any, ...]]] = []
+        if fns.control is not None:
+            calls.append((fns.control, (F, I, P, M, M, h, h, ctl.zw.copy())))
+        else:
+            calls += [
+                (fns.begin, (F, I, P, O)), (fns.recover, (F, I, P, O)),
+                (fns.safe, (F, P, O, h, h)), (fns.end, (F, I, P, O)),
+            ]  # fmt: skip
+        calls.append((fns.finish, (F, I, P, h * 0.0, h * 0.0)))
+        return calls
+
+    def _cached(self, fns: _Kernels) -> bool:
+        from teleop_live.engine.kernel.warm import load_cached
+
+        return all(load_cached(fn, args) for fn, args in self._sample_calls(fns))
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the current law runs inside the compiled step (else in Python between
+        its halves: a numpy-style law)."""
+        kern = self.controller.kernel
+        return kern is not None and kern.torque is not None
+
+    def _pack(self) -> tuple[Layout, np.ndarray]:
+        """The configuration as (layout, P) for the step (teleop_live/engine/kernel/slots.py)."""
+        n = self.n
+        ctl = self.controller
+        law = np.ascontiguousarray(ctl.params(), dtype=float)
+        if law.ndim != 2 or law.shape[0] != 2:
+            raise ConfigError(f"{ctl.name}.params() must be (2, m), got shape {law.shape}")
+        human = self.human
+        knots = len(human.spec.times) if human.kind == "profile" else 0
+        layout = Layout(param_blocks(n, law.shape[1], knots))
+        P = np.zeros(layout.size)
+        v = layout.views(P)
+        s: dict[str, float] = {name: 0.0 for name in SCALARS}
+        lag = ctl.reference_lag()
+        if lag <= 0.0:  # no reference lag: r waits (NaN) to start at the first sample once on
+            self._f["ref"][:] = np.nan
+        ch = self.channel
+        env = self.scenario.environment
+        dist = self.disturbance
+        stops = self.stops
+        limited = bool(np.isfinite(stops.lower).any() or np.isfinite(stops.upper).any())
+        s.update(
+            dt=self.dt, n=n, law_m=law.shape[1], recover=float(self.recovering_enabled),
+            margin=self.recovery_margin, env_t0=self.env_t0, torque_limit=self.torque_limit,
+            accel_alpha=self.accel_alpha,
+            dist_active=float(dist.active), dist_omega=dist.omega,
+            human_kind=HUMAN_KINDS.index(human.kind), human_frequency=human.spec.frequency,
+            op_offset=human.spec.offset, op_amplitude=human.spec.amplitude,
+            op_omega=human.spec.omega, op_kp=human.spec.kp, op_kd=human.spec.kd, knots=knots,
+            wall=float(env.wall), wall_stiffness=env.stiffness, wall_damping=env.damping,
+            max_delay=ch.max_delay, capacity=ch.capacity,
+            jitter_m=ch.jitter[0], jitter_s=ch.jitter[1], loss_m=ch.loss[0], loss_s=ch.loss[1],
+            rate_m=ch.max_rate[0], rate_s=ch.max_rate[1],
+            delay_window=DELAY_WINDOW, draws=DRAWS_PER_STEP,
+            effort_active=float(self.effort_limit is not None), stops_active=float(limited),
+            side=-1.0 if self.side is None else float(self.side), window=ch.window,
+            safe_B=self.safe_damping,
+            law_z=ctl.z.shape[1], law_w=ctl.work.shape[1],
+            rand_u_low=ch.stream.U.size - DRAWS_PER_STEP, rand_z_low=ch.stream.Z.size - 2,
+            ref_lag=lag, ref_decay=math.exp(-self.dt / lag) if lag > 0.0 else 0.0,
+        )  # fmt: skip
+        for d, tag in ((0, "m"), (1, "s")):
+            spec = ch.specs[d]
+            s[f"kind_{tag}"] = DELAY_KINDS.index(spec.kind)
+            for key in ("value", "amplitude", "frequency", "step", "lower", "upper"):
+                s[f"{key}_{tag}"] = getattr(spec, key)
+        v["scalars"][:] = [float(s[name]) for name in SCALARS]
+        v["k0"][:], v["k_inf"][:], v["l"][:] = self.k0, self.k_inf, self.l
+        v["law"][:, : law.shape[1]] = law
+        v["viscous"][:], v["coulomb"][:] = dist.viscous, dist.coulomb
+        v["dist_amplitude"][:], v["phase"][:] = dist.amplitude, dist.phase
+        if human.kind in ("constant", "sine"):
+            v["human_force"][:] = human.force
+        if human.kind == "profile":
+            v["times"][:] = human.times
+            v["forces"][:] = human.forces
+        v["human_cart"][:] = human.cartesian
+        v["wall_point"][:] = env.point
+        normal = np.asarray(env.normal, dtype=float)
+        v["wall_normal"][:] = normal / np.linalg.norm(normal)
+        v["rest"][:] = ch.rest
+        v["effort"][:] = np.inf if self.effort_limit is None else self.effort_limit
+        v["stop_lower"][:], v["stop_upper"][:] = stops.lower, stops.upper
+        v["stop_k"][:], v["stop_c"][:] = stops.stiffness, stops.damping
+        return layout, P
+
+    def _make_stepper(self, wait: bool | None = None) -> Callable[[], np.ndarray]:
+        """Pack the configuration and bind everything one step touches, so the step itself
+        is a few pinocchio calls, two kernel calls and no lookups. On a cold cache (see
+        :meth:`prepare`) the step runs interpreted while another process compiles it."""
+        from teleop_live.engine.kernel import compose, warm
+
+        p_layout, self._params = self._pack()
+        self._offsets = offsets(self._f_layout, self._i_layout, p_layout)
+        self._i["offsets"][:] = self._offsets  # the step's entry points read O from I
+        kern = self.controller.kernel
+        self._control = None
+        if self.compiled:
+            assert kern is not None
+            self._control = compose.control_step(kern.torque, kern.floor)
+        fns = self._kernels()
+        if warm.mode() == "interpret":
+            self._compiler = None
+            return self._bind(self._kernels(interpreted=True))
+        if fns in _READY:  # compiled (or loaded) in this process already
+            self._compiler = None
+            return self._bind(fns)
+        if wait is None:
+            wait = not warm.background() or self._compile_here
+        if not wait and not self._cached(fns):
+            spec = spec_of(self.controller.name)
+            self._compiler = _COMPILERS.get(spec)
+            if self._compiler is not None and self._compiler.done() and not self._compiler.error():
+                wait = True  # it compiled, yet this step is not in the cache: compile it here
+            elif self._compiler is None or self._compiler.done():
+                self._compiler = _COMPILERS[spec] = warm.Compiler(spec)
+                print(
+                    f"compiling the step of {self.controller.name} (first run only, about a "
+                    "minute); running it interpreted meanwhile", file=sys.stderr, flush=True,
+                )  # fmt: skip
+            if not wait:
+                return self._while_compiling(self._bind(self._kernels(interpreted=True)))
+        self._compiler = None
+        for fn, args in self._sample_calls(fns):  # compile here what is not cached
+            fn(*args)
+        _READY.add(fns)
+        return self._bind(fns)
+
+    def _bind(self, fns: _Kernels) -> Callable[[], np.ndarray]:
+        if self.side is not None:
+            return self._make_side_stepper(fns)
+        return self._make_both_stepper(fns)
+
+    def _while_compiling(self, step: Callable[[], np.ndarray]) -> Callable[[], np.ndarray]:
+        """``step`` (interpreted) until the compile process is done, then the compiled step."""
+        compiler = self._compiler
+        assert compiler is not None
+
+        def stepping() -> np.ndarray:
+            row = step()
+            if self._k[0] % 64 == 0 and compiler.done():
+                error = compiler.error()
+                if error is not None:  # compile here instead (and say why)
+                    print(f"the compile process failed ({error}); compiling here",
+                          file=sys.stderr, flush=True)  # fmt: skip
+                    self._compile_here = True
+                self._stepper = self._make_stepper()
+            return row
+
+        return stepping
+
+    def _dynamics(self) -> tuple[Any, Any, Any, Any]:
+        """Pinocchio's M_o, h and G of the nominal arms, and the actual arms' q''."""
+        import pinocchio as pin
+
+        crba, nle, grav = pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity
+        if not all(m._crba_full for m in self.nominal):  # old pinocchio: upper triangle only
+            by_model = {id(m.model): m for m in self.nominal}
+            crba = lambda m, d, q: by_model[id(m)].mass_matrix(q)  # noqa: E731
+        return crba, nle, grav, pin.aba
+
+    def _numpy_law(self, kernel: _Kernels) -> Callable[..., None]:
+        """A numpy-style law's control step, with the compiled one's signature: the two
+        compiled halves of the step and the law's torque in Python between them. ``h`` is
+        C_o q' + G_o if the law needs "h", else G_o (what the steppers pass either way)."""
+        f, n, ctl = self._f, self.n, self.controller
+        other = f["other"]
+        inp = ControlInput(
+            0.0, f["q"], f["dq"], f["ddq_sent"], other[:, :n], other[:, n : 2 * n],
+            other[:, 2 * n :], f["e"], f["de"], f["k_act"][0], f["k_act"][1], f["k_act"][2],
+            f["xi"], f["dxi"],
+        )  # fmt: skip
+        tau = f["tau"]
+        floors = f["floors"]
+        sides = self._sides
+        F, I, P, O = self.F, self.I, self._params, self._offsets
+        needs = ctl.needs
+        floor = ctl.kernel.floor if ctl.kernel is not None else None
+        recover = self.recovering_enabled and floor is not None
+        lp = np.ascontiguousarray(ctl.params(), dtype=float)
+        safe = self._link_safe
+        mats = np.zeros((2, n, n))
+        uses_h, uses_g = "h" in needs, "G" in needs
+        _, _, grav, _ = self._dynamics()
+        q = f["q"]
+
+        def gravity() -> np.ndarray:  # G_o besides h, for a law that needs both
+            G = np.zeros((2, n))
+            for s in sides:
+                arm = self.nominal[s]
+                G[s] = grav(arm.model, arm.data, q[s])
+            return G
+
+        def law(F_: Any, I_: Any, P_: Any, M0: Any, M1: Any, h0: Any, h1: Any, ZW: Any) -> None:
+            kernel.begin(F, I, P, O)
+            if recover and not safe[0]:
+                assert floor is not None  # recover needs one
+                for s in sides:
+                    floors[s] = floor(self.dt, f["xi"][s], f["dxi"][s], lp[s], ctl.work[s])
+                kernel.recover(F, I, P, O)
+            if self.side is not None and safe[0]:
+                kernel.safe(F, P, O, h0, h1)  # h is G_o under the safe law
+            else:
+                inp.t = self.t
+                if "M" in needs:
+                    mats[0], mats[1] = M0, M1
+                    inp.M = mats
+                inp.h = np.stack((h0, h1)) if uses_h else None
+                inp.G = (gravity() if uses_h else np.stack((h0, h1))) if uses_g else None
+                out = np.asarray(ctl.torque(inp), dtype=float)
+                if out.shape != (2, n):
+                    raise ConfigError(f"{ctl.name}.torque() must return (2, {n}), got {out.shape}")
+                for s in sides:
+                    tau[s] = out[s]
+            kernel.end(F, I, P, O)
+
+        return law
+
+    def _make_both_stepper(self, fns: _Kernels) -> Callable[[], np.ndarray]:
+        F, I, P = self.F, self.I, self._params
+        q, dq, u, row = self._f["q"], self._f["dq"], self._f["u"], self.row
+        q0, q1, dq0, dq1, u0, u1 = q[0], q[1], dq[0], dq[1], u[0], u[1]
+        (m0, d0), (m1, d1) = ((m.model, m.data) for m in self.nominal)
+        (a0, e0), (a1, e1) = ((m.model, m.data) for m in self.actual)
+        fd0, fd1 = (  # pinocchio's ABA has no mimic joints: such an arm solves with M
+            (lambda q, dq, u, m=m: m.forward_dynamics(q, dq, u)) if m._has_mimic else None
+            for m in self.actual
+        )
+        crba, nle, grav, aba = self._dynamics()
+        finish = fns.finish
+        ctl = self.controller
+        ZW = ctl.zw
+        uses_m, uses_h = "M" in ctl.needs, "h" in ctl.needs
+        dummy = np.zeros((self.n, self.n))
+        ee_p, ee_J = self._f["ee_p"], self._f["ee_J"]
+        handle, wall = self._handle_active, self.scenario.environment.wall
+        cart = self.human.kind in CARTESIAN_KINDS  # F_h = J^T f needs the master's J too
+        nom_m, act_s = self.nominal[0], self.actual[1]
+        refill = self._refill()
+        control = self._numpy_law(fns) if fns.control is None else fns.control
+
+        def step() -> np.ndarray:
+            if handle[0] or cart:
+                ee_p[0], ee_J[0] = nom_m.ee_position(q0), nom_m.ee_jacobian(q0)
+            if wall:
+                ee_p[1], ee_J[1] = act_s.ee_position(q1), act_s.ee_jacobian(q1)
+            if uses_m:
+                M0, M1 = crba(m0, d0, q0), crba(m1, d1, q1)
+            else:
+                M0 = M1 = dummy
+            if uses_h:
+                control(F, I, P, M0, M1, nle(m0, d0, q0, dq0), nle(m1, d1, q1, dq1), ZW)
+            else:
+                control(F, I, P, M0, M1, grav(m0, d0, q0), grav(m1, d1, q1), ZW)
+            ddq0 = aba(a0, e0, q0, dq0, u0) if fd0 is None else fd0(q0, dq0, u0)
+            ddq1 = aba(a1, e1, q1, dq1, u1) if fd1 is None else fd1(q1, dq1, u1)
+            done = finish(F, I, P, ddq0, ddq1)
+            if done:
+                refill(done)
+            return row
+
+        return step
+
+    def _refill(self) -> Callable[[int], None]:
+        """What a step does when :func:`~teleop_live.engine.kernel.step.finish_step` returns
+        non-zero: 1, the step diverged; 2, the channel's random blocks run low (refilled now, so the
+        draws are those of a refill at the start of the next step)."""
+        stream = self.channel.stream
+        stream.refill_if_low()  # the state may have been restored since the last step
+
+        def refill(code: int) -> None:
+            if code == 1:
+                raise self._diverged(self.t)
+            stream.refill_if_low()
+
+        return refill
+
+    def _make_side_stepper(self, fns: _Kernels) -> Callable[[], np.ndarray]:
+        """The step of one side: pinocchio for the own arm only (the kernel reads nothing of
+        the other arm's slots), G_o instead of h under the safe law."""
+        assert self.side is not None and self._params is not None and self._offsets is not None
+        own = self.side
+        F, I, P = self.F, self.I, self._params
+        q, dq, u, row = self._f["q"][own], self._f["dq"][own], self._f["u"][own], self.row
+        nominal, actual = self.nominal[own], self.actual[own]
+        m, d = nominal.model, nominal.data
+        a, ad = actual.model, actual.data
+        crba, nle, grav, aba = self._dynamics()
+        if actual._has_mimic:  # pinocchio's ABA has no mimic joints: such an arm solves with M
+            dynamics = actual.forward_dynamics
+        else:
+            dynamics = lambda q, dq, u: aba(a, ad, q, dq, u)  # noqa: E731
+        finish = fns.finish
+        ctl = self.controller
+        ZW = ctl.zw
+        uses_m, uses_h = "M" in ctl.needs, "h" in ctl.needs
+        dummy = np.zeros((self.n, self.n))
+        zeros = np.zeros(self.n)
+        ee_p, ee_J = self._f["ee_p"], self._f["ee_J"]
+        handle, wall = self._handle_active, self.scenario.environment.wall
+        cart = self.human.kind in CARTESIAN_KINDS
+        safe = self._link_safe
+        refill = self._refill()
+        control = self._numpy_law(fns) if fns.control is None else fns.control
+
+        def step() -> np.ndarray:
+            if own == 0 and (handle[0] or cart):
+                ee_p[0], ee_J[0] = nominal.ee_position(q), nominal.ee_jacobian(q)
+            if own == 1 and wall:
+                ee_p[1], ee_J[1] = actual.ee_position(q), actual.ee_jacobian(q)
+            if safe[0]:
+                g = grav(m, d, q)
+                control(F, I, P, dummy, dummy, g, g, ZW)
+            else:
+                M = crba(m, d, q) if uses_m else dummy
+                h = nle(m, d, q, dq) if uses_h else grav(m, d, q)
+                control(F, I, P, M, M, h, h, ZW)
+            ddq = dynamics(q, dq, u)
+            done = finish(F, I, P, ddq if own == 0 else zeros, zeros if own == 0 else ddq)
+            if done:
+                refill(done)
+            return row
+
+        return step
+
+    def run(self, steps: int) -> None:
+        for _ in range(steps):
+            self.step()
+
+    # --- one side of a split deployment (called from the loop's thread) ---------------------
+    @property
+    def incoming(self) -> int:
+        """The channel direction this side receives (0: master to slave); side mode only."""
+        if self.side is None:
+            raise ConfigError("only a one-sided simulation receives samples")
+        return 1 - self.side
+
+    def receive(self, step: int, sample: np.ndarray) -> str:
+        """The other arm's sample [q, q', q''] (3n,) of step ``step``, from the network.
+        Returns "ok" or why it was dropped (:meth:`teleop_live.spec.channel.Channel.receive`)."""
+        sample = np.asarray(sample, dtype=float)
+        if sample.shape != (3 * self.n,) or not np.isfinite(sample).all():
+            return "malformed"
+        return self.channel.receive(self.incoming, int(step), self.k, sample)
+
+    @property
+    def delivered(self) -> int:
+        """The step index of the other arm's sample delivered at the last step (side mode;
+        negative: the rest before the run)."""
+        return int(self.channel.last[self.incoming])
+
+    @property
+    def newest_received(self) -> int:
+        """The newest step index received from the other arm (-1: none yet)."""
+        return int(self.channel.newest[self.incoming])
+
+    @property
+    def link_safe(self) -> bool:
+        """Whether the safe law acts (the node's link is down)."""
+        return bool(self._link_safe[0])
+
+    def set_link_safe(self, on: bool) -> None:
+        """Run the safe law (on) or the controller (off); side mode only. The law's state is
+        kept, frozen, while the safe law acts."""
+        if self.side is None:
+            raise ConfigError("the safe law is for one side of a split deployment")
+        self._link_safe[0] = int(bool(on))
+
+    @property
+    def safe_damping(self) -> float:
+        """B of the safe law, N m s/rad: the scenario's P+d damping (where it is left to be
+        derived from the arm, the smallest of the derived per-joint values, which the step
+        integrates on every joint)."""
+        law, field = SAFE_LAW_GAINS
+        given = float(getattr(self._law_gains(law), field))
+        if given > 0.0:
+            return given
+        cls = load(law, self._scenario_dir)
+        probe = cls(self._law_gains(law), self.n, self.dt)
+        probe.context = self.arm_context()
+        per_joint = getattr(probe, "gains_per_joint", None)
+        if per_joint is None:
+            return given
+        names = [f.name for f in dataclasses.fields(probe.gains)]
+        return float(per_joint()[names.index(field)].min())
+
+    def restart_envelope(self) -> None:
+        """The configured envelope restarts now (as an ``envelope`` command without
+        changes): what a node does when its link comes back."""
+        self.env_t0 = self.t
+        self._reset_recovery()
+
+    def skip_to(self, k: int) -> None:
+        """Move the clock to step ``k`` without stepping (the arm holds its state): a node
+        joining a running session, or one that fell too far behind the clock grid."""
+        if k < self.k:
+            raise ConfigError(f"cannot skip back from step {self.k} to {k}")
+        self._k[0] = int(k)
+
+    # --- live changes (called from the loop's thread) --------------------------------------
+    def set_human_force(self, fh: np.ndarray) -> None:
+        """F_h added to the scenario's (GUI sliders), (n,) N m."""
+        fh = np.asarray(fh, dtype=float)
+        if fh.shape != (self.n,):
+            raise ConfigError(f"fh must have {self.n} values")
+        self.extra_fh[:] = fh
+
+    @property
+    def script_on(self) -> bool:
+        """Whether the scenario's scripted F_h ([human]: a profile, a sine, the virtual
+        operator of the demo motion) acts; a dragged handle overrides it meanwhile."""
+        return bool(self._script_on[0])
+
+    def set_script(self, active: bool) -> None:
+        """Turn the scenario's scripted F_h on or off (the dashboard's "demo motion")."""
+        self._script_on[0] = int(bool(active))
+
+    def set_handle(self, target: np.ndarray | None, stiffness: float | None = None) -> None:
+        """Drag-handle spring to ``target`` (master base frame, m); None releases it."""
+        if stiffness is not None:
+            self.handle_stiffness_box[0] = float(stiffness)
+        if target is None:
+            self._handle_active[0] = 0
+            self.fh_cart[:] = 0.0
+        else:
+            self._f["handle_target"][:] = np.asarray(target, dtype=float)
+            self._handle_active[0] = 1
+
+    def set_channel(self, **values: float) -> None:
+        """Constant delays T_m/T_s, jitter_m/jitter_s, loss_m/loss_s, max_delay_rate (both
+        directions; s/s in [0, 0.99]) (any subset). A new delay is reached at that rate."""
+        ch = self.channel
+        known = ("T_m", "T_s", "jitter_m", "jitter_s", "loss_m", "loss_s", "max_delay_rate")
+        for key, value in values.items():  # check them all first: a refused change changes nothing
+            if key not in known:
+                raise ConfigError(f"unknown channel setting {key}")
+            if key in ("T_m", "T_s") and not 0.0 <= value <= ch.max_delay:
+                raise ConfigError(f"{key} must be in [0, {ch.max_delay}] s, got {value}")
+            if key == "max_delay_rate":
+                problem = violation_of(DELAY_RATE, value, "max_delay_rate")
+                if problem is not None:
+                    raise ConfigError(problem)
+        for key, value in values.items():
+            if key == "max_delay_rate":
+                ch.max_rate = [float(value), float(value)]
+            elif key in ("T_m", "T_s"):
+                spec = DelaySpec("constant", float(value))
+                ch.set_delay(0 if key == "T_m" else 1, spec, self.t)
+            elif key in ("jitter_m", "jitter_s"):
+                ch.jitter[0 if key == "jitter_m" else 1] = float(value)
+            else:
+                ch.loss[0 if key == "loss_m" else 1] = float(value)
+        self.controller.context = self.arm_context()  # gains that follow the delay follow it
+        self._changed()
+
+    def set_controller(self, name: str, gains: dict[str, Any] | None = None) -> None:
+        """Switch the law (its adaptive state starts fresh); optional gain changes."""
+        key = load(name, self._scenario_dir).name
+        if gains:
+            self.gains[key] = make_gains(key, gains, self._law_gains(key))
+        self.controller = self._make_controller(key)
+        self._reset_recovery()
+
+    def set_recovery(self, method: str, margin: float | None = None) -> None:
+        """Recovery "none" or "reseed" (and its margin); the law is rebuilt (fresh state)."""
+        if method not in METHODS:
+            raise ConfigError(f"recovery must be one of {', '.join(METHODS)}, got '{method}'")
+        problem = (
+            None if margin is None else violation_of(RECOVERY_MARGIN, margin, "recovery_margin")
+        )
+        if problem is not None:
+            raise ConfigError(problem)
+        self.recovery = method
+        if margin is not None:
+            self.recovery_margin = float(margin)
+        self.controller = self._make_controller(self.controller.name)
+        self._reset_recovery()
+
+    def set_gains(self, gains: dict[str, Any]) -> None:
+        """Change the active controller's gains, keeping its adaptive state."""
+        key = self.controller.name
+        new = make_gains(key, gains, self.gains[key])
+        self.gains[key] = new
+        if not self.controller.set_gains(new):
+            self.controller = self._make_controller(key)
+        self._changed()
+
+    def set_envelope(self, **values: float) -> None:
+        """New k0/k_inf/l for every bound; the envelope's clock restarts now."""
+        env = dataclasses.replace(
+            self.envelope,
+            **{k: (float(v),) for k, v in values.items()},
+            master_a=None, master_b=None, slave_a=None, slave_b=None,
+        )  # fmt: skip
+        self.envelope = env
+        self._set_envelope_arrays()
+        self.controller.context = self.arm_context()  # the hold follows k_inf
+        self.env_t0 = self.t
+        self._reset_recovery()
+
+    def set_torque_limit(self, value: float) -> None:
+        self.torque_limit = float(value)
+        self.controller.context = self.arm_context()  # gains that follow the limit follow it
+        self._changed()
+
+    def ee_positions(self) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector positions of master and slave (each in its own base frame)."""
+        return self.actual[0].ee_position(self.q[0]), self.actual[1].ee_position(self.q[1])
+
+    # --- description ----------------------------------------------------------------------
+    def meta(self) -> dict[str, Any]:
+        """The fully resolved scenario, for a recording's ``meta``."""
+        sc = self.scenario
+        d = to_dict(dataclasses.replace(sc, gains={}))
+        d["gains"] = {name: to_dict(g) for name, g in self.gains.items()}
+        d["controller"]["name"] = spec_of(self.controller.name)
+        d["controller"]["torque_limit"] = self.torque_limit
+        d["controller"]["recovery"] = self.recovery
+        d["controller"]["recovery_margin"] = self.recovery_margin
+        d["inertia"] = self.inertia.tolist()
+        d["robot"]["urdf_master_path"] = str(sc.urdf_path("master"))
+        d["robot"]["urdf_slave_path"] = str(sc.urdf_path("slave"))
+        d["models"] = {
+            kind: [_model_params(m) for m in models]
+            for kind, models in (("nominal", self.nominal), ("actual", self.actual))
+        }
+        d["n"] = self.n
+        d["joint_names"] = self.nominal[0].joint_names
+        d["integrator"] = "semi-implicit Euler"
+        d["package_version"] = __version__
+        d["law_style"] = "compiled" if self.compiled else "numpy"
+        return d
+
+
+def _model_params(robot: RobotModel) -> dict[str, Any]:
+    m = robot.model
+    return {
+        "masses": [float(m.inertias[j].mass) for j in range(1, m.njoints)],
+        "com": [m.inertias[j].lever.tolist() for j in range(1, m.njoints)],
+        "joint_offsets": [m.jointPlacements[j].translation.tolist() for j in range(1, m.njoints)],
+        "lower_limits": _finite_or_none(robot.lower_limits),
+        "upper_limits": _finite_or_none(robot.upper_limits),
+        "effort_limits": _finite_or_none(robot.effort_limits),
+        "armature": np.asarray(m.armature).tolist(),
+    }
+
+
+def _largest_delay(spec: DelaySpec) -> float:
+    """The largest one-way delay a delay spec gives, s (what a delay-dependent gain needs)."""
+    if spec.kind == "sine":
+        return float(spec.value + spec.amplitude)
+    if spec.kind == "random_walk":
+        return float(max(spec.upper, spec.value))
+    return float(spec.value)
+
+
+def _finite_or_none(values: np.ndarray) -> list[float | None]:
+    """For JSON: None where a limit is absent (infinite)."""
+    return [float(v) if np.isfinite(v) else None for v in values]
