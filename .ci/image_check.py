@@ -316,7 +316,9 @@ class Image:
         config = info.get("Config") or {}
         self.cmd = [*(config.get("Entrypoint") or []), *(config.get("Cmd") or [])]
         self.workdir = config.get("WorkingDir") or "/"
-        self.healthcheck = (info.get("HealthCheck") or config.get("Healthcheck") or {}).get("Test")
+        # podman 4 reports it at the top as "Healthcheck", docker's inspect in the config
+        health = info.get("Healthcheck") or info.get("HealthCheck") or config.get("Healthcheck")
+        self.healthcheck = (health or {}).get("Test")
         user = config.get("User") or "root"
         name, _, group = user.partition(":")
         self.uid, self.gid, home = self._passwd(name)
