@@ -203,12 +203,11 @@ def test_the_docs_state_the_limits_in_force():
 
 
 def test_heavy_commands_have_a_budget_of_their_own():
-    from teleop_live.live.guard import HEAVY_RATES
-
     guard = CommandGuard(2)
     load = guard.parse(json.dumps({"type": "scenario", "name": "sandbox", "id": "s"}).encode())
     assert isinstance(load, commands.LoadScenario)
-    burst = HEAVY_RATES["scenario"][1]
+    assert commands.LoadScenario.budget is not None  # declared with the command
+    burst = commands.LoadScenario.budget[1]
     for _ in range(burst):  # refused ones (not applied) spend nothing
         assert guard.heavy_refusal(load) is None
     for _ in range(burst):

@@ -170,8 +170,12 @@ def server() -> SimServer:
     return SimServer(None, sc, config)  # type: ignore[arg-type]
 
 
-def test_every_command_class_has_a_handler(server):
-    assert set(server.handlers) == set(COMMAND_TYPES.values())
+def test_every_command_declares_its_effect(server):
+    from teleop_live.wire.commands import Command
+
+    for cls in COMMAND_TYPES.values():
+        assert cls.apply is not Command.apply, cls.type
+    assert not server.handlers  # only in-process inputs (the ROS 2 bridge's) register one
 
 
 def _fingerprint(server: SimServer) -> str:

@@ -440,16 +440,15 @@ def test_the_event_kinds_are_the_schemas():
     assert re.findall(r'"(\w+)"', kinds[1]) == list(schema.EVENT_KINDS)
 
 
-def test_the_heavy_command_budgets_are_the_guards():
-    from teleop_live.live.guard import HEAVY_RATES
+def test_the_heavy_command_budgets_are_said_once():
+    """The budgets live in the command table (derived from the declarations); the limits
+    table points there instead of keeping a copy."""
+    from teleop_live.wire.commands import COMMAND_TYPES
 
     limits = _section(_text(ZENOH), "## Limits and budget")
     heavy = next(r for r in _table(limits) if r["step"] == "heavy commands")["limit (default)"]
-    for kind, (rate, _burst) in HEAVY_RATES.items():
-        said = re.search(rf"`{kind}`(?: and `\w+`)? ([\d.]+)", heavy)
-        assert said and float(said[1]) == rate, (kind, rate, heavy)
-    rate, burst = HEAVY_RATES["scenario"]
-    assert f"{rate:g} a second (bursts of {burst})" in heavy
+    assert "budget column" in heavy and not re.search(r"\d", heavy), heavy
+    assert any(cls.budget for cls in COMMAND_TYPES.values())
 
 
 # --- docs/benchmarks.md -------------------------------------------------------------------

@@ -25,7 +25,6 @@ from teleop_live.nodes.node import (
     NodeConfig,
     NodeServer,
     TransportHistogram,
-    concerns,
 )
 from teleop_live.spec.row import sample_layout
 from teleop_live.wire import commands, schema
@@ -161,14 +160,19 @@ def test_late_out_of_order_and_duplicated_samples_are_dropped_or_held(router: st
     assert master.link == "up" and master.link_changes["down"] == 0
 
 
-def test_each_command_reaches_the_node_it_concerns() -> None:
-    assert concerns(commands.HumanForce(fh=(1.0, 0.0))) == ("master",)
-    assert concerns(commands.Delay(T_m=0.3)) == ("slave",)
-    assert concerns(commands.Delay(T_s=0.3)) == ("master",)
-    assert concerns(commands.Delay(T_m=0.3, T_s=0.2)) == ("master", "slave")
-    assert concerns(commands.Reset()) == ("master", "slave")
+def test_each_command_declares_the_nodes_that_apply_and_answer_it() -> None:
+    def where(cmd: commands.Command) -> tuple[tuple[str, ...], str]:
+        return cmd.at, cmd.answerer()
+
+    assert where(commands.HumanForce(fh=(1.0, 0.0))) == (("master",), "master")
+    # both apply a delay (the laws' default gains follow both); its receiver answers
+    assert where(commands.Delay(T_m=0.3)) == (("master", "slave"), "slave")
+    assert where(commands.Delay(T_s=0.3)) == (("master", "slave"), "master")
+    assert where(commands.Delay(T_m=0.3, T_s=0.2)) == (("master", "slave"), "master")
+    assert where(commands.Reset()) == (("master", "slave"), "master")
     # The dashboard's record button: one recording, at the master (which answers the query).
-    assert concerns(commands.Record(active=True)) == ("master",)
+    assert where(commands.Record(active=True)) == (("master",), "master")
+    assert not commands.Pause.split and commands.Reset.split
 
 
 def test_the_merged_state_takes_each_side_from_its_node() -> None:

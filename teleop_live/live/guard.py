@@ -16,9 +16,9 @@ goes through one :class:`CommandGuard`, in this order, each step cheaper than th
    :data:`MAX_STRING` characters. That bounds the nesting at 3 levels. ``NaN``, ``Infinity``
    and numbers that overflow a double are not JSON and are refused here.
 4. **Fields**: :func:`teleop_live.wire.commands.parse_command` (types, lengths, bounds, rules).
-5. **Heavy commands**: a budget of their own per type (:data:`HEAVY_RATES`: two scenario
-   loads a second, ...), spent by the commands applied; over it the command is refused and
-   answered (by the loop, before applying it).
+5. **Heavy commands**: a budget of their own per type, as the command declares it
+   (``Command.budget``: two scenario loads a second, ...), spent by the commands applied;
+   over it the command is refused and answered (by the loop, before applying it).
 
 Every command that is not dropped is answered: applied, or an ``error`` event naming the
 problem. The answer echoes the command's ``id`` when it can: an ``id`` that is not finite JSON,
@@ -71,17 +71,6 @@ COMMAND_RATE = 200.0
 slider or the handle moves)."""
 COMMAND_BURST = 50
 """Default burst of the budget: commands accepted at once after a quiet second."""
-
-HEAVY_RATES: dict[str, tuple[float, int]] = {
-    "scenario": (2.0, 5),
-    "reset": (10.0, 10),
-    "controller": (10.0, 10),
-    "record": (5.0, 5),
-    "envelope": (50.0, 20),
-}
-"""Commands a second and burst per type for the commands that cost the loop far more than a
-step (a scenario load builds two models; a reset, a law switch and an envelope restart rebuild
-state), within the overall budget. Over it: refused, answered ("too many ...")."""
 
 _Key = Annotated[str, msgspec.Meta(max_length=64)]
 _Scalar = Union[None, bool, int, float, Annotated[str, msgspec.Meta(max_length=MAX_STRING)]]  # noqa: UP007 (runtime aliases: msgspec reads them)
@@ -170,7 +159,8 @@ class CommandGuard:
         self.name = name
         self.refused = 0
         """Commands refused here (size, grammar, fields)."""
-        self._heavy = {kind: Budget(*rate) for kind, rate in HEAVY_RATES.items()}
+        self._heavy: dict[type[Command], Budget] = {}
+        """The heavy commands' own budgets, by class, made from their declarations."""
         self._reported_dropped = 0
         self._log_lock = threading.Lock()
         self._logged_at = time.monotonic()
@@ -258,7 +248,7 @@ class CommandGuard:
         """Why a heavy command cannot be applied now (its type's budget is spent), or None.
         Only applied commands spend it (:meth:`heavy_applied`): a refused one costs the loop
         little (loop thread)."""
-        heavy = self._heavy.get(command.type)
+        heavy = self._heavy_budget(command)
         if heavy is None:
             return None
         heavy.tick(time.monotonic())
@@ -271,9 +261,17 @@ class CommandGuard:
 
     def heavy_applied(self, command: Command) -> None:
         """Spend a token of a heavy command's budget (loop thread, after applying it)."""
-        heavy = self._heavy.get(command.type)
+        heavy = self._heavy_budget(command)
         if heavy is not None:
             heavy.admit()
+
+    def _heavy_budget(self, command: Command) -> Budget | None:
+        """The budget of ``command``'s type, if it declares one (made on first use)."""
+        cls = type(command)
+        heavy = self._heavy.get(cls)
+        if heavy is None and cls.budget is not None:
+            heavy = self._heavy[cls] = Budget(*cls.budget)
+        return heavy
 
     def internal_error(self, exc: BaseException) -> Refusal:
         """A refusal for a command that broke the guard itself (a bug: logged, rate-limited)."""

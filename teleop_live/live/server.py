@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from teleop_live.core.errors import ConfigError, TeleopError
+from teleop_live.core.errors import TeleopError
 from teleop_live.core.pacer import Pacer
 from teleop_live.core.ratelimit import Budget
 from teleop_live.engine.simulation import Simulation, SimulationDiverged
@@ -39,7 +39,7 @@ from teleop_live.live.guard import ID_MARKER, CommandGuard, Refusal
 from teleop_live.run.recordings.session import RecordingFile, SessionRecorder
 from teleop_live.spec.row import SIDES
 from teleop_live.spec.scenario import Scenario, load_scenario
-from teleop_live.wire import commands, schema
+from teleop_live.wire import schema
 from teleop_live.wire.messages import LoopStatus, build_info, build_state
 
 SIDE_KEYS = ("m", "s")
@@ -133,8 +133,9 @@ class SimServer:
         self._decls: list[Any] = []
         self.scenario_dirs = tuple(Path(d) for d in self.config.scenario_dirs)
         """The only directories a ``scenario`` command may load a path from."""
-        self.handlers = self._handlers()
-        """Command class -> handler; every class in :data:`schema.COMMAND_TYPES` has one."""
+        self.handlers: dict[type[schema.Command], Callable[[Any], bool]] = {}
+        """In-process inputs that are not wire commands, class -> handler (the ROS 2
+        bridge's); a wire command carries its own effect (:meth:`Command.apply`)."""
         self.recorder = SessionRecorder(
             self.config.record_dir, self.config.record_max_s, self._on_recording_saved
         )
@@ -504,6 +505,8 @@ class SimServer:
             except queue.Empty:
                 return
             cmd = pending.command
+            if not self._takes(cmd):
+                continue
             heavy = self.guard.heavy_refusal(cmd)
             if heavy is not None:
                 self.commands_rejected += 1
@@ -523,108 +526,54 @@ class SimServer:
             if self._acknowledges(cmd) and not pending.quiet:
                 self.event("info", f"applied {cmd.type}", cmd.id, command=cmd.type)
 
+    def _takes(self, cmd: schema.Command) -> bool:
+        """Whether this server applies ``cmd`` at all (a node of a split deployment takes
+        only the commands its side applies): one that it does not take costs nothing here,
+        not even its budget, and gets no answer from here."""
+        return True
+
     def _acknowledges(self, cmd: schema.Command) -> bool:
         """Whether this server answers ``cmd`` with an ``applied`` event (in a split
         deployment one node answers each command)."""
         return True
 
     def _apply(self, cmd: schema.Command) -> bool:
-        """Apply one validated command through the handler registered for its class; True if
-        the info message changed."""
-        return self.handlers[type(cmd)](cmd)
+        """Apply one validated command: its declared effect on this server (or an in-process
+        input's handler); True if the info message changed."""
+        handler = self.handlers.get(type(cmd))
+        return handler(cmd) if handler is not None else cmd.apply(self)
 
-    def _handlers(self) -> dict[type[schema.Command], Callable[[Any], bool]]:
-        """Command class -> handler (as viser registers a handler per message class)."""
-        return {
-            commands.HumanForce: self._on_human_force,
-            commands.Handle: self._on_handle,
-            commands.Delay: self._on_delay,
-            commands.Controller: self._on_controller,
-            commands.Gains: self._on_gains,
-            commands.Envelope: self._on_envelope,
-            commands.TorqueLimit: self._on_torque_limit,
-            commands.Pause: self._on_pause,
-            commands.Resume: self._on_resume,
-            commands.Reset: self._on_reset,
-            commands.Step: self._on_step,
-            commands.Speed: self._on_speed,
-            commands.LoadScenario: self._on_scenario,
-            commands.Publish: self._on_publish,
-            commands.Demo: self._on_demo,
-            commands.Record: self._on_record,
-        }
-
-    def _on_human_force(self, cmd: commands.HumanForce) -> bool:
-        self.sim.set_human_force(np.asarray(cmd.fh))
-        return False
-
-    def _on_handle(self, cmd: commands.Handle) -> bool:
-        target = np.asarray(cmd.target) if cmd.active and cmd.target is not None else None
-        self.sim.set_handle(target, cmd.stiffness)
-        return False
-
-    def _on_delay(self, cmd: commands.Delay) -> bool:
-        self.sim.set_channel(**cmd.changes())  # refuses a delay beyond the scenario's max_delay
-        return True
-
-    def _on_controller(self, cmd: commands.Controller) -> bool:
-        from teleop_live.controllers import REGISTRY, loaded
-
-        if ":" in cmd.name and not loaded(cmd.name):
-            raise ConfigError(
-                f"controller '{cmd.name}' is not loaded here: a law from a file or module is "
-                "loaded by the operator (--controller, a scenario file), not by a command; "
-                f"known: {', '.join(REGISTRY)}"
-            )
-        if cmd.recovery is not None:
-            self.sim.recovery = cmd.recovery
-        self.sim.set_controller(cmd.name, dict(cmd.gains))
-        return True
-
-    def _on_gains(self, cmd: commands.Gains) -> bool:
-        self.sim.set_gains(dict(cmd.gains))
-        return True
-
-    def _on_envelope(self, cmd: commands.Envelope) -> bool:
-        self.sim.set_envelope(**cmd.changes())
-        return True
-
-    def _on_torque_limit(self, cmd: commands.TorqueLimit) -> bool:
-        self.sim.set_torque_limit(cmd.value)
-        return True
-
-    def _on_pause(self, cmd: commands.Pause) -> bool:
+    # --- the effects commands call (commands.CommandTarget; loop thread) -------------------
+    def pause_clock(self) -> None:
         self.paused = True
-        return False
 
-    def _on_resume(self, cmd: commands.Resume) -> bool:
+    def resume_clock(self) -> None:
         if self.paused:
             self.paused = False
             self.pacer.rebase()
-        return False
 
-    def _on_reset(self, cmd: commands.Reset) -> bool:
+    def step_paused(self, n: int) -> None:
+        if not self.paused:
+            raise TeleopError("step needs a paused simulation (send pause first)")
+        self._pending_steps += n
+
+    def set_speed(self, factor: float) -> None:
+        self.pacer.set_speed(factor)
+
+    def set_every_sample(self, on: bool) -> None:
+        self.every_sample = on
+
+    def reset_session(self) -> None:
         self._stop_recording("the simulation was reset")
         self.sim.reset()
         self._reset_loop()
-        return True
 
-    def _on_step(self, cmd: commands.Step) -> bool:
-        if not self.paused:
-            raise TeleopError("step needs a paused simulation (send pause first)")
-        self._pending_steps += cmd.n
-        return False
-
-    def _on_speed(self, cmd: commands.Speed) -> bool:
-        self.pacer.set_speed(cmd.factor)
-        return True
-
-    def _on_scenario(self, cmd: commands.LoadScenario) -> bool:
-        if cmd.name is not None:
-            source = preset_path(cmd.name)
+    def load_scenario(self, name: str | None, path: str | None) -> None:
+        if name is not None:
+            source = preset_path(name)
         else:
-            assert cmd.path is not None  # the command's own check: exactly one of the two
-            source = allowed_path(cmd.path, self.scenario_dirs)
+            assert path is not None  # the command's own check: exactly one of the two
+            source = allowed_path(path, self.scenario_dirs)
         sim = self._make_simulation(load_scenario(source))
         sim.prepare(wait=False)  # load the step before the loop takes it
         self._stop_recording("another scenario was loaded")
@@ -632,29 +581,22 @@ class SimServer:
         self._n = self.guard.n = self.sim.n
         self.pacer.dt = self.sim.dt
         self._reset_loop()
-        return True
 
-    def _on_demo(self, cmd: commands.Demo) -> bool:
-        self.sim.set_script(cmd.active)
-        return True
-
-    def _on_record(self, cmd: commands.Record) -> bool:
-        if not cmd.active:
-            if self.recorder.active is None:
-                raise TeleopError("not recording")
-            self._stop_recording("", cmd.id)
-            return True
+    def start_recording(self, fmt: str, command_id: Any) -> None:
         sim = self.sim
         urdfs = {side: sim.scenario.urdf_path(side).read_text("utf-8") for side in SIDE_NAMES}
         name = self.recorder.start(
-            cmd.format, n=sim.n, dt=sim.dt, meta=sim.meta(), urdfs=urdfs,
-            label=sim.scenario.sim.name,
+            fmt, n=sim.n, dt=sim.dt, meta=sim.meta(), urdfs=urdfs, label=sim.scenario.sim.name,
         )  # fmt: skip
         self.event(
-            "recording", f"recording started: {name}", cmd.id,
-            state="started", name=name, format=cmd.format, t=sim.t,
+            "recording", f"recording started: {name}", command_id,
+            state="started", name=name, format=fmt, t=sim.t,
         )  # fmt: skip
-        return True
+
+    def stop_recording(self, command_id: Any) -> None:
+        if self.recorder.active is None:
+            raise TeleopError("not recording")
+        self._stop_recording("", command_id)
 
     def _stop_recording(self, why: str, command_id: Any = None) -> None:
         """Stop the recording in progress, if any (a ``recording`` event says so now, and
@@ -696,10 +638,6 @@ class SimServer:
         while not self._after_info.empty():
             kind, message, extra = self._after_info.get_nowait()
             self.event(kind, message, **extra)
-
-    def _on_publish(self, cmd: commands.Publish) -> bool:
-        self.every_sample = cmd.every_sample
-        return False
 
     def _reset_loop(self) -> None:
         self.pacer.rebase()

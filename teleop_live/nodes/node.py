@@ -20,7 +20,7 @@ key                             who       what
 ``node/<side>/state``           each      ``node_state``: the side's own state fields + link
 ``state``, ``info``             master    the merged view the dashboard reads
 ``event``                       each      events, with ``"node"``
-``cmd``                         operator  commands; both nodes take them (:func:`concerns`)
+``cmd``                         operator  commands; both nodes take them (``Command.at``)
 ==============================  ========  ===================================================
 
 **Clock grid.** Both nodes number steps from one epoch on one clock: step k is taken at
@@ -58,7 +58,6 @@ import sys
 import threading
 import time
 import uuid
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -72,7 +71,7 @@ from teleop_live.live.server import SimServer, percentile
 from teleop_live.nodes.config import CLOCKS, NodeConfig
 from teleop_live.run.recordings.split import RECORD_LEAD, JoinedRecorder, slave_columns
 from teleop_live.spec.scenario import Scenario
-from teleop_live.wire import commands, schema
+from teleop_live.wire import schema
 from teleop_live.wire.frames import (
     HEADER_SIZE,
     KIND_ROWS,
@@ -150,25 +149,6 @@ CONTROL_MAX_BYTES = 65536
 RX_CAPACITY = 4096
 """Frames the channel subscriber's ring holds for the loop (the oldest are dropped beyond)."""
 LINK_STATES = ("up", "down", "waiting")
-
-
-def concerns(cmd: schema.Command) -> tuple[str, ...]:
-    """The nodes a command acts at, the one that acknowledges it first: F_h and the handle
-    at the master, and a session recording (the master's rows: the slave's half of each is
-    zero, as in every node's own rows); T_m (its jitter, loss) at the slave's receiver, T_s
-    at the master's; the controller, gains, envelope, torque limit, reset and scenario at
-    both."""
-    if isinstance(cmd, (commands.HumanForce, commands.Handle, commands.Demo, commands.Record)):
-        return ("master",)
-    if isinstance(cmd, commands.Delay):
-        given = cmd.changes()
-        at = set()
-        if given.keys() & {"T_m", "jitter_m", "loss_m", "max_delay_rate"}:
-            at.add("slave")
-        if given.keys() & {"T_s", "jitter_s", "loss_s", "max_delay_rate"}:
-            at.add("master")
-        return tuple(side for side in SIDES if side in at)
-    return SIDES
 
 
 _NATIVE_LE = sys.byteorder == "little"
@@ -989,26 +969,29 @@ class NodeServer(SimServer):
 
     # --- commands (loop thread) -----------------------------------------------------------
     def _acknowledges(self, cmd: schema.Command) -> bool:
-        return concerns(cmd)[0] == self.side
+        return cmd.answerer() == self.side
 
-    def _handlers(self) -> dict[type[schema.Command], Callable[[Any], bool]]:
-        handlers = super()._handlers()
-        for cls in (commands.Pause, commands.Resume, commands.Step, commands.Speed):
-            handlers[cls] = self._not_split
-        handlers[commands.Reset] = self._on_node_reset
-        handlers[commands.LoadScenario] = self._on_node_scenario
-        if self.side == "slave":  # one session recording, the master's (it answers queries)
-            handlers[commands.Record] = self._not_here
-        else:  # of both arms: the slave streams its halves while it runs
-            handlers[commands.Record] = self._on_split_record
-        return handlers
+    def _takes(self, cmd: schema.Command) -> bool:
+        """As its declaration says: the nodes of its ``at``; a command that a split
+        deployment does not take reaches the master only, which refuses it."""
+        if not cmd.split:
+            return self.side == "master"
+        return self.side in cmd.at
 
-    def _on_split_record(self, cmd: commands.Record) -> bool:
-        """Master: start a recording (from RECORD_LEAD ahead, announced on the clock so the
-        slave streams its halves) or stop one (the last step announced)."""
-        changed = self._on_record(cmd)
+    def _apply(self, cmd: schema.Command) -> bool:
+        if not cmd.split:
+            raise TeleopError(
+                f"{cmd.type} is not available in a split deployment: each node runs at its "
+                "own wall clock (use the single-process server for it)"
+            )
+        return super()._apply(cmd)
+
+    def start_recording(self, fmt: str, command_id: Any) -> None:
+        """Master: a recording of both arms, from RECORD_LEAD ahead, announced on the clock
+        so that the slave streams its halves (the declaration applies it at the master)."""
+        super().start_recording(fmt, command_id)
         rec = self.recorder
-        if cmd.active and isinstance(rec, JoinedRecorder) and rec.active is not None:
+        if isinstance(rec, JoinedRecorder) and rec.active is not None:
             sim = self.sim
             while self._rows_sub is not None and self._rows_sub.try_recv() is not None:
                 pass  # halves of an earlier recording
@@ -1016,7 +999,6 @@ class NodeServer(SimServer):
             rec.begin(sim.n, sim.row.size, k0, sim.dt)
             self._record = {"from": k0, "until": None}
             self._announce()
-        return changed
 
     def _stop_recording(self, why: str, command_id: Any = None) -> None:
         super()._stop_recording(why, command_id)
@@ -1025,33 +1007,22 @@ class NodeServer(SimServer):
             self._record = {"from": self._record["from"], "until": rec.until}
             self._announce()  # the slave sends its halves up to the last step, then stops
 
-    def _not_here(self, cmd: schema.Command) -> bool:
-        """A command the other node carries out (and acknowledges): nothing changes here."""
-        return False
-
-    def _not_split(self, cmd: schema.Command) -> bool:
-        if self.side == "slave":
-            return False  # the master answers
-        raise TeleopError(
-            f"{cmd.type} is not available in a split deployment: each node runs at its own "
-            "wall clock (use the single-process server for it)"
-        )
-
-    def _on_node_reset(self, cmd: commands.Reset) -> bool:
+    def reset_session(self) -> None:
+        """The master starts a new session (the slave follows its clock)."""
         if self.side == "master":
             self._stop_recording("the simulation was reset")
-            self._new_session()  # the slave follows the new clock
-        return True
+            self._new_session()
 
-    def _on_node_scenario(self, cmd: commands.LoadScenario) -> bool:
-        self._on_scenario(cmd)  # the side's simulation of the new scenario
+    def load_scenario(self, name: str | None, path: str | None) -> None:
+        """The side's simulation of the new scenario; the master starts a new session, the
+        slave joins the one it runs now (a new one follows)."""
+        super().load_scenario(name, path)
         if self.side == "master":
             self._new_session()
         elif self._clock_msg is not None:
-            self._join(self._clock_msg)  # the session it runs now (a new one follows)
+            self._join(self._clock_msg)
         else:
             self.session_id, self._stepping = None, False
-        return True
 
     # --- recording --------------------------------------------------------------------------
     def record(self) -> None:

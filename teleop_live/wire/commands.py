@@ -1,19 +1,22 @@
-"""Every Zenoh command, one frozen dataclass each: the single definition of its fields.
+"""Every Zenoh command, declared once: one frozen dataclass each.
 
-A command class names its wire ``type``, and each field declares its type, bounds, unit and
-doc once (:func:`~teleop_live.core.params.param`). From these definitions derive:
+A declaration carries all there is to know about a command:
 
-- the parser, :func:`parse_command` (JSON object -> command instance, or :class:`CommandError`);
-- the server's dispatch: a handler registered per command class
-  (:class:`~teleop_live.live.server.SimServer`);
-- the dashboard's input ranges (``command_params(Delay)["T_s"].gui_range()``);
-- the command table of docs/zenoh.md, :func:`command_table` (a test keeps the two equal).
+- its wire ``type`` and an example (:func:`command`);
+- its fields, each with its type, bounds, unit and doc (:func:`~teleop_live.core.params.param`);
+- which node of a split deployment applies it (``at``) and which one answers it
+  (:meth:`Command.answerer`), and whether a split deployment takes it at all (``split``);
+- its own budget, for a command that costs the loop far more than a step (``budget``);
+- its effect, :meth:`Command.apply`, on a :class:`CommandTarget`: the live server, or one
+  node of a split deployment.
 
-Adding a field is one line here plus its handling in the server (or the simulation), e.g.
-``recovery: str | None = param(None, like=RECOVERY, doc="...")``: a quantity that the
-scenario also takes is declared once in :mod:`teleop_live.core.params` and named by ``like``. A
-field's doc is its ``doc=`` (what the docs' table and the GUI show), not a docstring. Like
-:mod:`teleop_live.wire.schema`, this module imports neither the simulation nor the dashboard.
+The parser (:func:`parse_command`), the server's and the nodes' dispatch, the guard's budgets,
+the dashboard's input ranges (``command_params(Delay)["T_s"].gui_range()``) and the command
+table of docs/zenoh.md (:func:`command_table`) all read these declarations. Adding a command
+is its declaration here (or in a module that is imported before the server starts: the
+registry is :data:`COMMAND_TYPES`), plus a control in the dashboard where it shows one.
+Like :mod:`teleop_live.wire.schema`, this module imports neither the simulation nor the
+dashboard.
 """
 
 from __future__ import annotations
@@ -21,8 +24,11 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, Protocol, TypeVar
 
+import numpy as np
+
+from teleop_live.core.errors import ConfigError
 from teleop_live.core.params import (
     DELAY,
     DELAY_RATE,
@@ -46,6 +52,9 @@ from teleop_live.core.params import (
 
 SCHEMA_VERSION = 1
 
+SIDES = ("master", "slave")
+"""The nodes of a split deployment, in the order ``at`` lists them."""
+
 
 class CommandError(ValueError):
     """A command that cannot be applied; the message names the problem."""
@@ -57,12 +66,59 @@ COMMAND_TYPES: dict[str, type[Command]] = {}
 """Wire ``type`` -> command class, in the order of docs/zenoh.md."""
 
 
-def command(kind: str, example: dict[str, Any]) -> Any:
-    """Register a command class under wire type ``kind``, with an example for docs/zenoh.md."""
+class CommandTarget(Protocol):
+    """What a command's effect acts on: the live server, or one node of a split deployment.
+
+    ``sim`` is the simulation it steps (a node's holds its own arm). The methods are the
+    effects that act on the loop rather than on the simulation; a node of a split deployment
+    gives its own where they differ (a reset or a new scenario starts a new session)."""
+
+    sim: Any
+
+    def pause_clock(self) -> None: ...
+    def resume_clock(self) -> None: ...
+    def step_paused(self, n: int) -> None: ...
+    def set_speed(self, factor: float) -> None: ...
+    def set_every_sample(self, on: bool) -> None: ...
+    def reset_session(self) -> None: ...
+    def load_scenario(self, name: str | None, path: str | None) -> None: ...
+    def start_recording(self, fmt: str, command_id: Any) -> None: ...
+    def stop_recording(self, command_id: Any) -> None: ...
+
+
+def command(
+    kind: str,
+    example: dict[str, Any],
+    *,
+    at: tuple[str, ...] = SIDES,
+    split: bool = True,
+    budget: tuple[float, int] | None = None,
+) -> Any:
+    """Register a command class under wire type ``kind``.
+
+    - ``example``: its fields in docs/zenoh.md's example;
+    - ``at``: the nodes of a split deployment that apply it (the first answers it unless the
+      class's :meth:`~Command.answerer` says otherwise);
+    - ``split``: False for a command that only the single-process server can apply (the
+      master refuses it, the slave ignores it);
+    - ``budget``: (commands a second, burst) of its own, within the overall budget, for a
+      command that costs the loop far more than a step; over it the guard refuses it.
+    """
+    if kind in COMMAND_TYPES:
+        raise ValueError(f"command type '{kind}' is declared twice")
+    if not at or any(side not in SIDES for side in at):
+        raise ValueError(f"command '{kind}': at must name sides among {SIDES}, got {at}")
+    if budget is not None and not (budget[0] > 0 and budget[1] >= 1):
+        raise ValueError(f"command '{kind}': budget is (rate > 0, burst >= 1), got {budget}")
 
     def register(cls: type[C]) -> type[C]:
+        if cls.apply is Command.apply:
+            raise TypeError(f"command '{kind}' ({cls.__name__}) declares no effect: apply()")
         cls.type = kind
         cls.example = example
+        cls.at = tuple(side for side in SIDES if side in at)
+        cls.split = split
+        cls.budget = budget
         COMMAND_TYPES[kind] = cls
         return cls
 
@@ -76,6 +132,12 @@ class Command:
 
     type: ClassVar[str] = ""
     example: ClassVar[dict[str, Any]] = {}
+    at: ClassVar[tuple[str, ...]] = SIDES
+    """The nodes of a split deployment that apply it (:func:`command`)."""
+    split: ClassVar[bool] = True
+    """Whether a split deployment takes it (:func:`command`)."""
+    budget: ClassVar[tuple[float, int] | None] = None
+    """Its own (rate, burst), or None (:func:`command`)."""
     at_least_one: ClassVar[bool] = False
     """Whether every field is optional but one of them must be given."""
 
@@ -91,6 +153,16 @@ class Command:
 
     def check(self) -> None:
         """Rules across fields (a subclass's); raise :class:`CommandError`."""
+
+    def apply(self, target: CommandTarget) -> bool:
+        """Its effect on ``target`` (the loop thread calls it); True if the info message
+        changed. Raise :class:`~teleop_live.core.errors.TeleopError` (or ValueError) to
+        refuse it: the answer is an ``error`` event with the message."""
+        raise NotImplementedError(f"{type(self).__name__} declares no effect")
+
+    def answerer(self) -> str:
+        """The node of a split deployment that answers it (its ``applied`` event)."""
+        return self.at[0]
 
     def changes(self) -> dict[str, Any]:
         """The fields given (not None), without ``id``."""
@@ -116,7 +188,7 @@ def command_params(cls: type[Command]) -> dict[str, Param]:
 
 
 # --- the commands, in the order of docs/zenoh.md ---------------------------------------------
-@command("human_force", {"fh": [1.0, 0.5]})
+@command("human_force", {"fh": [1.0, 0.5]}, at=("master",))
 @dataclass(frozen=True, kw_only=True)
 class HumanForce(Command):
     """F_h from the sliders, added to the scenario's F_h."""
@@ -126,8 +198,12 @@ class HumanForce(Command):
         doc="n floats, one per joint",
     )  # fmt: skip
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.sim.set_human_force(np.asarray(self.fh))
+        return False
 
-@command("handle", {"active": True, "target": [0.5, 0, 0.4], "stiffness": 200})
+
+@command("handle", {"active": True, "target": [0.5, 0, 0.4], "stiffness": 200}, at=("master",))
 @dataclass(frozen=True, kw_only=True)
 class Handle(Command):
     """The drag handle: a spring J^T K (target - p) on the master's end effector while active."""
@@ -143,6 +219,11 @@ class Handle(Command):
     def check(self) -> None:
         if self.active and self.target is None:
             raise CommandError("an active handle needs target")
+
+    def apply(self, target: CommandTarget) -> bool:
+        where = np.asarray(self.target) if self.active and self.target is not None else None
+        target.sim.set_handle(where, self.stiffness)
+        return False
 
 
 @command("delay", {"T_m": 0.3, "T_s": 0.3})
@@ -167,8 +248,21 @@ class Delay(Command):
         None, like=DELAY_RATE, doc="rate the delivered delays slew at (0: at once)"
     )
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.sim.set_channel(**self.changes())  # refuses a delay beyond max_delay
+        return True
 
-@command("controller", {"name": "p_d", "gains": {"Kp": 20}})
+    def answerer(self) -> str:
+        """Both nodes apply it (the laws' default gains follow both delays); T_m, its jitter
+        and loss act at the slave's receiver and T_s's at the master's, which answers
+        unless only the master-to-slave direction changes."""
+        given = self.changes().keys()
+        if given & {"T_s", "jitter_s", "loss_s", "max_delay_rate"}:
+            return "master"
+        return "slave"
+
+
+@command("controller", {"name": "p_d", "gains": {"Kp": 20}}, budget=(10.0, 10))
 @dataclass(frozen=True, kw_only=True)
 class Controller(Command):
     """Switch the law (its adaptive state starts fresh), optionally with gain changes."""
@@ -182,14 +276,32 @@ class Controller(Command):
         None, like=RECOVERY, doc="at the barrier: `reseed` (safe law) or `none`"
     )
 
+    def apply(self, target: CommandTarget) -> bool:
+        from teleop_live.controllers import REGISTRY, loaded
 
-@command("demo", {"active": False})
+        if ":" in self.name and not loaded(self.name):
+            raise ConfigError(
+                f"controller '{self.name}' is not loaded here: a law from a file or module is "
+                "loaded by the operator (--controller, a scenario file), not by a command; "
+                f"known: {', '.join(REGISTRY)}"
+            )
+        if self.recovery is not None:
+            target.sim.recovery = self.recovery
+        target.sim.set_controller(self.name, dict(self.gains))
+        return True
+
+
+@command("demo", {"active": False}, at=("master",))
 @dataclass(frozen=True, kw_only=True)
 class Demo(Command):
     """The scenario's scripted F_h on or off: the sandbox's demo motion (a virtual operator);
     a dragged handle overrides it while dragged."""
 
     active: bool = param(doc="true: the scripted F_h acts; false: only sliders and handle")
+
+    def apply(self, target: CommandTarget) -> bool:
+        target.sim.set_script(self.active)
+        return True
 
 
 @command("gains", {"gains": {"K1": 80}})
@@ -201,8 +313,12 @@ class Gains(Command):
         doc="{field: value}; bounds and units per field in the info message"
     )
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.sim.set_gains(dict(self.gains))
+        return True
 
-@command("envelope", {"k0": 1.0, "k_inf": 0.1, "l": 2})
+
+@command("envelope", {"k0": 1.0, "k_inf": 0.1, "l": 2}, budget=(50.0, 20))
 @dataclass(frozen=True, kw_only=True)
 class Envelope(Command):
     """New bounds k(t) of (8) for both sides; the envelope restarts now."""
@@ -213,6 +329,10 @@ class Envelope(Command):
     k_inf: float | None = param(None, like=ENVELOPE_BOUND, step=0.01, doc="final bound")
     l: float | None = param(None, like=ENVELOPE_RATE, step=0.01, doc="decay rate")
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.sim.set_envelope(**self.changes())
+        return True
+
 
 @command("torque_limit", {"value": 10})
 @dataclass(frozen=True, kw_only=True)
@@ -221,42 +341,66 @@ class TorqueLimit(Command):
 
     value: float = param(like=TORQUE_LIMIT, doc="0 for none")
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.sim.set_torque_limit(self.value)
+        return True
 
-@command("pause", {})
+
+@command("pause", {}, split=False)
 @dataclass(frozen=True, kw_only=True)
 class Pause(Command):
     """Stop the clock (state keeps being published)."""
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.pause_clock()
+        return False
 
-@command("resume", {})
+
+@command("resume", {}, split=False)
 @dataclass(frozen=True, kw_only=True)
 class Resume(Command):
     """Run again from where it paused."""
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.resume_clock()
+        return False
 
-@command("reset", {})
+
+@command("reset", {}, budget=(10.0, 10))
 @dataclass(frozen=True, kw_only=True)
 class Reset(Command):
     """Back to t = 0: initial state, empty channel, fresh adaptation."""
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.reset_session()
+        return True
 
-@command("step", {"n": 10})
+
+@command("step", {"n": 10}, split=False)
 @dataclass(frozen=True, kw_only=True)
 class Step(Command):
     """Take n single steps; only while paused."""
 
     n: int = param(1, ge=1, le=100_000, doc="steps")
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.step_paused(self.n)
+        return False
 
-@command("speed", {"factor": 2})
+
+@command("speed", {"factor": 2}, split=False)
 @dataclass(frozen=True, kw_only=True)
 class Speed(Command):
     """Simulated seconds per wall second."""
 
     factor: float = param(like=SPEED, slider=(0.1, 10.0), step=0.1, doc="speed factor")
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.set_speed(self.factor)
+        return True
 
-@command("scenario", {"name": "paper_sim"})
+
+@command("scenario", {"name": "paper_sim"}, budget=(2.0, 5))
 @dataclass(frozen=True, kw_only=True)
 class LoadScenario(Command):
     """Load a scenario: a preset by name, or a TOML file inside a `--scenario-dir`."""
@@ -273,6 +417,10 @@ class LoadScenario(Command):
         if not getattr(self, field):
             raise CommandError(f"scenario {field} must be a non-empty string")
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.load_scenario(self.name, self.path)
+        return True
+
 
 @command("publish", {"every_sample": True})
 @dataclass(frozen=True, kw_only=True)
@@ -281,8 +429,12 @@ class Publish(Command):
 
     every_sample: bool = param(doc="every simulated sample (true) or the fixed rate (false)")
 
+    def apply(self, target: CommandTarget) -> bool:
+        target.set_every_sample(self.every_sample)
+        return False
 
-@command("record", {"active": True, "format": "npz"})
+
+@command("record", {"active": True, "format": "npz"}, at=("master",), budget=(5.0, 5))
 @dataclass(frozen=True, kw_only=True)
 class Record(Command):
     """Start or stop recording the live session: every sample the loop steps, into a file the
@@ -292,6 +444,13 @@ class Record(Command):
 
     active: bool = param(doc="true: start (refused while recording); false: stop and save")
     format: str = param("npz", choices=RECORDING_FORMATS, doc="the file's format")
+
+    def apply(self, target: CommandTarget) -> bool:
+        if self.active:
+            target.start_recording(self.format, self.id)
+        else:
+            target.stop_recording(self.id)
+        return True
 
 
 def command_doc(cls: type[Command]) -> str:
@@ -351,9 +510,30 @@ def command_fields(cls: type[Command]) -> list[str]:
     return out
 
 
+def command_split(cls: type[Command]) -> str:
+    """Where a split deployment applies ``cls`` and which node answers it (docs/zenoh.md)."""
+    if not cls.split:
+        return "not taken: the master refuses it (each node runs at its own clock)"
+    where = "both nodes" if cls.at == SIDES else f"the {cls.at[0]}"
+    if cls.answerer is not Command.answerer:
+        return f"{where}; " + " ".join((cls.answerer.__doc__ or "").split())
+    return where + ("; the master answers" if cls.at == SIDES else "")
+
+
+def command_budget(cls: type[Command]) -> str:
+    """A command's own budget, as docs/zenoh.md says it."""
+    if cls.budget is None:
+        return "the overall one"
+    rate, burst = cls.budget
+    return f"{rate:g} a second (bursts of {burst})"
+
+
 def command_table() -> str:
-    """The command table of docs/zenoh.md, derived from the command classes."""
-    lines = ["| type | what it does | fields | example |", "| --- | --- | --- | --- |"]
+    """The command table of docs/zenoh.md, derived from the command declarations."""
+    lines = [
+        "| type | what it does | fields | split deployment | budget | example |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for kind, cls in COMMAND_TYPES.items():
         fields = "<br>".join(command_fields(cls)) or "none"
         if cls.at_least_one:
@@ -361,7 +541,7 @@ def command_table() -> str:
         example = json.dumps(
             {"v": SCHEMA_VERSION, "type": kind, **cls.example}, separators=(",", ":")
         )
-        doc = command_doc(cls).replace("|", "\\|")
-        fields = fields.replace("|", "\\|")
-        lines.append(f"| `{kind}` | {doc} | {fields} | `{example}` |")
+        cells = [command_doc(cls), fields, command_split(cls), command_budget(cls)]
+        cells = [c.replace("|", "\\|") for c in cells]
+        lines.append(f"| `{kind}` | " + " | ".join(cells) + f" | `{example}` |")
     return "\n".join(lines) + "\n"
