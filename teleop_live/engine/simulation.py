@@ -64,8 +64,6 @@ from teleop_live.controllers import (
 from teleop_live.core.errors import ConfigError, TeleopError
 from teleop_live.core.params import DELAY_RATE, RECOVERY_MARGIN, to_dict, violation_of
 from teleop_live.engine.kernel.slots import (
-    DELAY_KINDS,
-    HUMAN_KINDS,
     INT_BLOCKS,
     SCALARS,
     float_blocks,
@@ -73,7 +71,7 @@ from teleop_live.engine.kernel.slots import (
     param_blocks,
 )  # fmt: skip
 from teleop_live.maths.recovery import CAUSES, DELAY_WINDOW, METHODS
-from teleop_live.spec.channel import Channel, DelaySpec, capacity
+from teleop_live.spec.channel import DELAY_KINDS, Channel, DelaySpec, capacity
 from teleop_live.spec.plant import (
     Disturbance,
     HumanForce,
@@ -91,7 +89,7 @@ __all__ = [
 ]  # fmt: skip
 from teleop_live.core.blocks import Layout
 from teleop_live.core.random_stream import DRAWS_PER_STEP
-from teleop_live.spec.scenario import CARTESIAN_KINDS, Scenario
+from teleop_live.spec.scenario import CARTESIAN_KINDS, HUMAN_KINDS, Scenario
 
 LEAD = 1.0
 """s: how far ahead of a side's clock the other side's samples may be and still be kept."""

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from teleop_live.core.errors import TeleopError
+from teleop_live.core.errors import ConfigError, TeleopError
 from teleop_live.core.pacer import Pacer
 from teleop_live.core.ratelimit import Budget
 from teleop_live.engine.simulation import Simulation, SimulationDiverged
@@ -544,6 +544,18 @@ class SimServer:
         return handler(cmd) if handler is not None else cmd.apply(self)
 
     # --- the effects commands call (commands.CommandTarget; loop thread) -------------------
+    def check_law(self, name: str) -> None:
+        """Refuse a law from a file or module that the operator did not load: a peer on
+        Zenoh cannot make the server import code."""
+        from teleop_live.controllers import REGISTRY, loaded
+
+        if ":" in name and not loaded(name):
+            raise ConfigError(
+                f"controller '{name}' is not loaded here: a law from a file or module is "
+                "loaded by the operator (--controller, a scenario file), not by a command; "
+                f"known: {', '.join(REGISTRY)}"
+            )
+
     def pause_clock(self) -> None:
         self.paused = True
 

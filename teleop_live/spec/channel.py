@@ -49,6 +49,10 @@ from teleop_live.core.blocks import Layout
 from teleop_live.core.params import check, in_range, non_negative
 from teleop_live.core.random_stream import BLOCK, RandomStream
 
+DELAY_KINDS = ("constant", "sine", "random_walk")
+"""The delay kinds of ``[channel]``, in the order the step's ``kind_m`` / ``kind_s`` slots
+number them."""
+
 
 @dataclass(frozen=True)
 class DelaySpec:
@@ -71,9 +75,9 @@ class DelaySpec:
 
     def __post_init__(self) -> None:
         check(
-            self.kind in ("constant", "sine", "random_walk"),
+            self.kind in DELAY_KINDS,
             "kind",
-            f"must be constant, sine or random_walk, got '{self.kind}'",
+            f"must be one of {', '.join(DELAY_KINDS)}, got '{self.kind}'",
         )
         non_negative("value", self.value)
         non_negative("amplitude", self.amplitude)

@@ -28,7 +28,6 @@ from typing import Any, ClassVar, Protocol, TypeVar
 
 import numpy as np
 
-from teleop_live.core.errors import ConfigError
 from teleop_live.core.params import (
     DELAY,
     DELAY_RATE,
@@ -75,6 +74,7 @@ class CommandTarget(Protocol):
 
     sim: Any
 
+    def check_law(self, name: str) -> None: ...
     def pause_clock(self) -> None: ...
     def resume_clock(self) -> None: ...
     def step_paused(self, n: int) -> None: ...
@@ -277,14 +277,7 @@ class Controller(Command):
     )
 
     def apply(self, target: CommandTarget) -> bool:
-        from teleop_live.controllers import REGISTRY, loaded
-
-        if ":" in self.name and not loaded(self.name):
-            raise ConfigError(
-                f"controller '{self.name}' is not loaded here: a law from a file or module is "
-                "loaded by the operator (--controller, a scenario file), not by a command; "
-                f"known: {', '.join(REGISTRY)}"
-            )
+        target.check_law(self.name)  # a file or module must have been loaded by the operator
         if self.recovery is not None:
             target.sim.recovery = self.recovery
         target.sim.set_controller(self.name, dict(self.gains))

@@ -101,8 +101,6 @@ SCALARS = (
     "rand_u_low", "rand_z_low",  # past these draw indices, the channel's blocks are refilled
     "ref_lag", "ref_decay",  # beta of the reference lag, s (0: none), and exp(-dt / beta)
 )  # fmt: skip
-HUMAN_KINDS = ("none", "constant", "profile", "sine", "operator", "cartesian", "cartesian_sine")
-DELAY_KINDS = ("constant", "sine", "random_walk")
 
 
 def param_blocks(n: int, law_m: int, knots: int) -> list[tuple[str, tuple[int, ...]]]:
