@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import teleop_live.engine.simulation as sim_module
 from teleop_live.dashboard.status import format_status
+from teleop_live.engine.compiles import StepCompiles
 from teleop_live.engine.kernel import warm
 from teleop_live.engine.kernel.interpret import interpreted
 from teleop_live.engine.kernel.step import begin_step
@@ -36,18 +36,17 @@ class FakeCompiler:
         pass
 
 
-class _Forgetful(set):
-    """A set that keeps nothing: every Simulation checks the cache again."""
+class _Forgetful(StepCompiles):
+    """A compile lifecycle that keeps nothing ready: every Simulation checks the cache again."""
 
-    def add(self, item) -> None:
+    def mark_ready(self, kernels) -> None:
         pass
 
 
 @pytest.fixture
-def cold(monkeypatch):
-    """Every Simulation sees a cold cache once: its first stepper is the interpreted one."""
-    monkeypatch.setattr(sim_module, "_COMPILERS", {})
-    monkeypatch.setattr(sim_module, "_READY", _Forgetful())
+def cold(monkeypatch) -> StepCompiles:
+    """A compile lifecycle of its own, under which every Simulation sees a cold cache once:
+    its first stepper is the interpreted one."""
     monkeypatch.setattr(warm, "Compiler", FakeCompiler)
     monkeypatch.setattr(warm, "background", lambda: True)
     FakeCompiler.started = []
@@ -61,15 +60,16 @@ def cold(monkeypatch):
         return real(self, fns)
 
     monkeypatch.setattr(Simulation, "_cached", cached)
+    return _Forgetful()
 
 
 @pytest.mark.parametrize("preset", ["paper_sim", "so101"])
 def test_a_run_that_starts_interpreted_equals_one_compiled_throughout(cold, preset):
     sc = load_scenario(preset).with_duration(1.0)
-    ref = Simulation(sc)
+    ref = Simulation(sc, compiles=cold)
     ref.prepare()  # compiled from the first step (it was seen cold once: this compiles here)
     rows_ref = np.array([ref.step().copy() for _ in range(800)])
-    sim = Simulation(sc)
+    sim = Simulation(sc, compiles=cold)
     rows, compiling = [], []
     for _ in range(800):
         rows.append(sim.step().copy())

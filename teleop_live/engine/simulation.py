@@ -63,6 +63,7 @@ from teleop_live.controllers import (
 )  # fmt: skip
 from teleop_live.core.errors import ConfigError, TeleopError
 from teleop_live.core.params import DELAY_RATE, RECOVERY_MARGIN, to_dict, violation_of
+from teleop_live.engine.compiles import StepCompiles, process_compiles
 from teleop_live.engine.kernel.slots import (
     INT_BLOCKS,
     SCALARS,
@@ -106,12 +107,6 @@ class _Kernels(NamedTuple):
     finish: Any
 
 
-_READY: set[_Kernels] = set()
-"""The steps this process has compiled or loaded (a command's repack skips the check)."""
-_COMPILERS: dict[str, Any] = {}
-"""Law spec -> the process compiling its step (one per law, shared by every Simulation)."""
-
-
 class SimulationDiverged(TeleopError):
     """The plant state became non-finite or absurdly large; the run stops before recording it."""
 
@@ -123,7 +118,9 @@ class Simulation:
     deployment; see the module docstring).
     """
 
-    def __init__(self, scenario: Scenario, side: str | None = None) -> None:
+    def __init__(
+        self, scenario: Scenario, side: str | None = None, compiles: StepCompiles | None = None
+    ) -> None:
         if side is not None and side not in SIDES:
             raise ConfigError(f"side must be master or slave, got '{side}'")
         self.scenario = scenario
@@ -224,6 +221,9 @@ class Simulation:
         self._params: np.ndarray | None = None
         self._offsets: np.ndarray | None = None
         self._control: Any = None  # the compiled control step of the current law
+        self.compiles = process_compiles() if compiles is None else compiles
+        """The compile lifecycle of the steps (by default this process's, shared by every
+        Simulation): which are ready, which law compiles in another process."""
         self._compiler: Any = None  # the process compiling it, while the steps run interpreted
         self._compile_here = False
         self._stepper = self._step_first
@@ -603,18 +603,19 @@ class Simulation:
         if warm.mode() == "interpret":
             self._compiler = None
             return self._bind(self._kernels(interpreted=True))
-        if fns in _READY:  # compiled (or loaded) in this process already
+        compiles = self.compiles
+        if compiles.is_ready(fns):  # compiled (or loaded) in this process already
             self._compiler = None
             return self._bind(fns)
         if wait is None:
             wait = not warm.background() or self._compile_here
         if not wait and not self._cached(fns):
             spec = spec_of(self.controller.name)
-            self._compiler = _COMPILERS.get(spec)
+            self._compiler = compiles.compiler(spec)
             if self._compiler is not None and self._compiler.done() and not self._compiler.error():
                 wait = True  # it compiled, yet this step is not in the cache: compile it here
             elif self._compiler is None or self._compiler.done():
-                self._compiler = _COMPILERS[spec] = warm.Compiler(spec)
+                self._compiler = compiles.start(spec)
                 print(
                     f"compiling the step of {self.controller.name} (first run only, about a "
                     "minute); running it interpreted meanwhile", file=sys.stderr, flush=True,
@@ -624,7 +625,7 @@ class Simulation:
         self._compiler = None
         for fn, args in self._sample_calls(fns):  # compile here what is not cached
             fn(*args)
-        _READY.add(fns)
+        compiles.mark_ready(fns)
         return self._bind(fns)
 
     def _bind(self, fns: _Kernels) -> Callable[[], np.ndarray]:
