@@ -66,13 +66,12 @@ from teleop_live.core.params import DELAY_RATE, RECOVERY_MARGIN, to_dict, violat
 from teleop_live.engine.compiles import StepCompiles, process_compiles
 from teleop_live.engine.kernel.slots import (
     INT_BLOCKS,
-    SCALARS,
     float_blocks,
     offsets,
-    param_blocks,
 )  # fmt: skip
-from teleop_live.maths.recovery import CAUSES, DELAY_WINDOW, METHODS
-from teleop_live.spec.channel import DELAY_KINDS, Channel, DelaySpec, capacity
+from teleop_live.engine.packing import pack
+from teleop_live.maths.recovery import CAUSES, METHODS
+from teleop_live.spec.channel import Channel, DelaySpec, capacity
 from teleop_live.spec.plant import (
     Disturbance,
     HumanForce,
@@ -89,8 +88,7 @@ __all__ = [
     "row_width", "sample_layout",
 ]  # fmt: skip
 from teleop_live.core.blocks import Layout
-from teleop_live.core.random_stream import DRAWS_PER_STEP
-from teleop_live.spec.scenario import CARTESIAN_KINDS, HUMAN_KINDS, Scenario
+from teleop_live.spec.scenario import CARTESIAN_KINDS, Scenario
 
 LEAD = 1.0
 """s: how far ahead of a side's clock the other side's samples may be and still be kept."""
@@ -519,79 +517,15 @@ class Simulation:
         kern = self.controller.kernel
         return kern is not None and kern.torque is not None
 
-    def _pack(self) -> tuple[Layout, np.ndarray]:
-        """The configuration as (layout, P) for the step (teleop_live/engine/kernel/slots.py)."""
-        n = self.n
-        ctl = self.controller
-        law = np.ascontiguousarray(ctl.params(), dtype=float)
-        if law.ndim != 2 or law.shape[0] != 2:
-            raise ConfigError(f"{ctl.name}.params() must be (2, m), got shape {law.shape}")
-        human = self.human
-        knots = len(human.spec.times) if human.kind == "profile" else 0
-        layout = Layout(param_blocks(n, law.shape[1], knots))
-        P = np.zeros(layout.size)
-        v = layout.views(P)
-        s: dict[str, float] = {name: 0.0 for name in SCALARS}
-        lag = ctl.reference_lag()
-        if lag <= 0.0:  # no reference lag: r waits (NaN) to start at the first sample once on
-            self._f["ref"][:] = np.nan
-        ch = self.channel
-        env = self.scenario.environment
-        dist = self.disturbance
-        stops = self.stops
-        limited = bool(np.isfinite(stops.lower).any() or np.isfinite(stops.upper).any())
-        s.update(
-            dt=self.dt, n=n, law_m=law.shape[1], recover=float(self.recovering_enabled),
-            margin=self.recovery_margin, env_t0=self.env_t0, torque_limit=self.torque_limit,
-            accel_alpha=self.accel_alpha,
-            dist_active=float(dist.active), dist_omega=dist.omega,
-            human_kind=HUMAN_KINDS.index(human.kind), human_frequency=human.spec.frequency,
-            op_offset=human.spec.offset, op_amplitude=human.spec.amplitude,
-            op_omega=human.spec.omega, op_kp=human.spec.kp, op_kd=human.spec.kd, knots=knots,
-            wall=float(env.wall), wall_stiffness=env.stiffness, wall_damping=env.damping,
-            max_delay=ch.max_delay, capacity=ch.capacity,
-            jitter_m=ch.jitter[0], jitter_s=ch.jitter[1], loss_m=ch.loss[0], loss_s=ch.loss[1],
-            rate_m=ch.max_rate[0], rate_s=ch.max_rate[1],
-            delay_window=DELAY_WINDOW, draws=DRAWS_PER_STEP,
-            effort_active=float(self.effort_limit is not None), stops_active=float(limited),
-            side=-1.0 if self.side is None else float(self.side), window=ch.window,
-            safe_B=self.safe_damping,
-            law_z=ctl.z.shape[1], law_w=ctl.work.shape[1],
-            rand_u_low=ch.stream.U.size - DRAWS_PER_STEP, rand_z_low=ch.stream.Z.size - 2,
-            ref_lag=lag, ref_decay=math.exp(-self.dt / lag) if lag > 0.0 else 0.0,
-        )  # fmt: skip
-        for d, tag in ((0, "m"), (1, "s")):
-            spec = ch.specs[d]
-            s[f"kind_{tag}"] = DELAY_KINDS.index(spec.kind)
-            for key in ("value", "amplitude", "frequency", "step", "lower", "upper"):
-                s[f"{key}_{tag}"] = getattr(spec, key)
-        v["scalars"][:] = [float(s[name]) for name in SCALARS]
-        v["k0"][:], v["k_inf"][:], v["l"][:] = self.k0, self.k_inf, self.l
-        v["law"][:, : law.shape[1]] = law
-        v["viscous"][:], v["coulomb"][:] = dist.viscous, dist.coulomb
-        v["dist_amplitude"][:], v["phase"][:] = dist.amplitude, dist.phase
-        if human.kind in ("constant", "sine"):
-            v["human_force"][:] = human.force
-        if human.kind == "profile":
-            v["times"][:] = human.times
-            v["forces"][:] = human.forces
-        v["human_cart"][:] = human.cartesian
-        v["wall_point"][:] = env.point
-        normal = np.asarray(env.normal, dtype=float)
-        v["wall_normal"][:] = normal / np.linalg.norm(normal)
-        v["rest"][:] = ch.rest
-        v["effort"][:] = np.inf if self.effort_limit is None else self.effort_limit
-        v["stop_lower"][:], v["stop_upper"][:] = stops.lower, stops.upper
-        v["stop_k"][:], v["stop_c"][:] = stops.stiffness, stops.damping
-        return layout, P
-
     def _make_stepper(self, wait: bool | None = None) -> Callable[[], np.ndarray]:
         """Pack the configuration and bind everything one step touches, so the step itself
         is a few pinocchio calls, two kernel calls and no lookups. On a cold cache (see
         :meth:`prepare`) the step runs interpreted while another process compiles it."""
         from teleop_live.engine.kernel import compose, warm
 
-        p_layout, self._params = self._pack()
+        if self.controller.reference_lag() <= 0.0:
+            self._f["ref"][:] = np.nan  # no reference lag: r waits to start at the first sample
+        p_layout, self._params = pack(self)
         self._offsets = offsets(self._f_layout, self._i_layout, p_layout)
         self._i["offsets"][:] = self._offsets  # the step's entry points read O from I
         kern = self.controller.kernel
