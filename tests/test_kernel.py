@@ -14,8 +14,9 @@ from hypothesis import strategies as st
 from oracle import barrier as ref_barrier
 from oracle import numerics
 from oracle import surface as ref_surface
-from oracle.loop import ReferenceSimulation
+from oracle.loop import ReferenceArmSimulation, ReferenceSimulation
 
+from teleop_live.engine.arm import ArmSimulation
 from teleop_live.engine.kernel.slots import N_OFFSETS, SCRATCH
 from teleop_live.engine.simulation import Simulation
 from teleop_live.maths import barrier, linalg, surface
@@ -316,7 +317,7 @@ def test_one_side_equals_the_reference(controller, side):
     received, late, lost, duplicated and reordered samples, the safe law on and off."""
     sc = _full_scenario(controller).with_duration(1.5)
     source = Simulation(sc)
-    a, b = ReferenceSimulation(sc, side=side), Simulation(sc, side=side)
+    a, b = ReferenceArmSimulation(sc, side=side), ArmSimulation(sc, side=side)
     rng = np.random.default_rng(7)
     pending: list = []
     outcomes = set()
@@ -348,7 +349,7 @@ def test_two_sides_equal_the_single_process_run():
     full = Simulation(sc)
     ref = np.array([full.step().copy() for _ in range(2000)])
     layout = full.layout
-    for make in (ReferenceSimulation, Simulation):
+    for make in (ReferenceArmSimulation, ArmSimulation):
         m, s = make(sc, side="master"), make(sc, side="slave")
         cap = m.channel.capacity
         rows = []

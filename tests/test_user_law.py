@@ -20,6 +20,7 @@ from test_live_support import PlainClient, plain_peer
 
 from teleop_live.controllers import REGISTRY, load
 from teleop_live.core.errors import ConfigError
+from teleop_live.engine.arm import ArmSimulation
 from teleop_live.engine.simulation import Simulation
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
@@ -166,7 +167,7 @@ def test_one_side_of_a_split_runs_the_law(law_file):
     sc = load_scenario("sandbox").with_controller(f"{law_file}:PIDamping").with_duration(1.0)
     full = Simulation(sc)
     ref = np.array([full.step().copy() for _ in range(500)])
-    m, s = Simulation(sc, side="master"), Simulation(sc, side="slave")
+    m, s = ArmSimulation(sc, side="master"), ArmSimulation(sc, side="slave")
     cap = m.channel.capacity
     rows = []
     for k in range(500):

@@ -1,6 +1,6 @@
 """NodeServer: one side of a split deployment (the master or the slave), over a Zenoh router.
 
-Each node runs its own arm (:class:`~teleop_live.engine.simulation.Simulation` with ``side=``),
+Each node runs its own arm (:class:`~teleop_live.engine.arm.ArmSimulation`),
 paced to its own wall clock, and exchanges samples with the other node; it is a
 :class:`~teleop_live.live.server.SimServer` whose loop, publications and command routing are
 those of one side. Keys, under the prefix (docs/split.md):
@@ -33,7 +33,7 @@ the master's ping queryable (NTP's formula, the least round trip of a few) and r
 warning above ``OFFSET_WARNING``. A node that falls more than ``SKIP_AFTER`` behind the grid
 skips ahead (the other side holds the gap).
 
-**The link.** A sample is stored at its step index (:meth:`Simulation.receive`): delivered
+**The link.** A sample is stored at its step index (:meth:`ArmSimulation.receive`): delivered
 by the delay model on top of the transport (what has not arrived is held), dropped if it is
 a duplicate, overtaken, from another session or outside the history. If no sample arrives
 for ``link_timeout`` the link is *down*: the node runs the safe law (gravity compensation and
@@ -65,7 +65,8 @@ import zenoh
 
 from teleop_live.core.errors import ConfigError, TeleopError
 from teleop_live.core.ratelimit import Budget
-from teleop_live.engine.simulation import SIDES, Simulation
+from teleop_live.engine.arm import ArmSimulation
+from teleop_live.engine.simulation import SIDES
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.server import SimServer, percentile
 from teleop_live.nodes.config import CLOCKS, NodeConfig
@@ -213,6 +214,8 @@ class TransportHistogram:
 class NodeServer(SimServer):
     """One side of a split deployment on a Zenoh session (see the module docstring)."""
 
+    sim: ArmSimulation
+
     def __init__(
         self,
         session: zenoh.Session,
@@ -302,8 +305,8 @@ class NodeServer(SimServer):
             )
 
     # --- construction hooks ---------------------------------------------------------------
-    def _make_simulation(self, scenario: Scenario) -> Simulation:
-        return Simulation(scenario, side=self.node.side)
+    def _make_simulation(self, scenario: Scenario) -> ArmSimulation:
+        return ArmSimulation(scenario, side=self.node.side)
 
     def key(self, name: str) -> str:
         return schema.key(self.config.prefix, name)

@@ -24,6 +24,7 @@ from oracle.pd_damping import PDDampingController
 from oracle.plant import disturbance, human_force, stops, wall_force
 from oracle.proposed import ProposedController
 from oracle.recovery import fits, reseed_bounds
+from teleop_live.engine.arm import ArmSimulation
 from teleop_live.engine.simulation import Simulation
 from teleop_live.maths.recovery import CAUSES, DELAY_WINDOW, cause
 from teleop_live.spec.scenario import Scenario
@@ -37,9 +38,9 @@ LAWS = {
 class ReferenceSimulation(Simulation):
     """The loop in numpy (see the module docstring); the shipped laws only."""
 
-    def __init__(self, scenario: Scenario, side: str | None = None) -> None:
+    def __init__(self, scenario: Scenario) -> None:
         self.ref: Any = None
-        super().__init__(scenario, side=side)
+        super().__init__(scenario)
 
     def _make_controller(self, name: str) -> Any:
         ctl = super()._make_controller(name)
@@ -303,3 +304,12 @@ class ReferenceSimulation(Simulation):
         f = wall_force(env, arm.ee_position(q), matvec(J, dq))
         self.fe_cart[:] = f
         return -tmatvec(J, f)  # the slave's equation has -F_e; the wall pushes with +J^T f
+
+
+class ReferenceArmSimulation(ReferenceSimulation, ArmSimulation):
+    """One arm of a split deployment, in numpy: :class:`ReferenceSimulation`'s step on the
+    state and the node API of :class:`~teleop_live.engine.arm.ArmSimulation`."""
+
+    def __init__(self, scenario: Scenario, side: str) -> None:
+        self.ref = None
+        ArmSimulation.__init__(self, scenario, side)
