@@ -71,7 +71,7 @@ class ControlPanel:
         run_extra: Callable[[], None] | None = None,
     ) -> None:
         self._feedback = feedback
-        gui = self._gui = server.gui
+        self._gui = server.gui
         self.n = int(info["n"])
         self._handles: list[Any] = []
         self._info = info
@@ -80,146 +80,184 @@ class ControlPanel:
         """Whether the simulation is a split deployment (its state carries ``link``)."""
 
         with tabs["Run"]:
-            self.run = self._keep(gui.add_button_group("simulation", ("pause", "resume", "reset")))
-            self.run.on_click(lambda event: self._run_command(str(event.target.value)))
-            demo = info.get("demo") or {}
-            self.demo = self._keep(
-                gui.add_checkbox(
-                    "demo motion",
-                    bool(demo.get("active", False)),
-                    disabled=not demo.get("available", False),
-                    hint="a virtual operator moves the master (the scenario's scripted F_h); "
-                    "dragging the handle overrides it while held",
-                )
-            )
-            self.demo.on_update(
-                self._quiet_guard(
-                    lambda: commands.Demo(active=bool(self.demo.value)),
-                    lambda: f"demo motion {'on' if self.demo.value else 'off'}",
-                )
-            )
-            if run_extra is not None:
-                run_extra()  # the recording controls, between the demo and the speed
-            low, high, inc = SPEED.gui_range()
-            assert low is not None and high is not None
-            self.speed = self._keep(
-                gui.add_slider("speed (x)", low, high, inc, float(info.get("speed", 1.0)))
-            )
-            self.speed.on_update(
-                self._quiet_guard(
-                    lambda: commands.Speed(factor=float(self.speed.value)),
-                    lambda: f"speed {self.speed.value:g}x",
-                )
-            )
-            folder = self._keep(gui.add_folder("human force F_h"))
-            with folder:
-                names = list(info.get("joint_names") or [f"joint{j + 1}" for j in range(self.n)])
-                self.fh = [
-                    gui.add_slider(
-                        label(f"F_h {name}", FH), -s.span, s.span, s.step, 0.0, hint=s.hint
-                    )
-                    for name, s in zip(names, fh_spans(info), strict=True)
-                ]
-                for slider in self.fh:
-                    slider.on_update(self._quiet_guard(self._fh_command, self._fh_text))
-                zero = gui.add_button("zero F_h")
-                zero.on_click(lambda _: self._zero_fh())
-                self.stiffness = self._number(
-                    "Run",
-                    label("handle stiffness", STIFFNESS),
-                    float(handle_stiffness),
-                    spec=STIFFNESS,
-                    hint=(
-                        "the drag handle's spring: F_h = J^T K (target - p); this arm's "
-                        f"default {float(info.get('handle_stiffness') or handle_stiffness):g}"
-                        f" N/m pulls {0.01 * float(handle_stiffness):.3g} N per cm of drag"
-                    ),
-                )
-            self.results["Run"] = self._keep(gui.add_markdown(""))
-
+            self._build_run_tab(info, handle_stiffness, run_extra)
         with tabs["Channel"]:
-            self.delays: dict[str, viser.GuiSliderHandle] = {}
-            for name, spec in DELAY.items():
-                low, high, inc = spec.gui_range()
-                assert low is not None and high is not None
-                slider = self._keep(
-                    gui.add_slider(label(name, spec), low, high, inc, low, hint=spec.doc)
-                )
-                slider.on_update(
-                    self._quiet_guard(
-                        lambda name=name: commands.Delay(**{name: float(self.delays[name].value)}),
-                        lambda name=name, spec=spec: (
-                            f"{name} = {self.delays[name].value:g} {spec.unit}".rstrip()
-                        ),
-                    )
-                )
-                self.delays[name] = slider
-            self.delivered = self._keep(gui.add_markdown("delivered: -"))
-            self.results["Channel"] = self._keep(gui.add_markdown(""))
-
+            self._build_channel_tab()
         with tabs["Setup"]:
-            folder = self._keep(gui.add_folder("envelope k(t) of (8)"))
-            with folder:
-                self.envelope: dict[str, NumberField] = {}
-                for name, spec in ENVELOPE.items():
-                    self.envelope[name] = self._number(
-                        "Setup",
-                        label(name, spec),
-                        1.0,
-                        spec=spec,
-                        hint=spec.doc,
-                        make=lambda name=name: commands.Envelope(
-                            **{name: float(self.envelope[name].value)}
-                        ),
-                        what=lambda name=name, spec=spec: (
-                            f"{name} = {self.envelope[name].value:g} {spec.unit}"
-                        ),
-                    )
-            folder = self._keep(gui.add_folder("torque limit"))
-            with folder:
-                self.torque_limit = self._number(
-                    "Setup",
-                    "torque limit (N m)",
-                    0.0,
-                    spec=TORQUE_LIMIT,
-                    hint="one limit on every joint; 0: the URDF's per-joint effort limits",
-                    make=lambda: commands.TorqueLimit(value=float(self.torque_limit.value)),
-                    what=lambda: f"torque limit {self.torque_limit.value:g} N m",
-                )
-                self.limits_in_force = gui.add_markdown(limits_text(info))
-                """Which limits the simulation applies, in N m per joint."""
-            folder = self._keep(gui.add_folder("stepping"))
-            with folder:
-                self.steps = self._number("Setup", "steps", 1, spec=STEPS, integer=True)
-                step = gui.add_button("single step (paused)")
-                self.step_button = step
-                step.on_click(
-                    lambda _: self._send(
-                        commands.Step(n=int(self.steps.value)), f"{int(self.steps.value)} steps"
-                    )
-                )
-                self.every_sample = gui.add_checkbox("publish every sample", False)
-                self.every_sample.on_update(
-                    self._quiet_guard(
-                        lambda: commands.Publish(every_sample=bool(self.every_sample.value))
-                    )
-                )
-            folder = self._keep(gui.add_folder("view and scenario"))
-            with folder:
-                self.ghosts = gui.add_checkbox(
-                    "show delayed ghosts", False, hint="each arm as the other side sees it"
-                )
-                self.ghosts.on_update(lambda _: on_ghosts(self.ghosts.value))
-                presets = list(info.get("presets") or []) or ["(none)"]
-                self.scenario = gui.add_dropdown("preset", presets, initial_value=presets[0])
-                load = gui.add_button("load scenario")
-                load.on_click(lambda _: self._load_scenario())
-            self.results["Setup"] = self._keep(gui.add_markdown(""))
+            self._build_setup_tab(info, on_ghosts)
 
         for tab, kinds in ANSWERS.items():
             for kind in kinds:
                 feedback.listen(kind, lambda outcome, tab=tab: self._on_outcome(tab, outcome))
         self.sync(info)
+
+    def _build_run_tab(
+        self,
+        info: dict[str, Any],
+        handle_stiffness: float,
+        run_extra: Callable[[], None] | None,
+    ) -> None:
+        """The Run tab: simulation buttons, demo motion, speed, the F_h folder, its answer."""
+        gui = self._gui
+        self.run = self._keep(gui.add_button_group("simulation", ("pause", "resume", "reset")))
+        self.run.on_click(lambda event: self._run_command(str(event.target.value)))
+        demo = info.get("demo") or {}
+        self.demo = self._keep(
+            gui.add_checkbox(
+                "demo motion",
+                bool(demo.get("active", False)),
+                disabled=not demo.get("available", False),
+                hint="a virtual operator moves the master (the scenario's scripted F_h); "
+                "dragging the handle overrides it while held",
+            )
+        )
+        self.demo.on_update(
+            self._quiet_guard(
+                lambda: commands.Demo(active=bool(self.demo.value)),
+                lambda: f"demo motion {'on' if self.demo.value else 'off'}",
+            )
+        )
+        if run_extra is not None:
+            run_extra()  # the recording controls, between the demo and the speed
+        low, high, inc = SPEED.gui_range()
+        assert low is not None and high is not None
+        self.speed = self._keep(
+            gui.add_slider("speed (x)", low, high, inc, float(info.get("speed", 1.0)))
+        )
+        self.speed.on_update(
+            self._quiet_guard(
+                lambda: commands.Speed(factor=float(self.speed.value)),
+                lambda: f"speed {self.speed.value:g}x",
+            )
+        )
+        self._build_fh_folder(info, handle_stiffness)
+        self.results["Run"] = self._keep(gui.add_markdown(""))
+
+    def _build_fh_folder(self, info: dict[str, Any], handle_stiffness: float) -> None:
+        """The Run tab's F_h folder: one slider per joint, a zero button, the handle stiffness."""
+        gui = self._gui
+        folder = self._keep(gui.add_folder("human force F_h"))
+        with folder:
+            names = list(info.get("joint_names") or [f"joint{j + 1}" for j in range(self.n)])
+            self.fh = [
+                gui.add_slider(label(f"F_h {name}", FH), -s.span, s.span, s.step, 0.0, hint=s.hint)
+                for name, s in zip(names, fh_spans(info), strict=True)
+            ]
+            for slider in self.fh:
+                slider.on_update(self._quiet_guard(self._fh_command, self._fh_text))
+            zero = gui.add_button("zero F_h")
+            zero.on_click(lambda _: self._zero_fh())
+            self.stiffness = self._number(
+                "Run",
+                label("handle stiffness", STIFFNESS),
+                float(handle_stiffness),
+                spec=STIFFNESS,
+                hint=(
+                    "the drag handle's spring: F_h = J^T K (target - p); this arm's "
+                    f"default {float(info.get('handle_stiffness') or handle_stiffness):g}"
+                    f" N/m pulls {0.01 * float(handle_stiffness):.3g} N per cm of drag"
+                ),
+            )
+
+    def _build_channel_tab(self) -> None:
+        """The Channel tab: one slider per delay, the delays delivered, its answer."""
+        gui = self._gui
+        self.delays: dict[str, viser.GuiSliderHandle] = {}
+        for name, spec in DELAY.items():
+            low, high, inc = spec.gui_range()
+            assert low is not None and high is not None
+            slider = self._keep(
+                gui.add_slider(label(name, spec), low, high, inc, low, hint=spec.doc)
+            )
+            slider.on_update(
+                self._quiet_guard(
+                    lambda name=name: commands.Delay(**{name: float(self.delays[name].value)}),
+                    lambda name=name, spec=spec: (
+                        f"{name} = {self.delays[name].value:g} {spec.unit}".rstrip()
+                    ),
+                )
+            )
+            self.delays[name] = slider
+        self.delivered = self._keep(gui.add_markdown("delivered: -"))
+        self.results["Channel"] = self._keep(gui.add_markdown(""))
+
+    def _build_setup_tab(self, info: dict[str, Any], on_ghosts: Callable[[bool], None]) -> None:
+        """The Setup tab: its four folders, then its answer."""
+        self._build_envelope_folder()
+        self._build_torque_folder(info)
+        self._build_stepping_folder()
+        self._build_view_folder(info, on_ghosts)
+        self.results["Setup"] = self._keep(self._gui.add_markdown(""))
+
+    def _build_envelope_folder(self) -> None:
+        """The Setup tab's envelope folder: one number per field of the envelope k(t)."""
+        folder = self._keep(self._gui.add_folder("envelope k(t) of (8)"))
+        with folder:
+            self.envelope: dict[str, NumberField] = {}
+            for name, spec in ENVELOPE.items():
+                self.envelope[name] = self._number(
+                    "Setup",
+                    label(name, spec),
+                    1.0,
+                    spec=spec,
+                    hint=spec.doc,
+                    make=lambda name=name: commands.Envelope(
+                        **{name: float(self.envelope[name].value)}
+                    ),
+                    what=lambda name=name, spec=spec: (
+                        f"{name} = {self.envelope[name].value:g} {spec.unit}"
+                    ),
+                )
+
+    def _build_torque_folder(self, info: dict[str, Any]) -> None:
+        """The Setup tab's torque limit folder: the limit typed and the limits in force."""
+        folder = self._keep(self._gui.add_folder("torque limit"))
+        with folder:
+            self.torque_limit = self._number(
+                "Setup",
+                "torque limit (N m)",
+                0.0,
+                spec=TORQUE_LIMIT,
+                hint="one limit on every joint; 0: the URDF's per-joint effort limits",
+                make=lambda: commands.TorqueLimit(value=float(self.torque_limit.value)),
+                what=lambda: f"torque limit {self.torque_limit.value:g} N m",
+            )
+            self.limits_in_force = self._gui.add_markdown(limits_text(info))
+            """Which limits the simulation applies, in N m per joint."""
+
+    def _build_stepping_folder(self) -> None:
+        """The Setup tab's stepping folder: single steps and publishing every sample."""
+        gui = self._gui
+        folder = self._keep(gui.add_folder("stepping"))
+        with folder:
+            self.steps = self._number("Setup", "steps", 1, spec=STEPS, integer=True)
+            step = gui.add_button("single step (paused)")
+            self.step_button = step
+            step.on_click(
+                lambda _: self._send(
+                    commands.Step(n=int(self.steps.value)), f"{int(self.steps.value)} steps"
+                )
+            )
+            self.every_sample = gui.add_checkbox("publish every sample", False)
+            self.every_sample.on_update(
+                self._quiet_guard(
+                    lambda: commands.Publish(every_sample=bool(self.every_sample.value))
+                )
+            )
+
+    def _build_view_folder(self, info: dict[str, Any], on_ghosts: Callable[[bool], None]) -> None:
+        """The Setup tab's view and scenario folder: the ghosts and the scenario presets."""
+        gui = self._gui
+        folder = self._keep(gui.add_folder("view and scenario"))
+        with folder:
+            self.ghosts = gui.add_checkbox(
+                "show delayed ghosts", False, hint="each arm as the other side sees it"
+            )
+            self.ghosts.on_update(lambda _: on_ghosts(self.ghosts.value))
+            presets = list(info.get("presets") or []) or ["(none)"]
+            self.scenario = gui.add_dropdown("preset", presets, initial_value=presets[0])
+            load = gui.add_button("load scenario")
+            load.on_click(lambda _: self._load_scenario())
 
     def _keep(self, handle: Any) -> Any:
         self._handles.append(handle)
