@@ -123,6 +123,154 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _start_children(
+    children: list[Child],
+    scenario: str,
+    endpoint: str,
+    files: tuple[Path, Path, Path],
+    *,
+    dashboard: bool,
+    duration: float,
+    speed: float,
+    ros2_rate: float | None,
+) -> tuple[Child, Child]:
+    """Start the sim (waiting for it), the dashboard and the listener, appended to
+    ``children`` as they start; the sim and the listener."""
+    ready, sim_sum, sub_sum = files
+    sim = Child(
+        "sim",
+        [
+            "sim",
+            scenario,
+            "--zenoh-listen",
+            endpoint,
+            "--quiet",
+            "--ready-file",
+            str(ready),
+            "--summary-file",
+            str(sim_sum),
+            "--speed",
+            str(speed),
+            *([] if ros2_rate is None else ["--ros2", "--ros2-rate", str(ros2_rate)]),
+        ],
+    )
+    children.append(sim)
+    wait_ready(sim, ready, {"flag": False})
+    if dashboard:
+        children.append(
+            Child(
+                "dashboard",
+                [
+                    "dashboard",
+                    "--zenoh-connect",
+                    endpoint,
+                    "--port",
+                    str(_free_port()),
+                    "--nice",
+                    str(HELPER_NICE),
+                ],  # fmt: skip
+                quiet=True,
+            )
+        )
+    listener = Child(
+        "listener",
+        [
+            "listen",
+            "--zenoh-connect",
+            endpoint,
+            "--duration",
+            str(duration),
+            "--summary-file",
+            str(sub_sum),
+            "--nice",
+            str(HELPER_NICE),
+        ],
+    )
+    children.append(listener)
+    return sim, listener
+
+
+def _measure(
+    endpoint: str, prefix: str, sim: Child, duration: float, ros2_rate: float | None
+) -> tuple[_Client, dict[str, Any] | None, float | None]:
+    """Send commands at ``COMMAND_HZ`` for ``duration`` s after the warm-up; the client, the
+    ROS 2 probe's figures (None without ROS 2) and the sim's CPU share over that time."""
+    with zenoh.open(bus.peer_config(connect=[endpoint])) as session:
+        client = _Client(session, prefix)
+        probe = None
+        if ros2_rate is not None:
+            from teleop_live.ros2.probe import Ros2Probe
+
+            probe = Ros2Probe(session)
+        time.sleep(WARMUP)  # past the start: the figures are the steady state
+        cpu0, t0 = cpu_seconds(sim.proc.pid), time.monotonic()
+        i = 0
+        while time.monotonic() - t0 < duration:
+            client.send(i)
+            i += 1
+            time.sleep(max(0.0, t0 + i / COMMAND_HZ - time.monotonic()))
+        cpu1, t1 = cpu_seconds(sim.proc.pid), time.monotonic()
+        time.sleep(0.3)  # the last acks
+        client.close()
+        ros2 = None if probe is None else probe.figures()
+        if probe is not None:
+            probe.close()
+    sim_cpu = None if cpu0 is None or cpu1 is None else (cpu1 - cpu0) / (t1 - t0)
+    return client, ros2, sim_cpu
+
+
+def _figures(
+    client: _Client,
+    sim_s: dict[str, Any],
+    sub_s: dict[str, Any],
+    sim_cpu: float | None,
+    ros2: dict[str, Any] | None,
+    *,
+    duration: float,
+    scenario: str,
+    dashboard: bool,
+    speed: float,
+    ros2_rate: float | None,
+) -> dict[str, Any]:
+    """The figures of a run, from the client, the two summaries and the run's settings."""
+    rtf_states = [r for (t, r) in client.rtfs if t - client.rtfs[0][0] > WARMUP]
+    return {
+        "duration": duration,
+        "scenario": scenario,
+        "dashboard": dashboard,
+        "lag_p50": _pct(client.lags, 50),
+        "lag_p99": _pct(client.lags, 99),
+        "lag_wakeup_p50": sim_s["lag_p50"],
+        "lag_wakeup_p99": sim_s["lag_p99"],
+        "lag_max": sim_s["lag_max"],
+        "speed": speed,
+        "rtf": sim_s["rtf"],
+        "sim_cpu": sim_cpu,
+        "rtf_min_1s": min(rtf_states) if rtf_states else None,
+        "rtf_max_1s": max(rtf_states) if rtf_states else None,
+        "deadline_misses": sim_s["deadline_misses"],
+        "dropped_steps": sim_s["dropped_steps"],
+        "steps": sim_s["steps"],
+        "commands_sent": len(client.sent),
+        "commands_acked": len(client.ack),
+        "latency_p50": _pct(client.ack, 50),
+        "latency_p95": _pct(client.ack, 95),
+        "latency_state_p50": _pct(client.seen, 50),
+        "latency_state_p95": _pct(client.seen, 95),
+        "latency_server_p50": sim_s["latency_p50"],
+        "latency_server_p95": sim_s["latency_p95"],
+        "state_rate": sub_s["rate"],
+        "plot_rate": sub_s["rate"],
+        "states_received": sub_s["received"],
+        "states_sent": sim_s["states_sent"],
+        "seq_gaps": sub_s["seq_gaps"],
+        "ros2_rate": ros2_rate,
+        "ros2": ros2,
+        "ros2_publish_us_p50": (sim_s.get("ros2") or {}).get("publish_us_p50"),
+        "ros2_publish_us_p99": (sim_s.get("ros2") or {}).get("publish_us_p99"),
+    }
+
+
 def run_live_bench(
     duration: float,
     scenario: str = "sandbox",
@@ -147,76 +295,11 @@ def run_live_bench(
         ready, sim_sum, sub_sum = Path(tmp, "ready"), Path(tmp, "sim.json"), Path(tmp, "sub.json")
         children: list[Child] = []
         try:
-            sim = Child(
-                "sim",
-                [
-                    "sim",
-                    scenario,
-                    "--zenoh-listen",
-                    endpoint,
-                    "--quiet",
-                    "--ready-file",
-                    str(ready),
-                    "--summary-file",
-                    str(sim_sum),
-                    "--speed",
-                    str(speed),
-                    *([] if ros2_rate is None else ["--ros2", "--ros2-rate", str(ros2_rate)]),
-                ],
-            )
-            children.append(sim)
-            wait_ready(sim, ready, {"flag": False})
-            if dashboard:
-                children.append(
-                    Child(
-                        "dashboard",
-                        [
-                            "dashboard",
-                            "--zenoh-connect",
-                            endpoint,
-                            "--port",
-                            str(_free_port()),
-                            "--nice",
-                            str(HELPER_NICE),
-                        ],  # fmt: skip
-                        quiet=True,
-                    )
-                )
-            listener = Child(
-                "listener",
-                [
-                    "listen",
-                    "--zenoh-connect",
-                    endpoint,
-                    "--duration",
-                    str(duration),
-                    "--summary-file",
-                    str(sub_sum),
-                    "--nice",
-                    str(HELPER_NICE),
-                ],
-            )
-            children.append(listener)
-            with zenoh.open(bus.peer_config(connect=[endpoint])) as session:
-                client = _Client(session, prefix)
-                probe = None
-                if ros2_rate is not None:
-                    from teleop_live.ros2.probe import Ros2Probe
-
-                    probe = Ros2Probe(session)
-                time.sleep(WARMUP)  # past the start: the figures are the steady state
-                cpu0, t0 = cpu_seconds(sim.proc.pid), time.monotonic()
-                i = 0
-                while time.monotonic() - t0 < duration:
-                    client.send(i)
-                    i += 1
-                    time.sleep(max(0.0, t0 + i / COMMAND_HZ - time.monotonic()))
-                cpu1, t1 = cpu_seconds(sim.proc.pid), time.monotonic()
-                time.sleep(0.3)  # the last acks
-                client.close()
-                ros2 = None if probe is None else probe.figures()
-                if probe is not None:
-                    probe.close()
+            sim, listener = _start_children(
+                children, scenario, endpoint, (ready, sim_sum, sub_sum),
+                dashboard=dashboard, duration=duration, speed=speed, ros2_rate=ros2_rate,
+            )  # fmt: skip
+            client, ros2, sim_cpu = _measure(endpoint, prefix, sim, duration, ros2_rate)
             listener.proc.wait(timeout=30)
         finally:
             for child in reversed(children):
@@ -224,42 +307,11 @@ def run_live_bench(
         sim_s, sub_s = read_json(sim_sum), read_json(sub_sum)
     if sim_s is None or sub_s is None:
         raise TeleopError("bench live: a process ended without its summary")
-    rtf_states = [r for (t, r) in client.rtfs if t - client.rtfs[0][0] > WARMUP]
-    return {
-        "duration": duration,
-        "scenario": scenario,
-        "dashboard": dashboard,
-        "lag_p50": _pct(client.lags, 50),
-        "lag_p99": _pct(client.lags, 99),
-        "lag_wakeup_p50": sim_s["lag_p50"],
-        "lag_wakeup_p99": sim_s["lag_p99"],
-        "lag_max": sim_s["lag_max"],
-        "speed": speed,
-        "rtf": sim_s["rtf"],
-        "sim_cpu": None if cpu0 is None or cpu1 is None else (cpu1 - cpu0) / (t1 - t0),
-        "rtf_min_1s": min(rtf_states) if rtf_states else None,
-        "rtf_max_1s": max(rtf_states) if rtf_states else None,
-        "deadline_misses": sim_s["deadline_misses"],
-        "dropped_steps": sim_s["dropped_steps"],
-        "steps": sim_s["steps"],
-        "commands_sent": len(client.sent),
-        "commands_acked": len(client.ack),
-        "latency_p50": _pct(client.ack, 50),
-        "latency_p95": _pct(client.ack, 95),
-        "latency_state_p50": _pct(client.seen, 50),
-        "latency_state_p95": _pct(client.seen, 95),
-        "latency_server_p50": sim_s["latency_p50"],
-        "latency_server_p95": sim_s["latency_p95"],
-        "state_rate": sub_s["rate"],
-        "plot_rate": sub_s["rate"],
-        "states_received": sub_s["received"],
-        "states_sent": sim_s["states_sent"],
-        "seq_gaps": sub_s["seq_gaps"],
-        "ros2_rate": ros2_rate,
-        "ros2": ros2,
-        "ros2_publish_us_p50": (sim_s.get("ros2") or {}).get("publish_us_p50"),
-        "ros2_publish_us_p99": (sim_s.get("ros2") or {}).get("publish_us_p99"),
-    }
+    return _figures(
+        client, sim_s, sub_s, sim_cpu, ros2,
+        duration=duration, scenario=scenario, dashboard=dashboard, speed=speed,
+        ros2_rate=ros2_rate,
+    )  # fmt: skip
 
 
 def _verdict(key: str, r: dict[str, Any]) -> tuple[str, bool]:
