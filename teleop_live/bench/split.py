@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
-import math
 import os
 import re
 import shutil
@@ -36,6 +35,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -148,6 +148,184 @@ def _wait_file(path: Path, proc: _Proc, timeout: float = 60.0) -> None:
         time.sleep(0.05)
 
 
+SUMMARY_KEYS = (
+    "lag_p50",
+    "lag_p99",
+    "lag_max",
+    "rtf",
+    "transport_p50",
+    "transport_p99",
+    "steps",
+    "received",
+    "dropped",
+    "link_changes",
+    "error",
+    "deadline_misses",
+    "skipped_steps",
+    "samples_sent",
+    "frames_sent",
+    "frame_bytes",
+    "silence_max",
+    "silences",
+    "silence_causes",
+)  # fmt: skip
+"""The fields of a node's summary that its row of the figures carries."""
+
+
+def _start_processes(
+    procs: list[_Proc],
+    busy: list[subprocess.Popen[bytes]],
+    tmp: Path,
+    endpoint: str,
+    scenario: str,
+    duration: float,
+    *,
+    dashboard: bool,
+    load: int,
+) -> None:
+    """Start the router, the dashboard, the nodes (waiting for each to be ready), the
+    listener and the ``load`` busy loops, appended to ``procs`` and ``busy`` as they start."""
+    client_file = tmp / "client.json5"
+    client_file.write_text(bus.routed_client_json5(endpoint), encoding="utf-8")
+    client = ["--zenoh-config", str(client_file)]
+    router = _Proc(
+        "router",
+        ["router", "--listen", endpoint, "--ready-file", str(tmp / "router.ready")],
+        tmp / "router.log",
+    )
+    procs.append(router)
+    _wait_file(tmp / "router.ready", router)
+    if dashboard:  # first: its start (viser) would starve the nodes' first seconds
+        argv = ["dashboard", *client, "--port", str(_free_port())]
+        procs.append(_Proc("dashboard", argv, tmp / "dashboard.log"))
+    for side in ("slave", "master"):
+        argv = [
+            "node", side, scenario, *client, "--quiet", "--ready-file",
+            str(tmp / f"{side}.ready"), "--summary-file", str(tmp / f"{side}.json"),
+        ]  # fmt: skip
+        procs.append(_Proc(side, argv, tmp / f"{side}.log"))
+    for p in procs:
+        if p.name in ("master", "slave"):
+            _wait_file(tmp / f"{p.name}.ready", p)
+    argv = [
+        "listen", *client, "--duration", str(duration + 1.0), "--summary-file",
+        str(tmp / "listener.json"),
+    ]  # fmt: skip
+    procs.append(_Proc("listener", argv, tmp / "listener.log"))
+    for _ in range(load):  # normal priority, as the issue's overload test asks
+        busy.append(subprocess.Popen([sys.executable, "-c", "while True: pass"]))
+
+
+@dataclass
+class _Measured:
+    """What the measurement loop saw: the command client, the link events, the TCP bytes."""
+
+    cmd: _Client
+    warm: float
+    """When the warm-up ended (monotonic s)."""
+    run_end: float
+    links: list[tuple[float, dict[str, Any]]]
+    tcp: dict[str, list[tuple[float, tuple[int, int] | None]]]
+
+
+def _measure(
+    procs: list[_Proc], busy: list[subprocess.Popen[bytes]], endpoint: str, duration: float
+) -> _Measured:
+    """Send commands for ``duration`` s, sampling every process each second and the nodes'
+    TCP bytes at the start, the warm-up and the end; the busy loops are killed at the end."""
+    links: list[tuple[float, dict[str, Any]]] = []
+    tcp: dict[str, list[tuple[float, tuple[int, int] | None]]] = {"master": [], "slave": []}
+    port = int(endpoint.rsplit(":", 1)[1])
+    nodes = {p.name: p for p in procs if p.name in ("master", "slave")}
+
+    def on_event(sample: zenoh.Sample) -> None:
+        msg = json.loads(sample.payload.to_bytes())
+        if msg.get("kind") == "link":
+            links.append((time.monotonic(), msg))
+
+    with zenoh.open(bus.routed_client_config(connect=endpoint)) as session:
+        events = session.declare_subscriber(
+            schema.key(schema.DEFAULT_PREFIX, schema.EVENT), on_event
+        )
+        cmd = _Client(session, schema.DEFAULT_PREFIX)
+        t0 = time.monotonic()
+        warm = t0 + max(5.0, 0.1 * duration)
+        i = 0
+        next_sample = t0
+        while time.monotonic() - t0 < duration:
+            cmd.send(i)
+            i += 1
+            if time.monotonic() >= next_sample:
+                for p in procs:
+                    p.sample()
+                if not tcp["master"] or tcp["master"][0][0] < warm <= time.monotonic():
+                    for name, p in nodes.items():  # at the start, then the warm-up
+                        tcp[name][:] = [(time.monotonic(), tcp_bytes(p.proc.pid, port))]
+                next_sample += 1.0
+            time.sleep(max(0.0, t0 + i / COMMAND_HZ - time.monotonic()))
+        for p in procs:
+            p.sample()
+        for name, p in nodes.items():
+            tcp[name].append((time.monotonic(), tcp_bytes(p.proc.pid, port)))
+        run_end = time.monotonic()
+        for proc in busy:
+            proc.kill()
+        time.sleep(0.3)
+        events.undeclare()
+        cmd.close()
+    return _Measured(cmd, warm, run_end, links, tcp)
+
+
+def _node_row(name: str, summary: dict[str, Any], m: _Measured) -> dict[str, Any]:
+    """A node's figures from its summary: lag, RTF, transport, link-downs, bytes on TCP."""
+    row: dict[str, Any] = {key: summary.get(key) for key in SUMMARY_KEYS}
+    row["link_downs_in_run"] = [
+        msg.get("cause") for w, msg in m.links
+        if msg.get("node") == name and msg.get("link") == "down" and w <= m.run_end
+    ]  # fmt: skip
+    (w0, b0), (w1, b1) = m.tcp[name][0], m.tcp[name][-1]
+    if b0 is not None and b1 is not None and w1 > w0:
+        row["tcp_sent_per_s"] = (b1[0] - b0[0]) / (w1 - w0)
+        row["tcp_received_per_s"] = (b1[1] - b0[1]) / (w1 - w0)
+    sent = summary.get("samples_sent") or 0
+    if sent and summary.get("frame_bytes"):
+        row["bytes_per_sample"] = summary["frame_bytes"] / sent
+    return row
+
+
+def _figures(
+    m: _Measured,
+    figures: dict[str, dict[str, Any]],
+    codes: dict[str, int],
+    summaries: dict[str, Any],
+    *,
+    duration: float,
+    scenario: str,
+    load: int,
+) -> dict[str, Any]:
+    """The figures of a run: the commands', then per process its own and its summary's."""
+    out: dict[str, Any] = {
+        "duration": duration,
+        "scenario": scenario,
+        "load": load,
+        "commands_sent": len(m.cmd.sent),
+        "commands_acked": len(m.cmd.ack),
+        "latency_p50": _pct(m.cmd.ack, 50),
+        "latency_p95": _pct(m.cmd.ack, 95),
+        "states_at_client": m.cmd.states,
+        "processes": {},
+    }
+    for name, fig in figures.items():
+        row: dict[str, Any] = {**fig, "exit": codes.get(name)}
+        summary = summaries.get(name)
+        if summary is not None and name in ("master", "slave"):
+            row.update(_node_row(name, summary, m))
+        elif summary is not None:
+            row.update(states_received=summary["received"], rate=summary["rate"])
+        out["processes"][name] = row
+    return out
+
+
 def run_split_bench(
     duration: float, scenario: str = "sandbox", *, with_dashboard: bool = True, load: int = 0
 ) -> dict[str, Any]:
@@ -159,82 +337,14 @@ def run_split_bench(
     dashboard = with_dashboard and importlib.util.find_spec("teleop_live.dashboard") is not None
     with tempfile.TemporaryDirectory(prefix="teleop-bench-split-") as tmp_dir:
         tmp = Path(tmp_dir)
-        client_file = tmp / "client.json5"
-        client_file.write_text(bus.routed_client_json5(endpoint), encoding="utf-8")
-        client = ["--zenoh-config", str(client_file)]
         procs: list[_Proc] = []
         busy: list[subprocess.Popen[bytes]] = []
         codes: dict[str, int] = {}
-        links: list[tuple[float, dict[str, Any]]] = []
-        tcp: dict[str, list[tuple[float, tuple[int, int] | None]]] = {"master": [], "slave": []}
-        port = int(endpoint.rsplit(":", 1)[1])
-        run_end = math.inf
-        cmd: _Client | None = None
-        warm = time.monotonic() + max(5.0, 0.1 * duration)
         try:
-            router = _Proc(
-                "router",
-                ["router", "--listen", endpoint, "--ready-file", str(tmp / "router.ready")],
-                tmp / "router.log",
+            _start_processes(
+                procs, busy, tmp, endpoint, scenario, duration, dashboard=dashboard, load=load
             )
-            procs.append(router)
-            _wait_file(tmp / "router.ready", router)
-            if dashboard:  # first: its start (viser) would starve the nodes' first seconds
-                argv = ["dashboard", *client, "--port", str(_free_port())]
-                procs.append(_Proc("dashboard", argv, tmp / "dashboard.log"))
-            for side in ("slave", "master"):
-                argv = [
-                    "node", side, scenario, *client, "--quiet", "--ready-file",
-                    str(tmp / f"{side}.ready"), "--summary-file", str(tmp / f"{side}.json"),
-                ]  # fmt: skip
-                procs.append(_Proc(side, argv, tmp / f"{side}.log"))
-            for p in procs:
-                if p.name in ("master", "slave"):
-                    _wait_file(tmp / f"{p.name}.ready", p)
-            argv = [
-                "listen", *client, "--duration", str(duration + 1.0), "--summary-file",
-                str(tmp / "listener.json"),
-            ]  # fmt: skip
-            procs.append(_Proc("listener", argv, tmp / "listener.log"))
-            for _ in range(load):  # normal priority, as the issue's overload test asks
-                busy.append(subprocess.Popen([sys.executable, "-c", "while True: pass"]))
-            nodes = {p.name: p for p in procs if p.name in ("master", "slave")}
-
-            def on_event(sample: zenoh.Sample) -> None:
-                msg = json.loads(sample.payload.to_bytes())
-                if msg.get("kind") == "link":
-                    links.append((time.monotonic(), msg))
-
-            with zenoh.open(bus.routed_client_config(connect=endpoint)) as session:
-                events = session.declare_subscriber(
-                    schema.key(schema.DEFAULT_PREFIX, schema.EVENT), on_event
-                )
-                cmd = _Client(session, schema.DEFAULT_PREFIX)
-                t0 = time.monotonic()
-                warm = t0 + max(5.0, 0.1 * duration)
-                i = 0
-                next_sample = t0
-                while time.monotonic() - t0 < duration:
-                    cmd.send(i)
-                    i += 1
-                    if time.monotonic() >= next_sample:
-                        for p in procs:
-                            p.sample()
-                        if not tcp["master"] or tcp["master"][0][0] < warm <= time.monotonic():
-                            for name, p in nodes.items():  # at the start, then the warm-up
-                                tcp[name][:] = [(time.monotonic(), tcp_bytes(p.proc.pid, port))]
-                        next_sample += 1.0
-                    time.sleep(max(0.0, t0 + i / COMMAND_HZ - time.monotonic()))
-                for p in procs:
-                    p.sample()
-                for name, p in nodes.items():
-                    tcp[name].append((time.monotonic(), tcp_bytes(p.proc.pid, port)))
-                run_end = time.monotonic()
-                for proc in busy:
-                    proc.kill()
-                time.sleep(0.3)
-                events.undeclare()
-                cmd.close()
+            measured = _measure(procs, busy, endpoint, duration)
         finally:
             for proc in busy:
                 proc.kill()
@@ -246,64 +356,10 @@ def run_split_bench(
             for name in ("master", "slave", "listener")
             for path in (tmp / f"{name}.json",)
         }
-        figures = {p.name: p.figures(warm) for p in procs}
-    assert cmd is not None  # the run got to its client (else it raised)
-    out: dict[str, Any] = {
-        "duration": duration,
-        "scenario": scenario,
-        "load": load,
-        "commands_sent": len(cmd.sent),
-        "commands_acked": len(cmd.ack),
-        "latency_p50": _pct(cmd.ack, 50),
-        "latency_p95": _pct(cmd.ack, 95),
-        "states_at_client": cmd.states,
-        "processes": {},
-    }
-    for name, fig in figures.items():
-        row: dict[str, Any] = {**fig, "exit": codes.get(name)}
-        summary = summaries.get(name)
-        if summary is not None and name in ("master", "slave"):
-            row.update(
-                {
-                    key: summary.get(key)
-                    for key in (
-                        "lag_p50",
-                        "lag_p99",
-                        "lag_max",
-                        "rtf",
-                        "transport_p50",
-                        "transport_p99",
-                        "steps",
-                        "received",
-                        "dropped",
-                        "link_changes",
-                        "error",
-                        "deadline_misses",
-                        "skipped_steps",
-                        "samples_sent",
-                        "frames_sent",
-                        "frame_bytes",
-                        "silence_max",
-                        "silences",
-                        "silence_causes",
-                    )
-                }  # fmt: skip
-            )
-            row["link_downs_in_run"] = [
-                m.get("cause") for w, m in links
-                if m.get("node") == name and m.get("link") == "down" and w <= run_end
-            ]  # fmt: skip
-            (w0, b0), (w1, b1) = tcp[name][0], tcp[name][-1]
-            if b0 is not None and b1 is not None and w1 > w0:
-                row["tcp_sent_per_s"] = (b1[0] - b0[0]) / (w1 - w0)
-                row["tcp_received_per_s"] = (b1[1] - b0[1]) / (w1 - w0)
-            sent = summary.get("samples_sent") or 0
-            if sent and summary.get("frame_bytes"):
-                row["bytes_per_sample"] = summary["frame_bytes"] / sent
-        elif summary is not None:
-            row.update(states_received=summary["received"], rate=summary["rate"])
-        out["processes"][name] = row
-    return out
+        figures = {p.name: p.figures(measured.warm) for p in procs}
+    return _figures(
+        measured, figures, codes, summaries, duration=duration, scenario=scenario, load=load
+    )
 
 
 def passed(r: dict[str, Any]) -> tuple[bool, list[str]]:
