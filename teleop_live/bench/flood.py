@@ -30,6 +30,7 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -149,6 +150,161 @@ def _query_info(session: zenoh.Session, prefix: str) -> dict[str, Any] | None:
     return None
 
 
+def _start_loops(
+    procs: dict[str, subprocess.Popen[bytes]],
+    tmp: Path,
+    endpoint: str,
+    scenario: str,
+    loops: tuple[str, ...],
+    *,
+    split: bool,
+) -> zenoh.Config:
+    """Start the sim, or the router and the nodes, into ``procs`` and wait for the loops to be
+    ready; the Zenoh configuration this process connects with."""
+    if split:
+        client_file = tmp / "client.json5"
+        client_file.write_text(bus.routed_client_json5(endpoint), encoding="utf-8")
+        procs["router"] = _child(
+            ["router", "--listen", endpoint, "--ready-file", str(tmp / "router.ready")],
+            tmp / "router.log",
+        )
+        _wait_file(tmp / "router.ready", procs["router"], tmp / "router.log", "router")
+        for side in ("slave", "master"):
+            procs[side] = _child(
+                ["node", side, scenario, "--zenoh-config", str(client_file), "--quiet",
+                 "--ready-file", str(tmp / f"{side}.ready"),
+                 "--summary-file", str(tmp / f"{side}.json")],
+                tmp / f"{side}.log",
+            )  # fmt: skip
+        conf = bus.routed_client_config(connect=endpoint)
+    else:
+        procs["sim"] = _child(
+            ["sim", scenario, "--zenoh-listen", endpoint, "--quiet", "--ready-file",
+             str(tmp / "sim.ready"), "--summary-file", str(tmp / "sim.json")],
+            tmp / "sim.log",
+        )  # fmt: skip
+        conf = bus.peer_config(connect=[endpoint])
+    for name in loops:
+        _wait_file(tmp / f"{name}.ready", procs[name], tmp / f"{name}.log", name)
+    return conf
+
+
+@dataclass
+class _Phases:
+    """What the client saw of the quiet and the flood phases."""
+
+    listener: _Listener
+    sent: int
+    flood_wall: float
+    ack_id: str
+    info_before: dict[str, Any] | None
+    info_after: dict[str, Any] | None
+    settings_before: dict[str, Any]
+    settings_after: dict[str, Any]
+
+
+def _run_phases(
+    conf: zenoh.Config, prefix: str, payloads: list[bytes], duration: float, quiet_s: float
+) -> _Phases:
+    """Settle, the quiet phase, the flood of ``payloads`` for ``duration`` s, then a valid
+    command and its acknowledgement."""
+    with zenoh.open(conf) as session:
+        listener = _Listener(session, prefix)
+        pub = session.declare_publisher(schema.key(prefix, schema.CMD))
+        time.sleep(SETTLE)
+        info_before = _query_info(session, prefix)
+        settings_before = listener.settings()
+        listener.phase = "quiet"
+        time.sleep(quiet_s)
+        listener.phase = "flood"
+        sent, t0 = 0, time.monotonic()
+        put = pub.put
+        while time.monotonic() - t0 < duration:  # bounded: `duration` s
+            for payload in payloads:
+                put(payload)
+            sent += PAYLOADS
+        flood_wall = time.monotonic() - t0
+        listener.phase = "after"
+        time.sleep(1.5)  # the last answers and the last drop report
+        ack_id = "bench-flood-valid"
+        pub.put(schema.encode({"type": "demo", "active": True, "id": ack_id}))
+        give_up = time.monotonic() + 5.0
+        while ack_id not in listener.acks and time.monotonic() < give_up:
+            time.sleep(0.05)
+        info_after = _query_info(session, prefix)
+        settings_after = listener.settings()
+        listener.close()
+    return _Phases(
+        listener, sent, flood_wall, ack_id, info_before, info_after, settings_before,
+        settings_after,
+    )  # fmt: skip
+
+
+def _loop_figures(summaries: dict[str, Any]) -> dict[str, Any]:
+    """Per loop, the fields of its summary the report reads (None without a summary)."""
+    return {
+        name: None
+        if s is None
+        else {
+            k: s.get(k)
+            for k in (
+                "rtf",
+                "lag_p50",
+                "lag_p99",
+                "lag_max",
+                "deadline_misses",
+                "dropped_steps",
+                "steps",
+                "commands_received",
+                "commands_dropped",
+                "commands_refused",
+                "commands_applied",
+                "commands_rejected",
+                "link_changes",
+                "error",
+            )
+        }
+        for name, s in summaries.items()
+    }  # fmt: skip
+
+
+def _figures(
+    ph: _Phases,
+    summaries: dict[str, Any],
+    logs: dict[str, str],
+    codes: dict[str, int | None],
+    *,
+    split: bool,
+    scenario: str,
+    duration: float,
+    quiet_s: float,
+) -> dict[str, Any]:
+    """The figures of a run, from the phases, the loops' summaries, the logs and exit codes."""
+    listener = ph.listener
+    answering = summaries["master" if split else "sim"] or {}
+    return {
+        "mode": "split" if split else "sim",
+        "scenario": scenario,
+        "duration": duration,
+        "quiet_s": quiet_s,
+        "sent": ph.sent,
+        "send_rate": ph.sent / ph.flood_wall if ph.flood_wall > 0 else 0.0,
+        "answered": listener.errors,
+        "drop_events": len(listener.drop_events),
+        "dropped_reported": sum(listener.drop_events),
+        "valid_acknowledged": ph.ack_id in listener.acks,
+        "link_down": listener.link_down,
+        "quiet": listener.phase_figures("quiet"),
+        "flood": listener.phase_figures("flood"),
+        "settings_unchanged": ph.settings_before == ph.settings_after,
+        "info_unchanged": ph.info_before is not None and ph.info_before == ph.info_after,
+        "loops": _loop_figures(summaries),
+        "tracebacks": {name: text.count("Traceback") for name, text in logs.items()},
+        "exit": codes,
+        "received": answering.get("commands_received"),
+    }
+
+
 def run_flood_bench(
     duration: float = 60.0,
     scenario: str = "sandbox",
@@ -167,59 +323,10 @@ def run_flood_bench(
         tmp = Path(tmp_dir)
         loops = ("master", "slave") if split else ("sim",)
         try:
-            if split:
-                client_file = tmp / "client.json5"
-                client_file.write_text(bus.routed_client_json5(endpoint), encoding="utf-8")
-                procs["router"] = _child(
-                    ["router", "--listen", endpoint, "--ready-file", str(tmp / "router.ready")],
-                    tmp / "router.log",
-                )
-                _wait_file(tmp / "router.ready", procs["router"], tmp / "router.log", "router")
-                for side in ("slave", "master"):
-                    procs[side] = _child(
-                        ["node", side, scenario, "--zenoh-config", str(client_file), "--quiet",
-                         "--ready-file", str(tmp / f"{side}.ready"),
-                         "--summary-file", str(tmp / f"{side}.json")],
-                        tmp / f"{side}.log",
-                    )  # fmt: skip
-                conf = bus.routed_client_config(connect=endpoint)
-            else:
-                procs["sim"] = _child(
-                    ["sim", scenario, "--zenoh-listen", endpoint, "--quiet", "--ready-file",
-                     str(tmp / "sim.ready"), "--summary-file", str(tmp / "sim.json")],
-                    tmp / "sim.log",
-                )  # fmt: skip
-                conf = bus.peer_config(connect=[endpoint])
-            for name in loops:
-                _wait_file(tmp / f"{name}.ready", procs[name], tmp / f"{name}.log", name)
+            conf = _start_loops(procs, tmp, endpoint, scenario, loops, split=split)
             stream = hostile_stream(seed, 2)
             payloads = [next(stream)[0] for _ in range(PAYLOADS)]
-            with zenoh.open(conf) as session:
-                listener = _Listener(session, prefix)
-                pub = session.declare_publisher(schema.key(prefix, schema.CMD))
-                time.sleep(SETTLE)
-                info_before = _query_info(session, prefix)
-                settings_before = listener.settings()
-                listener.phase = "quiet"
-                time.sleep(quiet_s)
-                listener.phase = "flood"
-                sent, t0 = 0, time.monotonic()
-                put = pub.put
-                while time.monotonic() - t0 < duration:  # bounded: `duration` s
-                    for payload in payloads:
-                        put(payload)
-                    sent += PAYLOADS
-                flood_wall = time.monotonic() - t0
-                listener.phase = "after"
-                time.sleep(1.5)  # the last answers and the last drop report
-                ack_id = "bench-flood-valid"
-                pub.put(schema.encode({"type": "demo", "active": True, "id": ack_id}))
-                give_up = time.monotonic() + 5.0
-                while ack_id not in listener.acks and time.monotonic() < give_up:
-                    time.sleep(0.05)
-                info_after = _query_info(session, prefix)
-                settings_after = listener.settings()
-                listener.close()
+            phases = _run_phases(conf, prefix, payloads, duration, quiet_s)
         finally:
             codes = {name: _stop(p) for name, p in reversed(list(procs.items()))}
         summaries = {}
@@ -227,51 +334,10 @@ def run_flood_bench(
             path = tmp / f"{name}.json"
             summaries[name] = json.loads(path.read_text()) if path.exists() else None
         logs = {name: (tmp / f"{name}.log").read_text(errors="replace") for name in procs}
-    answering = summaries["master" if split else "sim"] or {}
-    return {
-        "mode": "split" if split else "sim",
-        "scenario": scenario,
-        "duration": duration,
-        "quiet_s": quiet_s,
-        "sent": sent,
-        "send_rate": sent / flood_wall if flood_wall > 0 else 0.0,
-        "answered": listener.errors,
-        "drop_events": len(listener.drop_events),
-        "dropped_reported": sum(listener.drop_events),
-        "valid_acknowledged": ack_id in listener.acks,
-        "link_down": listener.link_down,
-        "quiet": listener.phase_figures("quiet"),
-        "flood": listener.phase_figures("flood"),
-        "settings_unchanged": settings_before == settings_after,
-        "info_unchanged": info_before is not None and info_before == info_after,
-        "loops": {
-            name: None
-            if s is None
-            else {
-                k: s.get(k)
-                for k in (
-                    "rtf",
-                    "lag_p50",
-                    "lag_p99",
-                    "lag_max",
-                    "deadline_misses",
-                    "dropped_steps",
-                    "steps",
-                    "commands_received",
-                    "commands_dropped",
-                    "commands_refused",
-                    "commands_applied",
-                    "commands_rejected",
-                    "link_changes",
-                    "error",
-                )
-            }
-            for name, s in summaries.items()
-        },  # fmt: skip
-        "tracebacks": {name: text.count("Traceback") for name, text in logs.items()},
-        "exit": codes,
-        "received": answering.get("commands_received"),
-    }
+    return _figures(
+        phases, summaries, logs, codes,
+        split=split, scenario=scenario, duration=duration, quiet_s=quiet_s,
+    )  # fmt: skip
 
 
 def expected_answers(r: dict[str, Any]) -> int | None:
