@@ -7,6 +7,7 @@ outside the envelope are shaded red on every error plot, so a violation cannot h
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -154,116 +155,119 @@ def practice_label(rec: Rec | None) -> str:
     return f"practice (c = {law.get('ff_gain', '?')}, hold {law.get('hold', '?')} N m, {common})"
 
 
-def make_figures(recs: dict[str, Rec], fig_dir: Path) -> list[tuple[str, str]]:
-    """Draw every figure whose runs exist; return (file name, caption) in report order."""
-    fig_dir.mkdir(parents=True, exist_ok=True)
-    made: list[tuple[str, str]] = []
+Figure = tuple[str, str, Callable[..., None], tuple[Any, ...], dict[str, Any]]
+"""One figure to draw: (file name, caption, draw function, its arguments before the path, its
+keyword arguments)."""
 
-    def add(name: str, caption: str, draw: Any, *args: Any, **extra: Any) -> None:
-        draw(*args, fig_dir / name, **extra)
-        made.append((name, caption))
 
+def _sim_figures(recs: dict[str, Rec]) -> list[Figure]:
+    """Figs 2-8 of paper_sim: F_h, then errors and positions under (38), then under (16)."""
     sim_p, sim_n = recs.get(f"{SIM}__proposed"), recs.get(f"{SIM}__nftsm")
     prac_p = recs.get(f"{SIM}__proposed__reseed__practice")
     prac_n = recs.get(f"{SIM}__nftsm__practice")
+    table: list[Figure] = []
     if sim_p is not None:
-        add(
-            "fig02_human_force.png",
-            "Fig 2: the human force F_h on the master (paper_sim, profile chosen)",
-            fig_force,
-            sim_p,
+        table.append(
+            (
+                "fig02_human_force.png",
+                "Fig 2: the human force F_h on the master (paper_sim, profile chosen)",
+                fig_force,
+                (sim_p,),
+                {},
+            )
         )
-    if sim_n is not None:
-        add(
-            "fig03_master_errors_nftsm.png",
-            "Fig 3: master errors e_m with [-k_a, k_b] under (38)",
-            fig_errors,
-            sim_n,
-            "master",
-            "nftsm",
-            practice=prac_n,
-            practice_label=practice_label(prac_n),
-        )
-        add(
-            "fig04_slave_errors_nftsm.png",
-            "Fig 4: slave errors e_s with [-k_a, k_b] under (38)",
-            fig_errors,
-            sim_n,
-            "slave",
-            "nftsm",
-            practice=prac_n,
-            practice_label=practice_label(prac_n),
-        )
-        add(
-            "fig05_slave_positions_nftsm.png",
-            "Fig 5: slave joint positions under (38), with the band the constraint allows",
-            fig_slave_positions,
-            sim_n,
-            "nftsm",
-            practice=prac_n,
-            practice_label=practice_label(prac_n),
-        )
-    if sim_p is not None:
-        add(
-            "fig06_master_errors_proposed.png",
-            "Fig 6: master errors e_m with [-k_a, k_b] under (16)",
-            fig_errors,
-            sim_p,
-            "master",
-            "proposed",
-            practice=prac_p,
-            practice_label=practice_label(prac_p),
-        )
-        add(
-            "fig07_slave_errors_proposed.png",
-            "Fig 7: slave errors e_s with [-k_a, k_b] under (16)",
-            fig_errors,
-            sim_p,
-            "slave",
-            "proposed",
-            practice=prac_p,
-            practice_label=practice_label(prac_p),
-        )
-        add(
-            "fig08_slave_positions_proposed.png",
-            "Fig 8: slave joint positions under (16), with the band the constraint allows",
-            fig_slave_positions,
-            sim_p,
-            "proposed",
-            practice=prac_p,
-            practice_label=practice_label(prac_p),
-        )
+    for law, eq, first, rec, prac in (
+        ("nftsm", "(38)", 3, sim_n, prac_n),
+        ("proposed", "(16)", 6, sim_p, prac_p),
+    ):
+        if rec is None:
+            continue
+        extra = {"practice": prac, "practice_label": practice_label(prac)}
+        table += [
+            (
+                f"fig{first:02d}_master_errors_{law}.png",
+                f"Fig {first}: master errors e_m with [-k_a, k_b] under {eq}",
+                fig_errors,
+                (rec, "master", law),
+                extra,
+            ),
+            (
+                f"fig{first + 1:02d}_slave_errors_{law}.png",
+                f"Fig {first + 1}: slave errors e_s with [-k_a, k_b] under {eq}",
+                fig_errors,
+                (rec, "slave", law),
+                extra,
+            ),
+            (
+                f"fig{first + 2:02d}_slave_positions_{law}.png",
+                f"Fig {first + 2}: slave joint positions under {eq}, with the band the "
+                "constraint allows",
+                fig_slave_positions,
+                (rec, law),
+                extra,
+            ),
+        ]
+    return table
+
+
+def _experiment_figures(recs: dict[str, Rec]) -> list[Figure]:
+    """Figs 10-15 of the experiment presets under (16): positions, xi_s, torques."""
+    table: list[Figure] = []
     for scn, first in ((EXP_200, 10), (EXP_600, 13)):
         rec = recs.get(f"{scn}__proposed")
         if rec is None:
             continue
         ms = scn.rsplit("_", 1)[-1]
-        add(
-            f"fig{first:02d}_exp_{ms}_positions.png",
-            f"Fig {first}: experiment, master and slave joint positions, T = {ms}",
-            fig_exp_positions,
-            rec,
+        table += [
+            (
+                f"fig{first:02d}_exp_{ms}_positions.png",
+                f"Fig {first}: experiment, master and slave joint positions, T = {ms}",
+                fig_exp_positions,
+                (rec,),
+                {},
+            ),
+            (
+                f"fig{first + 1:02d}_exp_{ms}_xi_slave.png",
+                f"Fig {first + 1}: experiment, xi_s against +-1, T = {ms}",
+                fig_exp_xi,
+                (rec,),
+                {},
+            ),
+            (
+                f"fig{first + 2:02d}_exp_{ms}_torque_slave.png",
+                f"Fig {first + 2}: experiment, slave torques, T = {ms}",
+                fig_exp_torque,
+                (rec,),
+                {},
+            ),
+        ]
+    return table
+
+
+def _compare_figures(recs: dict[str, Rec]) -> list[Figure]:
+    """One comparison of every controller per scenario that has a run."""
+    return [
+        (
+            f"compare_{scn}.png",
+            f"All controllers on {scn}: ||xi|| and ||e|| of both sides (not a figure of the paper)",
+            fig_compare,
+            (recs, scn),
+            {},
         )
-        add(
-            f"fig{first + 1:02d}_exp_{ms}_xi_slave.png",
-            f"Fig {first + 1}: experiment, xi_s against +-1, T = {ms}",
-            fig_exp_xi,
-            rec,
-        )
-        add(
-            f"fig{first + 2:02d}_exp_{ms}_torque_slave.png",
-            f"Fig {first + 2}: experiment, slave torques, T = {ms}",
-            fig_exp_torque,
-            rec,
-        )
-    for scn in SCENARIOS:
-        if any(f"{scn}__{c}" in recs for c in LABELS):
-            add(
-                f"compare_{scn}.png",
-                f"All controllers on {scn}: ||xi|| and ||e|| of both "
-                "sides (not a figure of the paper)",
-                fig_compare,
-                recs,
-                scn,
-            )
+        for scn in SCENARIOS
+        if any(f"{scn}__{c}" in recs for c in LABELS)
+    ]
+
+
+def make_figures(recs: dict[str, Rec], fig_dir: Path) -> list[tuple[str, str]]:
+    """Draw every figure whose runs exist; return (file name, caption) in report order."""
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    made: list[tuple[str, str]] = []
+    for name, caption, draw, args, extra in (
+        *_sim_figures(recs),
+        *_experiment_figures(recs),
+        *_compare_figures(recs),
+    ):
+        draw(*args, fig_dir / name, **extra)
+        made.append((name, caption))
     return made
