@@ -453,15 +453,19 @@ def _locked_values(
     return values
 
 
-def parse_urdf(text: str, source: str = "robot.urdf", ee_frame: str | None = None) -> UrdfTree:
-    """Parse URDF text into the kept tree; RobotModelError (one line) for what is refused."""
-    src = source
+def _parse_robot(text: str, src: str) -> ET.Element:
+    """The ``<robot>`` element of URDF text (refused: not XML, another root element)."""
     try:
         robot = ET.fromstring(text)
     except ET.ParseError as exc:
         raise RobotModelError(f"URDF {src} is not valid XML: {exc}") from None
     if robot.tag != "robot":
         raise RobotModelError(f"URDF {src}: the root element is <{robot.tag}>, not <robot>")
+    return robot
+
+
+def _parse_links(robot: ET.Element, src: str) -> dict[str, ET.Element]:
+    """The ``<link>`` elements by name, in file order (refused: no name, a name twice)."""
     link_elements: dict[str, ET.Element] = {}
     for e in robot.findall("link"):
         name = e.get("name")
@@ -470,9 +474,11 @@ def parse_urdf(text: str, source: str = "robot.urdf", ee_frame: str | None = Non
         if name in link_elements:
             raise RobotModelError(f"URDF {src}: link '{name}' is defined twice")
         link_elements[name] = e
-    joints: list[Joint] = []
-    for e in robot.findall("joint"):  # direct children only: not <transmission>'s references
-        joints.append(_parse_joint(e, src))
+    return link_elements
+
+
+def _check_joints(joints: list[Joint], link_elements: dict[str, ET.Element], src: str) -> None:
+    """Refuse a joint name defined twice, or a joint naming a link that does not exist."""
     names = [j.name for j in joints]
     for j in joints:
         if names.count(j.name) > 1:
@@ -482,6 +488,10 @@ def parse_urdf(text: str, source: str = "robot.urdf", ee_frame: str | None = Non
                 raise RobotModelError(
                     f"URDF {src}: joint '{j.name}' names {tag} link '{link}', which does not exist"
                 )
+
+
+def _parent_joints(joints: list[Joint], src: str) -> dict[str, Joint]:
+    """Each child link's joint (refused: a link that is the child of two joints)."""
     parent_of: dict[str, Joint] = {}
     for j in joints:
         if j.child in parent_of:
@@ -490,8 +500,11 @@ def parse_urdf(text: str, source: str = "robot.urdf", ee_frame: str | None = Non
                 f"'{parent_of[j.child].name}' and '{j.name}'"
             )
         parent_of[j.child] = j
-    if not link_elements:
-        raise RobotModelError(f"URDF {src} has no <link>")
+    return parent_of
+
+
+def _roots(links: Iterable[str], parent_of: dict[str, Joint], src: str) -> dict[str, str]:
+    """Each link's root link (refused: joints that form a loop)."""
 
     def root_of(link: str) -> str:
         seen = {link}
@@ -502,38 +515,68 @@ def parse_urdf(text: str, source: str = "robot.urdf", ee_frame: str | None = Non
             seen.add(link)
         return link
 
-    roots = {link: root_of(link) for link in link_elements}
+    return {link: root_of(link) for link in links}
 
-    def above(link: str) -> list[Joint]:
-        out = []
-        while link in parent_of:
-            out.append(parent_of[link])
-            link = parent_of[link].parent
-        return out
 
-    def ee_key(link: str, order: list[str]) -> tuple[int, int, int, int]:
-        path = above(link)
+def _above(link: str, parent_of: dict[str, Joint]) -> list[Joint]:
+    """The joints above ``link``, from its own joint up to the root."""
+    out = []
+    while link in parent_of:
+        out.append(parent_of[link])
+        link = parent_of[link].parent
+    return out
+
+
+def _end_effector(
+    link_elements: dict[str, ET.Element],
+    parent_of: dict[str, Joint],
+    ee_frame: str | None,
+    src: str,
+) -> str:
+    """``ee_frame`` (refused if no such link), else the tip of the longest chain (module rules)."""
+    if ee_frame:
+        if ee_frame not in link_elements:
+            raise RobotModelError(f"URDF {src} has no link '{ee_frame}' (robot.ee_frame)")
+        return ee_frame
+    order = list(link_elements)
+
+    def ee_key(link: str) -> tuple[int, int, int, int]:
+        path = _above(link, parent_of)
         turning = sum(j.independent for j in path)
         other = sum(j.type in LOCK_ONLY and j.mimic is None for j in path)
         return (turning, -other, len(path), -order.index(link))
 
-    if ee_frame:
-        if ee_frame not in link_elements:
-            raise RobotModelError(f"URDF {src} has no link '{ee_frame}' (robot.ee_frame)")
-        ee = ee_frame
-    else:
-        order = list(link_elements)
-        ee = max(order, key=lambda k: ee_key(k, order))
-    root = roots[ee]
-    kept_links = tuple(k for k in link_elements if roots[k] == root)
-    kept = set(kept_links)
-    on_chain = above(ee)[::-1]
+    return max(order, key=ee_key)
+
+
+def _check_chain(on_chain: list[Joint], root: str, ee: str, src: str) -> None:
+    """Refuse a non-mimic prismatic, floating or planar joint on the chain."""
     for j in on_chain:
         if j.type in LOCK_ONLY and j.mimic is None:
             raise RobotModelError(
                 f"URDF {src}: joint '{j.name}' is {j.type}; {ON_CHAIN_ONLY} on the chain from "
                 f"'{root}' to the end effector '{ee}' (joints off it are locked)"
             )
+
+
+def parse_urdf(text: str, source: str = "robot.urdf", ee_frame: str | None = None) -> UrdfTree:
+    """Parse URDF text into the kept tree; RobotModelError (one line) for what is refused."""
+    src = source
+    robot = _parse_robot(text, src)
+    link_elements = _parse_links(robot, src)
+    # direct children only: not <transmission>'s references
+    joints = [_parse_joint(e, src) for e in robot.findall("joint")]
+    _check_joints(joints, link_elements, src)
+    parent_of = _parent_joints(joints, src)
+    if not link_elements:
+        raise RobotModelError(f"URDF {src} has no <link>")
+    roots = _roots(link_elements, parent_of, src)
+    ee = _end_effector(link_elements, parent_of, ee_frame, src)
+    root = roots[ee]
+    kept_links = tuple(k for k in link_elements if roots[k] == root)
+    kept = set(kept_links)
+    on_chain = _above(ee, parent_of)[::-1]
+    _check_chain(on_chain, root, ee, src)
     kept_joints = [j for j in joints if j.child in kept]
     values = _locked_values(
         kept_joints, {j.name for j in on_chain}, {j.name: j for j in joints}, src
