@@ -112,7 +112,7 @@ def test_a_flood_on_the_split_command_key_takes_no_link_down():
         assert s["error"] is None
         assert s["commands_dropped"] > 0.5 * s["commands_received"]
         assert s["commands_received"] - s["commands_dropped"] == (
-            s["commands_rejected"] + s["commands_applied"]
+            s["commands_rejected"] + s["commands_applied"] + s["commands_elsewhere"]
         )
         assert s["rtf"] > 0.95
     assert r["answered"] == expected_answers(r)

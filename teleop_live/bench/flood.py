@@ -260,6 +260,7 @@ def _loop_figures(summaries: dict[str, Any]) -> dict[str, Any]:
                 "commands_refused",
                 "commands_applied",
                 "commands_rejected",
+                "commands_elsewhere",
                 "link_changes",
                 "error",
             )
@@ -372,10 +373,11 @@ def verdict(r: dict[str, Any]) -> tuple[bool, list[str]]:
         # every command received is dropped, refused (by the guard or when applied), or the
         # one valid command sent at the end
         kept = s["commands_received"] - s["commands_dropped"]
-        if kept != s["commands_rejected"] + s["commands_applied"] or s["commands_applied"] > 1:
+        done = s["commands_rejected"] + s["commands_applied"] + s["commands_elsewhere"]
+        if kept != done or s["commands_applied"] > 1:
             why.append(
                 f"{name}: {kept} commands kept, {s['commands_rejected']} refused, "
-                f"{s['commands_applied']} applied"
+                f"{s['commands_applied']} applied, {s['commands_elsewhere']} left to the other node"
             )
     if r["answered"] != expected_answers(r):
         why.append(f"{r['answered']} answers for {expected_answers(r)} refusals")
@@ -419,7 +421,8 @@ def report(r: dict[str, Any]) -> str:
             f"max {ms(s['lag_max'])} ms, {s['deadline_misses']} deadline misses, "
             f"{s['dropped_steps']} dropped steps; commands received {s['commands_received']}, "
             f"dropped over the budget {s['commands_dropped']}, refused {s['commands_rejected']} "
-            f"({s['commands_refused']} unread), applied {s['commands_applied']}"
+            f"({s['commands_refused']} unread), applied {s['commands_applied']}, left to the "
+            f"other node {s['commands_elsewhere']}"
             + (f"; link down {s['link_changes']['down']}x" if s.get("link_changes") else "")
         )
     lines.append(

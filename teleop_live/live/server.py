@@ -117,6 +117,8 @@ class SimServer:
         self.dropped_steps = 0
         self.commands_applied = 0
         self.commands_rejected = 0
+        self.commands_elsewhere = 0
+        """Commands left to another node of a split deployment (their declaration's ``at``)."""
         self.latencies: deque[float] = deque(maxlen=self.config.latency_window)
         """Command receipt (Zenoh callback) to application (between steps), s."""
         self.lags: deque[float] = deque(maxlen=_LAG_WINDOW)
@@ -506,6 +508,7 @@ class SimServer:
                 return
             cmd = pending.command
             if not self._takes(cmd):
+                self.commands_elsewhere += 1
                 continue
             heavy = self.guard.heavy_refusal(cmd)
             if heavy is not None:
@@ -682,6 +685,7 @@ class SimServer:
             "lag_max": max(lags) if lags else None,
             "commands_applied": self.commands_applied,
             "commands_rejected": self.commands_rejected,
+            "commands_elsewhere": self.commands_elsewhere,
             **self.guard.figures(),
             "latency_p50": percentile(lat, 50),
             "latency_p95": percentile(lat, 95),
