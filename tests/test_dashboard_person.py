@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import viser
 
-from teleop_live.dashboard.arm import fh_span, limits_in_force, limits_text, slider_step
 from teleop_live.dashboard.history import History
 from teleop_live.dashboard.motion import drift_note
 from teleop_live.dashboard.plots import JOINT_COLORS, PlotPanel, joint_color, joint_groups
+from teleop_live.dashboard.scaling import fh_span, limits_in_force, limits_text, slider_step
 from teleop_live.dashboard.scene import FOV_Y, frame_points
 from teleop_live.dashboard.status import WarningBook, format_status
 

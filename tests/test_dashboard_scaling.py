@@ -1,5 +1,5 @@
 """The F_h sliders scale to the arm: its torque limits in force, else its gravity torque scale
-(teleop_live/dashboard/arm.py), with a step that scales too."""
+(teleop_live/dashboard/scaling.py), with a step that scales too."""
 
 from __future__ import annotations
 
@@ -13,16 +13,16 @@ import pytest
 import viser
 from test_dashboard_support import free_port
 
-from teleop_live.dashboard.arm import (
+from teleop_live.dashboard.feedback import CommandFeedback
+from teleop_live.dashboard.layout import Layout
+from teleop_live.dashboard.panels import ControlPanel
+from teleop_live.dashboard.scaling import (
     DEFAULT_FH_SPAN,
     FH_MIN_FRACTION,
     fh_spans,
     gravity_torque_scale,
     slider_step,
 )
-from teleop_live.dashboard.feedback import CommandFeedback
-from teleop_live.dashboard.layout import Layout
-from teleop_live.dashboard.panels import ControlPanel
 from teleop_live.engine.simulation import Simulation
 from teleop_live.spec.robot import RobotModel
 from teleop_live.spec.scenario import load_scenario

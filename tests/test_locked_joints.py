@@ -14,8 +14,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import viser
-from test_dashboard_primitives import drawn_position
 from test_dashboard_support import free_port
+from test_dashboard_visuals import drawn_position
 
 from teleop_live.core.errors import RobotModelError
 from teleop_live.dashboard.scene import ArmScene, arms_locked_note

@@ -22,7 +22,6 @@ import numpy as np
 import viser
 import zenoh
 
-from teleop_live.dashboard.arm import limits_in_force
 from teleop_live.dashboard.config import DashboardConfig, load_config
 from teleop_live.dashboard.feedback import CommandFeedback
 from teleop_live.dashboard.gains import GainsPanel
@@ -34,6 +33,7 @@ from teleop_live.dashboard.motion import drift_note
 from teleop_live.dashboard.panels import ControlPanel
 from teleop_live.dashboard.plots import PlotPanel
 from teleop_live.dashboard.recording import RecordPanel
+from teleop_live.dashboard.scaling import limits_in_force
 from teleop_live.dashboard.scene import (
     FOV_Y,
     REFERENCE_REACH,

@@ -16,9 +16,9 @@ from typing import Any
 import viser
 
 from teleop_live.core.params import Param
-from teleop_live.dashboard.arm import fh_spans, limits_text
 from teleop_live.dashboard.feedback import CommandFeedback, Outcome, refusal_markdown
 from teleop_live.dashboard.numbers import NumberField
+from teleop_live.dashboard.scaling import fh_spans, limits_text
 from teleop_live.dashboard.sync import is_quiet, set_flag_quietly, set_quietly
 from teleop_live.wire import commands
 from teleop_live.wire.commands import command_params

@@ -8,7 +8,7 @@ Each arm is drawn from its URDF's kept kinematic tree (:mod:`teleop_live.spec.ur
 same reading as the simulation's, with its ``info["ee_frame"]``: the joints off the chain are
 fixed at their locked value, named in :attr:`ArmScene.locked_note`, which the status shows):
 with its own visuals when every mesh file resolves (see
-:mod:`teleop_live.dashboard.primitives`), else as a primitive model in the side's colour.
+:mod:`teleop_live.dashboard.visuals`), else as a primitive model in the side's colour.
 Sizes (labels, arrows, the camera) follow the arms' reach. Joint values arrive in the
 simulation's order (``info["joint_names"]``) and are mapped onto the URDF's by name.
 
@@ -35,7 +35,7 @@ from trimesh.visual.material import PBRMaterial
 from viser.extras import ViserUrdf
 
 from teleop_live.core.errors import RobotModelError
-from teleop_live.dashboard.primitives import primitive_urdf, resolved_meshes
+from teleop_live.dashboard.visuals import primitive_urdf, resolved_meshes
 from teleop_live.spec.urdf_tree import UrdfTree, parse_urdf
 
 #: Base offsets used when the info message carries none, m.

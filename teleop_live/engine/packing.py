@@ -8,7 +8,7 @@ human, environment, channel, disturbance and joint stops); it changes nothing.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
@@ -20,12 +20,10 @@ from teleop_live.maths.recovery import DELAY_WINDOW
 from teleop_live.spec.channel import DELAY_KINDS
 from teleop_live.spec.scenario import HUMAN_KINDS
 
-if TYPE_CHECKING:
-    from teleop_live.engine.simulation import Simulation
 
-
-def pack(sim: Simulation) -> tuple[Layout, np.ndarray]:
-    """The configuration of ``sim`` as (layout, P) for the step
+def pack(sim: Any) -> tuple[Layout, np.ndarray]:
+    """The configuration of ``sim`` (a :class:`~teleop_live.engine.simulation.Simulation`;
+    not imported here: the simulation imports this module) as (layout, P) for the step
     (teleop_live/engine/kernel/slots.py): every scalar and block the step reads that no
     step changes. Packed whenever a command changes the configuration, never in the loop."""
     n = sim.n

@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 from test_dashboard_support import free_port
 from viser.extras import ViserUrdf
 
-from teleop_live.dashboard.primitives import (
+from teleop_live.dashboard.scene import ArmScene, arm_drawing, camera_pose, load_urdf
+from teleop_live.dashboard.visuals import (
     matrix_rpy,
     primitive_urdf,
     resolve_mesh,
@@ -24,7 +25,6 @@ from teleop_live.dashboard.primitives import (
     rotation_to,
     rpy_matrix,
 )
-from teleop_live.dashboard.scene import ArmScene, arm_drawing, camera_pose, load_urdf
 from teleop_live.spec.robot import RobotModel
 from teleop_live.spec.urdf_tree import parse_urdf
 
