@@ -18,9 +18,10 @@ import numpy as np
 
 from teleop_live.core.errors import ConfigError
 from teleop_live.engine.compiles import StepCompiles
-from teleop_live.engine.simulation import Simulation, _Kernels
+from teleop_live.engine.simulation import Simulation
+from teleop_live.engine.stepping import Kernels, side_stepper
 from teleop_live.spec.row import SIDES
-from teleop_live.spec.scenario import CARTESIAN_KINDS, Scenario
+from teleop_live.spec.scenario import Scenario
 
 
 class ArmSimulation(Simulation):
@@ -35,56 +36,8 @@ class ArmSimulation(Simulation):
         self.side = SIDES.index(side)
         super().__init__(scenario, compiles)
 
-    def _bind(self, fns: _Kernels) -> Callable[[], np.ndarray]:
-        return self._make_side_stepper(fns)
-
-    def _make_side_stepper(self, fns: _Kernels) -> Callable[[], np.ndarray]:
-        """The step of one side: pinocchio for the own arm only (the kernel reads nothing of
-        the other arm's slots), G_o instead of h under the safe law."""
-        assert self._params is not None and self._offsets is not None
-        own = self.side
-        F, I, P = self.F, self.I, self._params
-        q, dq, u, row = self._f["q"][own], self._f["dq"][own], self._f["u"][own], self.row
-        nominal, actual = self.nominal[own], self.actual[own]
-        m, d = nominal.model, nominal.data
-        a, ad = actual.model, actual.data
-        crba, nle, grav, aba = self._dynamics()
-        if actual._has_mimic:  # pinocchio's ABA has no mimic joints: such an arm solves with M
-            dynamics = actual.forward_dynamics
-        else:
-            dynamics = lambda q, dq, u: aba(a, ad, q, dq, u)  # noqa: E731
-        finish = fns.finish
-        ctl = self.controller
-        ZW = ctl.zw
-        uses_m, uses_h = "M" in ctl.needs, "h" in ctl.needs
-        dummy = np.zeros((self.n, self.n))
-        zeros = np.zeros(self.n)
-        ee_p, ee_J = self._f["ee_p"], self._f["ee_J"]
-        handle, wall = self._handle_active, self.scenario.environment.wall
-        cart = self.human.kind in CARTESIAN_KINDS
-        safe = self._link_safe
-        refill = self._refill()
-        control = self._numpy_law(fns) if fns.control is None else fns.control
-
-        def step() -> np.ndarray:
-            if own == 0 and (handle[0] or cart):
-                ee_p[0], ee_J[0] = nominal.ee_position(q), nominal.ee_jacobian(q)
-            if own == 1 and wall:
-                ee_p[1], ee_J[1] = actual.ee_position(q), actual.ee_jacobian(q)
-            if safe[0]:
-                g = grav(m, d, q)
-                control(F, I, P, dummy, dummy, g, g, ZW)
-            else:
-                M = crba(m, d, q) if uses_m else dummy
-                h = nle(m, d, q, dq) if uses_h else grav(m, d, q)
-                control(F, I, P, M, M, h, h, ZW)
-            ddq = dynamics(q, dq, u)
-            done = finish(F, I, P, ddq if own == 0 else zeros, zeros if own == 0 else ddq)
-            if done:
-                refill(done)
-            return row
-
-        return step
+    def _bind(self, fns: Kernels) -> Callable[[], np.ndarray]:
+        return side_stepper(self, fns)
 
     # --- the split node's API (called from the loop's thread) -------------------------------
     @property

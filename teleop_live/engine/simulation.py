@@ -38,7 +38,7 @@ import dataclasses
 import math
 import sys
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
@@ -47,7 +47,6 @@ from teleop_live.controllers import (
     REGISTRY,
     SAFE_LAW_GAINS,
     ArmContext,
-    ControlInput,
     Controller,
     load,
     make_gains,
@@ -62,6 +61,7 @@ from teleop_live.engine.kernel.slots import (
     offsets,
 )  # fmt: skip
 from teleop_live.engine.packing import pack
+from teleop_live.engine.stepping import Kernels, both_stepper, kernels, sample_calls
 from teleop_live.maths.recovery import CAUSES, METHODS
 from teleop_live.spec.channel import Channel, DelaySpec, capacity
 from teleop_live.spec.plant import (
@@ -80,21 +80,10 @@ __all__ = [
     "row_width", "sample_layout",
 ]  # fmt: skip
 from teleop_live.core.blocks import Layout
-from teleop_live.spec.scenario import CARTESIAN_KINDS, Scenario
+from teleop_live.spec.scenario import Scenario
 
 LEAD = 1.0
 """s: how far ahead of a side's clock the other side's samples may be and still be kept."""
-
-
-class _Kernels(NamedTuple):
-    """The compiled functions a step calls (or their interpreted copies)."""
-
-    control: Any  # the law's composed control step (None: a numpy-style law)
-    begin: Any
-    recover: Any
-    safe: Any
-    end: Any
-    finish: Any
 
 
 class SimulationDiverged(TeleopError):
@@ -462,42 +451,10 @@ class Simulation:
         interpreted: the same numbers, several times slower)."""
         return self._compiler is not None
 
-    def _kernels(self, interpreted: bool = False) -> _Kernels:
-        from teleop_live.engine.kernel import step as kernel
-        from teleop_live.engine.kernel.interpret import interpreted as python
-
-        fns = _Kernels(
-            self._control, kernel.begin_step, kernel.recover_step, kernel.safe_torque,
-            kernel.end_step, kernel.finish_step,
-        )  # fmt: skip
-        if interpreted:
-            fns = _Kernels(*(None if f is None else python(f) for f in fns))
-        return fns
-
-    def _sample_calls(self, fns: _Kernels) -> list[tuple[Any, tuple[Any, ...]]]:
-        """Each compiled function this law's step calls, with arguments of the types the
-        step hands it (on scratch copies of the state)."""
-        arm = self.nominal[0]
-        M = arm.mass_matrix(self.q0[0])
-        h = arm.nonlinear_effects(self.q0[0], self.dq0[0])
-        F, I = self.F.copy(), self.I.copy()
-        P, O = self._params, self._offsets
-        ctl = self.controller
-        calls: list[tuple[Any, tuple[Any, ...]]] = []
-        if fns.control is not None:
-            calls.append((fns.control, (F, I, P, M, M, h, h, ctl.zw.copy())))
-        else:
-            calls += [
-                (fns.begin, (F, I, P, O)), (fns.recover, (F, I, P, O)),
-                (fns.safe, (F, P, O, h, h)), (fns.end, (F, I, P, O)),
-            ]  # fmt: skip
-        calls.append((fns.finish, (F, I, P, h * 0.0, h * 0.0)))
-        return calls
-
-    def _cached(self, fns: _Kernels) -> bool:
+    def _cached(self, fns: Kernels) -> bool:
         from teleop_live.engine.kernel.warm import load_cached
 
-        return all(load_cached(fn, args) for fn, args in self._sample_calls(fns))
+        return all(load_cached(fn, args) for fn, args in sample_calls(self, fns))
 
     @property
     def compiled(self) -> bool:
@@ -522,10 +479,10 @@ class Simulation:
         if self.compiled:
             assert kern is not None
             self._control = compose.control_step(kern.torque, kern.floor)
-        fns = self._kernels()
+        fns = kernels(self._control)
         if warm.mode() == "interpret":
             self._compiler = None
-            return self._bind(self._kernels(interpreted=True))
+            return self._bind(kernels(self._control, interpreted=True))
         compiles = self.compiles
         if compiles.is_ready(fns):  # compiled (or loaded) in this process already
             self._compiler = None
@@ -544,16 +501,16 @@ class Simulation:
                     "minute); running it interpreted meanwhile", file=sys.stderr, flush=True,
                 )  # fmt: skip
             if not wait:
-                return self._while_compiling(self._bind(self._kernels(interpreted=True)))
+                return self._while_compiling(self._bind(kernels(self._control, interpreted=True)))
         self._compiler = None
-        for fn, args in self._sample_calls(fns):  # compile here what is not cached
+        for fn, args in sample_calls(self, fns):  # compile here what is not cached
             fn(*args)
         compiles.mark_ready(fns)
         return self._bind(fns)
 
-    def _bind(self, fns: _Kernels) -> Callable[[], np.ndarray]:
+    def _bind(self, fns: Kernels) -> Callable[[], np.ndarray]:
         """The step of both arms bound to ``fns`` (one arm's: :class:`ArmSimulation`)."""
-        return self._make_both_stepper(fns)
+        return both_stepper(self, fns)
 
     def _while_compiling(self, step: Callable[[], np.ndarray]) -> Callable[[], np.ndarray]:
         """``step`` (interpreted) until the compile process is done, then the compiled step."""
@@ -572,132 +529,6 @@ class Simulation:
             return row
 
         return stepping
-
-    def _dynamics(self) -> tuple[Any, Any, Any, Any]:
-        """Pinocchio's M_o, h and G of the nominal arms, and the actual arms' q''."""
-        import pinocchio as pin
-
-        crba, nle, grav = pin.crba, pin.nonLinearEffects, pin.computeGeneralizedGravity
-        if not all(m._crba_full for m in self.nominal):  # old pinocchio: upper triangle only
-            by_model = {id(m.model): m for m in self.nominal}
-            crba = lambda m, d, q: by_model[id(m)].mass_matrix(q)  # noqa: E731
-        return crba, nle, grav, pin.aba
-
-    def _numpy_law(self, kernel: _Kernels) -> Callable[..., None]:
-        """A numpy-style law's control step, with the compiled one's signature: the two
-        compiled halves of the step and the law's torque in Python between them. ``h`` is
-        C_o q' + G_o if the law needs "h", else G_o (what the steppers pass either way)."""
-        f, n, ctl = self._f, self.n, self.controller
-        other = f["other"]
-        inp = ControlInput(
-            0.0, f["q"], f["dq"], f["ddq_sent"], other[:, :n], other[:, n : 2 * n],
-            other[:, 2 * n :], f["e"], f["de"], f["k_act"][0], f["k_act"][1], f["k_act"][2],
-            f["xi"], f["dxi"],
-        )  # fmt: skip
-        tau = f["tau"]
-        floors = f["floors"]
-        sides = self._sides
-        F, I, P, O = self.F, self.I, self._params, self._offsets
-        needs = ctl.needs
-        floor = ctl.kernel.floor if ctl.kernel is not None else None
-        recover = self.recovering_enabled and floor is not None
-        lp = np.ascontiguousarray(ctl.params(), dtype=float)
-        safe = self._link_safe
-        mats = np.zeros((2, n, n))
-        uses_h, uses_g = "h" in needs, "G" in needs
-        _, _, grav, _ = self._dynamics()
-        q = f["q"]
-
-        def gravity() -> np.ndarray:  # G_o besides h, for a law that needs both
-            G = np.zeros((2, n))
-            for s in sides:
-                arm = self.nominal[s]
-                G[s] = grav(arm.model, arm.data, q[s])
-            return G
-
-        def law(F_: Any, I_: Any, P_: Any, M0: Any, M1: Any, h0: Any, h1: Any, ZW: Any) -> None:
-            kernel.begin(F, I, P, O)
-            if recover and not safe[0]:
-                assert floor is not None  # recover needs one
-                for s in sides:
-                    floors[s] = floor(self.dt, f["xi"][s], f["dxi"][s], lp[s], ctl.work[s])
-                kernel.recover(F, I, P, O)
-            if self.side is not None and safe[0]:
-                kernel.safe(F, P, O, h0, h1)  # h is G_o under the safe law
-            else:
-                inp.t = self.t
-                if "M" in needs:
-                    mats[0], mats[1] = M0, M1
-                    inp.M = mats
-                inp.h = np.stack((h0, h1)) if uses_h else None
-                inp.G = (gravity() if uses_h else np.stack((h0, h1))) if uses_g else None
-                out = np.asarray(ctl.torque(inp), dtype=float)
-                if out.shape != (2, n):
-                    raise ConfigError(f"{ctl.name}.torque() must return (2, {n}), got {out.shape}")
-                for s in sides:
-                    tau[s] = out[s]
-            kernel.end(F, I, P, O)
-
-        return law
-
-    def _make_both_stepper(self, fns: _Kernels) -> Callable[[], np.ndarray]:
-        F, I, P = self.F, self.I, self._params
-        q, dq, u, row = self._f["q"], self._f["dq"], self._f["u"], self.row
-        q0, q1, dq0, dq1, u0, u1 = q[0], q[1], dq[0], dq[1], u[0], u[1]
-        (m0, d0), (m1, d1) = ((m.model, m.data) for m in self.nominal)
-        (a0, e0), (a1, e1) = ((m.model, m.data) for m in self.actual)
-        fd0, fd1 = (  # pinocchio's ABA has no mimic joints: such an arm solves with M
-            (lambda q, dq, u, m=m: m.forward_dynamics(q, dq, u)) if m._has_mimic else None
-            for m in self.actual
-        )
-        crba, nle, grav, aba = self._dynamics()
-        finish = fns.finish
-        ctl = self.controller
-        ZW = ctl.zw
-        uses_m, uses_h = "M" in ctl.needs, "h" in ctl.needs
-        dummy = np.zeros((self.n, self.n))
-        ee_p, ee_J = self._f["ee_p"], self._f["ee_J"]
-        handle, wall = self._handle_active, self.scenario.environment.wall
-        cart = self.human.kind in CARTESIAN_KINDS  # F_h = J^T f needs the master's J too
-        nom_m, act_s = self.nominal[0], self.actual[1]
-        refill = self._refill()
-        control = self._numpy_law(fns) if fns.control is None else fns.control
-
-        def step() -> np.ndarray:
-            if handle[0] or cart:
-                ee_p[0], ee_J[0] = nom_m.ee_position(q0), nom_m.ee_jacobian(q0)
-            if wall:
-                ee_p[1], ee_J[1] = act_s.ee_position(q1), act_s.ee_jacobian(q1)
-            if uses_m:
-                M0, M1 = crba(m0, d0, q0), crba(m1, d1, q1)
-            else:
-                M0 = M1 = dummy
-            if uses_h:
-                control(F, I, P, M0, M1, nle(m0, d0, q0, dq0), nle(m1, d1, q1, dq1), ZW)
-            else:
-                control(F, I, P, M0, M1, grav(m0, d0, q0), grav(m1, d1, q1), ZW)
-            ddq0 = aba(a0, e0, q0, dq0, u0) if fd0 is None else fd0(q0, dq0, u0)
-            ddq1 = aba(a1, e1, q1, dq1, u1) if fd1 is None else fd1(q1, dq1, u1)
-            done = finish(F, I, P, ddq0, ddq1)
-            if done:
-                refill(done)
-            return row
-
-        return step
-
-    def _refill(self) -> Callable[[int], None]:
-        """What a step does when :func:`~teleop_live.engine.kernel.step.finish_step` returns
-        non-zero: 1, the step diverged; 2, the channel's random blocks run low (refilled now, so the
-        draws are those of a refill at the start of the next step)."""
-        stream = self.channel.stream
-        stream.refill_if_low()  # the state may have been restored since the last step
-
-        def refill(code: int) -> None:
-            if code == 1:
-                raise self._diverged(self.t)
-            stream.refill_if_low()
-
-        return refill
 
     @property
     def safe_damping(self) -> float:
