@@ -448,7 +448,7 @@ def report(r: dict[str, Any]) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    """``teleop-live bench flood`` (registered by :mod:`teleop_live.bench.core`)."""
+    """``teleop-live bench flood`` (registered by :mod:`teleop_live.cli.bench`)."""
     r = run_flood_bench(
         args.duration,
         args.scenario,

@@ -374,7 +374,7 @@ def report(r: dict[str, Any]) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    """``teleop-live bench live`` (registered by :mod:`teleop_live.bench.core`)."""
+    """``teleop-live bench live`` (registered by :mod:`teleop_live.cli.bench`)."""
     results = run_live_bench(
         args.duration, args.scenario, speed=getattr(args, "speed", 1.0),
         ros2_rate=getattr(args, "ros2_rate", None) if getattr(args, "ros2", False) else None,

@@ -439,7 +439,7 @@ def report(r: dict[str, Any]) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    """``teleop-live bench split`` (registered by :mod:`teleop_live.bench.core`)."""
+    """``teleop-live bench split`` (registered by :mod:`teleop_live.cli.bench`)."""
     results = run_split_bench(args.duration, args.scenario, load=getattr(args, "load", 0) or 0)
     if getattr(args, "json", False):
         print(json.dumps(results, indent=2))
