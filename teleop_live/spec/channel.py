@@ -77,7 +77,7 @@ class DelaySpec:
         check(
             self.kind in DELAY_KINDS,
             "kind",
-            f"must be one of {', '.join(DELAY_KINDS)}, got '{self.kind}'",
+            f"must be {', '.join(DELAY_KINDS[:-1])} or {DELAY_KINDS[-1]}, got '{self.kind}'",
         )
         non_negative("value", self.value)
         non_negative("amplitude", self.amplitude)
