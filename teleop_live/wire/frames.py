@@ -1,24 +1,9 @@
 """The split deployment's binary frames: channel samples and recording rows (layout version 2).
 
-A frame is a fixed 40-byte header followed by ``count`` rows of ``width`` float64 values, all
-little-endian, no padding (docs/split.md, "The channel's binary layout", has the table):
-
-======  ====  =========  ===================================================================
-offset  size  type       field
-======  ====  =========  ===================================================================
-0       4     char[4]    magic ``TLCH``
-4       1     uint8      layout version: 2 (version 1 was the JSON sample)
-5       1     uint8      kind: 1 channel samples, 2 recording rows
-6       1     uint8      the sender's side: 0 master, 1 slave
-7       1     uint8      reserved, 0
-8       2     uint16     n, the arm's joints
-10      2     uint16     count, rows in the frame (>= 1)
-12      4     uint32     width, float64 values per row (samples: 3 n)
-16      8     uint64     session: the session id's 16 hex digits as an integer
-24      8     int64      step: the step index of the first row (row i is step + i)
-32      8     float64    sent: the sender's clock when it sent the frame, s
-40      8 w c float64    the rows; a sample row is q[n], q'[n], q''[n] of its step
-======  ====  =========  ===================================================================
+A frame is a fixed 40-byte header (magic ``TLCH``, layout version, kind, side, n, count,
+width, session, first step, send time) followed by ``count`` rows of ``width`` float64
+values, all little-endian, no padding. The table of its fields is in
+docs/split.md, "The channel's binary layout"; :data:`HEADER` is its struct.
 
 So a frame of ``count`` samples of an n-joint arm is 40 + 24 n count bytes (88 for one sample
 of a 2-joint arm, against about 220 for the JSON sample of layout 1), and a reader in any

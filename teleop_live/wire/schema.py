@@ -4,19 +4,9 @@ Everything on the bus is a UTF-8 JSON object with a schema version ``"v"`` and a
 This module is the only thing the simulation side and the dashboard side share: it imports
 neither. docs/zenoh.md documents the same keys and fields.
 
-Key expressions, under a prefix (default ``teleop``):
-
-====================  =========  ============================================================
-key                   direction  payload
-====================  =========  ============================================================
-``<p>/state``         sim -> *   :data:`STATE` at a fixed rate (60 Hz default)
-``<p>/info``          sim -> *   :data:`INFO` on start, reset, scenario or controller change;
-                                 also answered as a Zenoh queryable on the same key
-``<p>/event``         sim -> *   :data:`EVENT`: error, violation, warning, info
-``<p>/cmd``           * -> sim   a command: one dataclass per type in
-                                 :mod:`teleop_live.wire.commands`
-``<p>/recording``     sim -> *   a queryable: the bytes of a recording (``?name=<file>``)
-====================  =========  ============================================================
+The keys (``<prefix>/state``, ``info``, ``event``, ``cmd``, ``recording``; the prefix is
+``teleop`` by default), their directions and payloads are documented in docs/zenoh.md, "Keys";
+:func:`key` builds them.
 """
 
 from __future__ import annotations
