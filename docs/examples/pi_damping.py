@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from teleop_live.controllers import ControlInput, Controller, Kernel
-from teleop_live.core.params import check_params, param
+from teleop_live.params import check_params, param
 
 
 @dataclass(frozen=True)
