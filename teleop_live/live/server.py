@@ -1,4 +1,12 @@
-"""SimServer: the simulation paced to the wall clock in its own thread, streaming over Zenoh.
+"""SimServer: the live loop, the simulation paced to the wall clock in its own thread,
+streaming over Zenoh.
+
+One loop for every deployment: it takes a role (:class:`~teleop_live.live.transport.Role`:
+both arms, or one side of a split deployment) and a transport (:mod:`.transport`: the single
+server's :class:`~teleop_live.live.transport.InProcess`, or a node's link,
+:class:`~teleop_live.nodes.link.SplitTransport`), whose hooks it calls at fixed points of each
+iteration and whose policies (the wake, the early publication, what to do far behind) it
+follows.
 
 Threads: Zenoh's callback threads only parse commands (:func:`schema.parse_command`) and put
 them on a queue, or answer the ``info`` query from a cached payload; the loop thread alone
@@ -8,8 +16,8 @@ becomes an ``error`` event and changes nothing.
 
 Pacing: each wakeup computes the steps due from the monotonic clock times the speed factor and
 takes at most ``max_catch_up`` (times the speed) of them; a larger backlog is dropped (simulated
-time slips) and
-counted. A wakeup that finds simulated time behind wall time by more than
+time slips) and counted (a node of a split deployment catches up, and skips to its clock grid
+when far behind). A wakeup that finds simulated time behind wall time by more than
 ``deadline_tolerance`` is a deadline miss.
 """
 
@@ -36,11 +44,12 @@ from teleop_live.engine.simulation import Simulation, SimulationDiverged
 from teleop_live.live.access import allowed_path, preset_path
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.guard import ID_MARKER, CommandGuard, Refusal
-from teleop_live.run.recordings.session import RecordingFile, SessionRecorder
+from teleop_live.live.transport import BOTH, InProcess, Role, Transport
+from teleop_live.run.recordings.session import RecordingFile
 from teleop_live.spec.row import SIDES
 from teleop_live.spec.scenario import Scenario, load_scenario
 from teleop_live.wire import schema
-from teleop_live.wire.messages import LoopStatus, build_info, build_state
+from teleop_live.wire.messages import LoopStatus, build_info
 
 SIDE_KEYS = ("m", "s")
 SIDE_NAMES = SIDES
@@ -69,6 +78,7 @@ class SimServer:
 
     Use as a context manager (``with SimServer(session, "sandbox") as server: ...``) or call
     :meth:`start` and :meth:`stop`. The session is not closed unless ``owns_session``.
+    ``transport`` and ``role``: the single server's by default (:mod:`.transport`).
     """
 
     def __init__(
@@ -78,8 +88,16 @@ class SimServer:
         config: ServerConfig | None = None,
         *,
         owns_session: bool = False,
+        transport: Transport | None = None,
+        role: Role = BOTH,
     ) -> None:
         self.config = config if config is not None else ServerConfig()
+        self.transport = transport if transport is not None else InProcess()
+        """Where the loop's samples, state and info go (:mod:`.transport`)."""
+        self.role = role
+        """Which arms the loop runs, which commands it takes and answers."""
+        self._tags = {"node": role.name} if role.split else {}
+        """Fields every event carries (a node's name)."""
         sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.sim = self._make_simulation(sc)
         for note in self.sim.notes():
@@ -138,7 +156,7 @@ class SimServer:
         self.handlers: dict[type[schema.Command], Callable[[Any], bool]] = {}
         """In-process inputs that are not wire commands, class -> handler (the ROS 2
         bridge's); a wire command carries its own effect (:meth:`Command.apply`)."""
-        self.recorder = SessionRecorder(
+        self.recorder = self.transport.make_recorder(
             self.config.record_dir, self.config.record_max_s, self._on_recording_saved
         )
         """The session's recordings (``record`` commands; ``<prefix>/recording`` queries)."""
@@ -147,10 +165,11 @@ class SimServer:
         """Events to publish once the info is republished (a saved recording's)."""
         self.ros2: Any = None
         """The :class:`~teleop_live.ros2.bridge.Ros2Bridge` once started (``config.ros2``)."""
+        self.transport.bind(self)
 
     def _make_simulation(self, scenario: Scenario) -> Simulation:
         """The simulation this server runs (a node of a split deployment runs one side)."""
-        return Simulation(scenario)
+        return self.transport.make_simulation(scenario)
 
     # --- life cycle -----------------------------------------------------------------------
     @classmethod
@@ -184,16 +203,11 @@ class SimServer:
         return schema.key(self.config.prefix, name)
 
     def start(self) -> None:
-        """Declare the publishers, the command subscriber and the info queryable; run."""
+        """Declare the publishers, the command subscriber and the queryables (the
+        transport's); run."""
         if self._thread is not None:
             return
-        for name in (schema.STATE, schema.INFO, schema.EVENT):
-            self._pubs[name] = self.session.declare_publisher(self.key(name))
-        self._decls = [
-            self._declare_commands(),
-            self.session.declare_queryable(self.key(schema.INFO), self._on_query),
-            self.session.declare_queryable(self.key(schema.RECORDING), self._on_recording_query),
-        ]
+        self.transport.declare()
         # load the step before the clock starts (on a cold cache it compiles in another
         # process, and the loop runs it interpreted meanwhile: the state says "compiling")
         self.sim.prepare(wait=False)
@@ -202,12 +216,15 @@ class SimServer:
         self._start_ros2()
         gc.collect()
         gc.freeze()  # the long-lived objects built so far are never scanned again: shorter pauses
-        self._thread = threading.Thread(target=self._run, name="teleop-sim", daemon=True)
+        name = f"teleop-{self.role.name if self.role.split else 'sim'}"
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
+        self.transport.started()
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the loop thread, undeclare everything, close an owned session."""
         self._stop.set()
+        self.transport.stopping(timeout)
         self._wake.set()
         if self._thread is not None:
             self._thread.join(timeout)
@@ -290,15 +307,10 @@ class SimServer:
             result = guard.internal_error(exc)
         if isinstance(result, Refusal):
             self.commands_rejected += 1
-            if self._answers_refusals():
+            if self.role.serves:  # in a split deployment the master answers, for both
                 self.event("error", result.message, result.id)
             return None
         return result
-
-    def _answers_refusals(self) -> bool:
-        """Whether this server answers a refused command (in a split deployment the master
-        does, for both nodes)."""
-        return True
 
     def _on_query(self, query: zenoh.Query) -> None:
         if not self._query_budgets["info"].admit_now():
@@ -326,6 +338,8 @@ class SimServer:
     def event(self, kind: str, message: str, command_id: Any = None, **extra: Any) -> None:
         """Publish an event (any thread). Never fails to encode: an ``id`` or field that
         cannot be sent as JSON is replaced by a marker, and the message says so."""
+        if self._tags:
+            extra = {**self._tags, **extra}
         msg = {"type": schema.EVENT, "kind": kind, "message": message, "id": command_id, **extra}
         try:
             payload = schema.encode(msg)
@@ -344,15 +358,15 @@ class SimServer:
                 pub.put(payload)
 
     def _publish_info(self) -> None:
+        if not self.role.serves:  # a slave's info is the master's
+            return
         info = build_info(self.sim, self.pacer.speed)
         info["recording"] = self.recorder.info()
         self._info_payload = schema.encode(info)
         self._put(schema.INFO, self._info_payload)
 
     def _publish_state(self, now: float) -> None:
-        self._put(schema.STATE, schema.encode(build_state(self.sim, self._loop_status(now))))
-        self.seq += 1
-        self.states_sent += 1
+        self.transport.publish_state(now)
 
     def _loop_status(self, now: float) -> LoopStatus:
         """The loop's figures for a state message at wall time ``now``."""
@@ -369,36 +383,50 @@ class SimServer:
 
     # --- the loop (its own thread) --------------------------------------------------------
     def _run(self) -> None:
+        """The loop: the transport's hooks at fixed points of each iteration (:mod:`.transport`
+        gives their order)."""
+        transport = self.transport
         period = 1.0 / self.config.publish_hz
-        self.pacer.rebase()
-        next_pub = last = self.pacer.wall0
+        wake = self.config.wake_period
+        next_pub = last = transport.begin()
         try:
             while not self._stop.is_set():
                 woke = time.monotonic()
                 self._drain()
-                self._report_drops(woke)
+                transport.drained(woke)
                 self._info_if_stale()
                 now = time.monotonic()
-                if not self.paused:
+                running = transport.before_advance(now, last)
+                active = running and not self.paused
+                if active:
                     self._active_wall += now - last
                 last = now
-                stepped = self._advance(now)
+                stepped = self._advance(now) if running else 0
+                transport.after_advance(now)
                 now = time.monotonic()
+                if active:
+                    transport.watch(now)
+                # a state falling due less than `early` after a wakeup goes out with it: the
+                # loop does not wake again for it (the rate holds: next_pub advances by period)
+                early = transport.early if active else 0.0
                 if stepped and self.every_sample:
                     next_pub = now + period  # the loop published each sample already
-                elif now >= next_pub:
+                elif now >= next_pub - early:
                     self._publish_state(now)
                     next_pub = max(next_pub + period, now + 0.2 * period)
-                if self.paused:
+                if transport.idle(active):
                     if self._pending_steps == 0:
                         self._wake.wait(min(max(0.0, next_pub - time.monotonic()), 0.005))
                         self._wake.clear()
-                else:
-                    due = max(self.pacer.next_deadline(), woke + self.config.wake_period)
-                    self.pacer.sleep_until(min(due, next_pub, now + 0.05))
+                else:  # wake every wake_period at most (a node: the steps due, in one frame)
+                    due = max(self.pacer.next_deadline(), woke + wake)
+                    if next_pub < due - transport.early:  # a state due well before: wake for it
+                        due = next_pub
+                    self.pacer.sleep_until(min(due, now + 0.05))
         except Exception as exc:  # keep the message: the CLI reports it
             self.error = f"{type(exc).__name__}: {exc}"
-            self.event("error", f"simulation loop stopped: {self.error}")
+            who = self.role.name if self.role.split else "simulation"
+            self.event("error", f"{who} loop stopped: {self.error}")
 
     def _report_drops(self, now: float) -> None:
         """Once a second at most: a ``warning`` event counting the commands dropped over the
@@ -416,7 +444,8 @@ class SimServer:
             )  # fmt: skip
 
     def _advance(self, now: float) -> int:
-        """Take the steps due (running) or pending single steps (paused); returns how many."""
+        """Take the steps due (running) or pending single steps (paused); returns how many.
+        Far behind, the transport's policy: drop the backlog, or skip to the clock grid."""
         if self.paused:
             count = min(self._pending_steps, _STEP_CHUNK)
             self._pending_steps -= count
@@ -427,11 +456,12 @@ class SimServer:
         if lag > self.config.deadline_tolerance:
             self.deadline_misses += 1
         due = self.pacer.steps_due(now)
+        due -= self.transport.skip_behind(due, lag)
         limit = int(self.config.max_catch_up * max(1.0, self.pacer.speed))  # same wall backlog
         count = min(due, limit)
         taken = self._steps(count)
         self.pacer.done += taken
-        if due > limit:
+        if due > limit and self.transport.drops_backlog:
             self.dropped_steps += due - count
             self.pacer.drop_backlog(time.monotonic())
             self._rate_limited(
@@ -441,7 +471,7 @@ class SimServer:
                 f"dropped {due - count} steps (simulated time slips)",
             )
         elif lag > self.config.lag_warning:
-            self._rate_limited("lag", "warning", f"loop lags wall time by {lag * 1e3:.0f} ms")
+            self._rate_limited("lag", "warning", self.transport.lag_message(lag))
         return taken
 
     def _steps(self, count: int) -> int:
@@ -490,7 +520,8 @@ class SimServer:
                 )  # fmt: skip
 
     def _after_step(self) -> None:
-        """Called after each step (a node sends its sample here)."""
+        """Called after each step: the transport's (a node keeps its sample for its frame)."""
+        self.transport.after_step()
 
     def _rate_limited(self, what: str, kind: str, message: str, **extra: Any) -> None:
         now = time.monotonic()
@@ -507,7 +538,7 @@ class SimServer:
             except queue.Empty:
                 return
             cmd = pending.command
-            if not self._takes(cmd):
+            if not self.role.takes(cmd):
                 self.commands_elsewhere += 1
                 continue
             heavy = self.guard.heavy_refusal(cmd)
@@ -526,23 +557,14 @@ class SimServer:
             self.commands_applied += 1
             if info_changed:
                 self._publish_info()
-            if self._acknowledges(cmd) and not pending.quiet:
+            if self.role.acknowledges(cmd) and not pending.quiet:
                 self.event("info", f"applied {cmd.type}", cmd.id, command=cmd.type)
-
-    def _takes(self, cmd: schema.Command) -> bool:
-        """Whether this server applies ``cmd`` at all (a node of a split deployment takes
-        only the commands its side applies): one that it does not take costs nothing here,
-        not even its budget, and gets no answer from here."""
-        return True
-
-    def _acknowledges(self, cmd: schema.Command) -> bool:
-        """Whether this server answers ``cmd`` with an ``applied`` event (in a split
-        deployment one node answers each command)."""
-        return True
 
     def _apply(self, cmd: schema.Command) -> bool:
         """Apply one validated command: its declared effect on this server (or an in-process
-        input's handler); True if the info message changed."""
+        input's handler); True if the info message changed. The role refuses one it cannot
+        apply (:meth:`Role.check`)."""
+        self.role.check(cmd)
         handler = self.handlers.get(type(cmd))
         return handler(cmd) if handler is not None else cmd.apply(self)
 
@@ -579,9 +601,9 @@ class SimServer:
         self.every_sample = on
 
     def reset_session(self) -> None:
-        self._stop_recording("the simulation was reset")
-        self.sim.reset()
-        self._reset_loop()
+        """The transport's (the single server resets its simulation; a split master starts a
+        new session, which the slave follows)."""
+        self.transport.reset_session()
 
     def load_scenario(self, name: str | None, path: str | None) -> None:
         if name is not None:
@@ -596,6 +618,7 @@ class SimServer:
         self._n = self.guard.n = self.sim.n
         self.pacer.dt = self.sim.dt
         self._reset_loop()
+        self.transport.scenario_loaded()
 
     def start_recording(self, fmt: str, command_id: Any) -> None:
         sim = self.sim
@@ -607,6 +630,7 @@ class SimServer:
             "recording", f"recording started: {name}", command_id,
             state="started", name=name, format=fmt, t=sim.t,
         )  # fmt: skip
+        self.transport.recording_started()
 
     def stop_recording(self, command_id: Any) -> None:
         if self.recorder.active is None:
@@ -615,15 +639,16 @@ class SimServer:
 
     def _stop_recording(self, why: str, command_id: Any = None) -> None:
         """Stop the recording in progress, if any (a ``recording`` event says so now, and
-        another once its file is saved); the loop republishes the info."""
-        if self.recorder.active is None:
-            return
-        name = self.recorder.stop(why)
-        self.event(
-            "recording", f"recording stopped: {name}, saving" + (f" ({why})" if why else ""),
-            command_id, state="stopped", name=name,
-        )  # fmt: skip
-        self._info_stale.set()
+        another once its file is saved); the loop republishes the info. The transport hears
+        of it either way."""
+        if self.recorder.active is not None:
+            name = self.recorder.stop(why)
+            self.event(
+                "recording", f"recording stopped: {name}, saving" + (f" ({why})" if why else ""),
+                command_id, state="stopped", name=name,
+            )  # fmt: skip
+            self._info_stale.set()
+        self.transport.recording_stopped()
 
     def _on_recording_saved(self, saved: RecordingFile | BaseException, why: str) -> None:
         """A recording's file is complete (a writer thread): the loop republishes the info
@@ -691,6 +716,7 @@ class SimServer:
             "latency_p95": percentile(lat, 95),
             "error": self.error,
             **({"ros2": self.ros2.summary()} if self.ros2 is not None else {}),
+            **self.transport.figures(),
         }
 
 
