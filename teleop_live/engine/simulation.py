@@ -103,8 +103,25 @@ class Simulation:
     def __init__(self, scenario: Scenario, compiles: StepCompiles | None = None) -> None:
         self.scenario = scenario
         self._sides = (0, 1) if self.side is None else (self.side,)
-        sc = scenario
-        self.dt = sc.sim.dt
+        self.dt = scenario.sim.dt
+        self._load_arms(scenario)
+        self._allocate_state(scenario)
+        self._configure(scenario)
+        self._bind_views()
+        self._params: np.ndarray | None = None
+        self._offsets: np.ndarray | None = None
+        self._control: Any = None  # the compiled control step of the current law
+        self.compiles = process_compiles() if compiles is None else compiles
+        """The compile lifecycle of the steps (by default this process's, shared by every
+        Simulation): which are ready, which law compiles in another process."""
+        self._compiler: Any = None  # the process compiling it, while the steps run interpreted
+        self._compile_here = False
+        self._stepper = self._step_first
+        self.controller: Controller = self._make_controller(scenario.controller.name)
+        self.reset()
+
+    def _load_arms(self, sc: Scenario) -> None:
+        """The nominal and actual arms from the URDFs, and the initial state q0, q'0."""
         urdfs = (sc.urdf_path("master"), sc.urdf_path("slave"))
         ee = sc.robot.ee_frame or None
         pert = ModelPerturbation(sc.plant.mass_scale, sc.plant.inertia_scale, sc.plant.length_scale)
@@ -128,6 +145,10 @@ class Simulation:
         self.dq0 = np.stack(
             [self._initial(sc.initial.dq_m, "dq_m"), self._initial(sc.initial.dq_s, "dq_s")]
         )
+
+    def _allocate_state(self, sc: Scenario) -> None:
+        """The persistent state: F and I, their views, and the channel that lives in them."""
+        n = self.n
         ch = sc.channel
         lead = 0 if self.side is None else int(math.ceil(LEAD / self.dt))
         # The persistent state: views into F and I (teleop_live/core/blocks.py).
@@ -152,6 +173,11 @@ class Simulation:
             self._remote_cols = np.concatenate(
                 [np.arange(cols[name].start, cols[name].stop) for name in remote]
             )
+
+    def _configure(self, sc: Scenario) -> None:
+        """The configuration the step reads: envelope, human, disturbance, the arms' inertia,
+        gains, recovery, torque and effort limits, joint stops, the handle's stiffness."""
+        n, f, ch = self.n, self._f, sc.channel
         fc = ch.accel_cutoff
         self.accel_alpha = 1.0 if fc <= 0 else self.dt / (self.dt + 1.0 / (2.0 * np.pi * fc))
         self.envelope = sc.envelope
@@ -179,6 +205,10 @@ class Simulation:
             else None if self.effort_limit is None else self.effort_limit[0]
         )  # fmt: skip
         self.handle_stiffness_box[0] = handle_stiffness(self.nominal[0], self.q0[0], limit)
+
+    def _bind_views(self) -> None:
+        """Named views of the state that the loop and its readers use."""
+        f, i = self._f, self._i
         self.fh_cart, self.fe_cart = f["fh_cart"], f["fe_cart"]
         self.k0_force, self.t0_force = f["k0_force"], f["t0_force"]  # the envelope in force
         self._ages, self._age_jump_t = f["ages"], f["age_jump_t"]
@@ -194,17 +224,6 @@ class Simulation:
         self._handle_active = i["handle_active"]
         self._script_on = i["script_on"]
         self._script_on[0] = 1
-        self._params: np.ndarray | None = None
-        self._offsets: np.ndarray | None = None
-        self._control: Any = None  # the compiled control step of the current law
-        self.compiles = process_compiles() if compiles is None else compiles
-        """The compile lifecycle of the steps (by default this process's, shared by every
-        Simulation): which are ready, which law compiles in another process."""
-        self._compiler: Any = None  # the process compiling it, while the steps run interpreted
-        self._compile_here = False
-        self._stepper = self._step_first
-        self.controller: Controller = self._make_controller(sc.controller.name)
-        self.reset()
 
     # --- construction helpers -------------------------------------------------------------
     def notes(self) -> list[str]:

@@ -127,24 +127,7 @@ class SimServer:
         self.every_sample = False
         self.error: str | None = None
         """Why the loop thread stopped, if it crashed (it should not)."""
-        # figures (written by the loop thread, read by anyone)
-        self.seq = 0
-        self.states_sent = 0
-        self.steps = 0
-        self.deadline_misses = 0
-        self.dropped_steps = 0
-        self.commands_applied = 0
-        self.commands_rejected = 0
-        self.commands_elsewhere = 0
-        """Commands left to another node of a split deployment (their declaration's ``at``)."""
-        self.latencies: deque[float] = deque(maxlen=self.config.latency_window)
-        """Command receipt (Zenoh callback) to application (between steps), s."""
-        self.lags: deque[float] = deque(maxlen=_LAG_WINDOW)
-        """Wall minus simulated time at each wakeup, before stepping, wall s."""
-        self._last_lag = 0.0
-        self._rtf_window: deque[tuple[float, float]] = deque()
-        self._sim_seconds = 0.0  # simulated time advanced, summed over resets
-        self._active_wall = 0.0  # wall time spent running (not paused)
+        self._init_figures()
         self._pending_steps = 0
         self._prev_out = [False, False]  # in_violation at the last step, per side
         self._last_event: dict[str, float] = {}
@@ -166,6 +149,26 @@ class SimServer:
         self.ros2: Any = None
         """The :class:`~teleop_live.ros2.bridge.Ros2Bridge` once started (``config.ros2``)."""
         self.transport.bind(self)
+
+    def _init_figures(self) -> None:
+        """The loop's figures (written by the loop thread, read by anyone: :meth:`summary`)."""
+        self.seq = 0
+        self.states_sent = 0
+        self.steps = 0
+        self.deadline_misses = 0
+        self.dropped_steps = 0
+        self.commands_applied = 0
+        self.commands_rejected = 0
+        self.commands_elsewhere = 0
+        """Commands left to another node of a split deployment (their declaration's ``at``)."""
+        self.latencies: deque[float] = deque(maxlen=self.config.latency_window)
+        """Command receipt (Zenoh callback) to application (between steps), s."""
+        self.lags: deque[float] = deque(maxlen=_LAG_WINDOW)
+        """Wall minus simulated time at each wakeup, before stepping, wall s."""
+        self._last_lag = 0.0
+        self._rtf_window: deque[tuple[float, float]] = deque()
+        self._sim_seconds = 0.0  # simulated time advanced, summed over resets
+        self._active_wall = 0.0  # wall time spent running (not paused)
 
     def _make_simulation(self, scenario: Scenario) -> Simulation:
         """The simulation this server runs (a node of a split deployment runs one side)."""
