@@ -1,6 +1,6 @@
 """NodeServer (teleop_live/nodes/node.py) in process, on an in-process loopback router: bad
-samples from a fake slave are dropped or held and never applied out of order; which node a
-command concerns; the merged view (merge.py) and the transport histogram.
+samples from a fake slave are dropped or held and never applied out of order; the nodes each
+command's declaration names; the merged view (wire/node_state.py) and the transport histogram.
 """
 
 from __future__ import annotations

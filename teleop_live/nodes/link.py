@@ -5,26 +5,9 @@ Each node runs its own arm (:class:`~teleop_live.engine.arm.ArmSimulation`) in t
 loop (:class:`~teleop_live.live.server.SimServer`, built by
 :class:`~teleop_live.nodes.node.NodeServer`), paced to its own wall clock, and exchanges
 samples with the other node through this transport; its role
-(:class:`~teleop_live.live.transport.Role`) routes the commands. Keys, under the prefix
-(docs/split.md):
-
-==============================  ========  ===================================================
-key                             who       what
-==============================  ========  ===================================================
-``channel/m2s``, ``channel/s2m``  master, slave  binary frames (:mod:`wire`): the q, dq, ddq
-                                          of the steps of one wakeup, the first step's index,
-                                          the session, the sender's clock
-``node/clock``                  master    ``clock``: session id, epoch, dt, layout, the
-                                          recording's steps (also a queryable)
-``node/<side>/alive``           each      a liveliness token
-``node/slave/rows``             slave     while recording: frames of its halves of the rows
-``node/master/ping``            master    queryable: the master's clock (offset estimate)
-``node/slave/hello``            slave     ``hello``: the slave is there (session it runs)
-``node/<side>/state``           each      ``node_state``: the side's own state fields + link
-``state``, ``info``             master    the merged view the dashboard reads
-``event``                       each      events, with ``"node"``
-``cmd``                         operator  commands; both nodes take them (``Command.at``)
-==============================  ========  ===================================================
+(:class:`~teleop_live.live.transport.Role`) routes the commands. Its keys (the channel's
+frames, the session clock, liveliness, the recording's halves, the ping and the hello, each
+node's own state) are the constants below; their table is in docs/split.md, "Keys".
 
 **Clock grid.** Both nodes number steps from one epoch on one clock: step k is taken at
 epoch + (k + 1) dt of that clock. The master chooses the epoch (``START_DELAY`` ahead) when
@@ -294,7 +277,7 @@ class SplitTransport(Transport):
         self.side_recorder: Any = None
         """A :class:`~teleop_live.run.recordings.npz.Recorder` of the rows, once :meth:`record`
         ran."""
-        # a session recording of both arms (splitrec.py): the master joins, the slave streams
+        # a session recording of both arms (recordings/split.py): the master joins, the slave sends
         self._record: dict[str, int | None] | None = None  # {"from", "until"} as announced
         self._rows_sub: Any = None
         self._slave_sub: Any = None  # master: the slave's node states (a ring the loop reads)

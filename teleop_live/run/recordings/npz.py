@@ -64,7 +64,7 @@ def write_recording(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
         raise TeleopError(f"recording must end in .npz, .csv or .mcap, got '{path.name}'")
-    gaps = bool(meta.get("gaps"))  # a split recording's marked gaps are NaN (splitrec.py)
+    gaps = bool(meta.get("gaps"))  # a split recording's marked gaps are NaN (split.py)
     for name, arr in arrays.items():
         if np.isinf(arr).any() if gaps else not np.isfinite(arr).all():
             raise TeleopError(f"refusing to record non-finite values in {name}")
