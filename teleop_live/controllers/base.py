@@ -31,6 +31,23 @@ side's law state (:meth:`state_size` floats, kept between steps); ``c`` (2,) int
 loop reports (0: steps at which the law departed from its equation at a barrier, 1: steps at
 which it capped an adaptive gain); ``work`` (:meth:`work_size` floats of scratch); ``tau`` the
 output torque, N m. It must not allocate.
+**A law with ports** (``ports = True``: wave variables, passivity, the 4-channel architecture,
+model-mediated teleoperation) reads the force at its own port and chooses what crosses the
+channel besides the positions. Its compiled torque takes six more arguments::
+
+    torque(..., tau, f, f_ee, x, J, recv, send)
+
+``f`` (n,) the force at the own port as its sensor gives it, in joint space (F_h on the
+master, F_e on the slave: the torque the hand applies to the master, the one the slave applies
+to its environment, J^T f either way); ``f_ee`` (3,) the same force at the end effector
+(the least-squares f with J^T f = the joint-space force: exact for a force applied at the end
+effector); ``x`` (3,) the own end effector's position and ``J`` (3, n) its translational
+Jacobian (the master's from its nominal model, the slave's from the actual arm, in each arm's
+base frame); ``recv`` (:meth:`Controller.payload` floats) the other side's payload as the
+channel delivered it (with the same delay, jitter, loss and hold as the positions; zeros
+before the first delivery); ``send`` (as many floats) the payload this side sends this step,
+which the law writes. The sensor's model (noise, bias, a first-order filter, a rate) is the
+scenario's ``[sensor]``.
 A law with ``uses_barrier`` also gives ``floor(dt, xi, dxi, p, work) -> float``: the smallest
 barrier margin D its sampled loop integrates at, which the envelope recovery of
 :mod:`teleop_live.maths.recovery` uses.
@@ -126,6 +143,18 @@ class ControlInput:
     """Nominal C_o(q, q') q' + G_o(q); set when the law needs 'h'."""
     G: np.ndarray | None = None
     """Nominal gravity G_o(q); set when the law needs 'G'."""
+    f: np.ndarray | None = None
+    """A law with ports: the force at each side's port as sensed, joint space (F_h, F_e)."""
+    f_ee: np.ndarray | None = None
+    """A law with ports: the same force at each end effector, (2, 3), N."""
+    x: np.ndarray | None = None
+    """A law with ports: each end effector's position, (2, 3), m."""
+    J: np.ndarray | None = None
+    """A law with ports: each end effector's translational Jacobian, (2, 3, n)."""
+    recv: np.ndarray | None = None
+    """A law with ports: the other side's payload as delivered, (2, payload)."""
+    send: np.ndarray | None = None
+    """A law with ports: the payload each side sends this step, (2, payload): write it."""
 
 
 class Controller:
@@ -143,6 +172,10 @@ class Controller:
     """The compiled style's functions; None for a numpy-style law."""
     context: ArmContext | None = None
     """The arms and the channel the law was built for (set by the loop; None outside one)."""
+    ports: ClassVar[bool] = False
+    """Whether the law reads its port (the sensed force, the end effector) and sends a
+    payload: its compiled torque then takes ``f, f_ee, x, J, recv, send`` (module
+    docstring)."""
     gains_from: ClassVar[str | None] = None
     """Another law whose scenario gains this one takes when the scenario gives none of its
     own."""
@@ -222,6 +255,12 @@ class Controller:
         """Floats of law state per side (``z``)."""
         return 0
 
+    @classmethod
+    def payload(cls, n: int) -> int:
+        """Floats this law sends per side and step besides the positions, for an n-joint arm
+        (0, the default: nothing; only a law with ``ports`` sends)."""
+        return 0
+
     def work_size(self) -> int:
         """Floats of scratch per side (``work``)."""
         return 0
@@ -244,12 +283,27 @@ class Controller:
         tau = np.zeros((2, n))
         c = np.ascontiguousarray
         for s in range(2):
-            kern.torque(
+            args = (
                 s, float(inp.t), self.dt, c(inp.q[s]), c(inp.dq[s]), c(inp.ddq[s]),
                 c(inp.q_d[s]), c(inp.dq_d[s]), c(inp.ddq_d[s]), c(inp.e[s]), c(inp.de[s]),
                 c(inp.k[s]), c(inp.dk[s]), c(inp.ddk[s]), c(inp.xi[s]), c(inp.dxi[s]),
                 c(M[s]), c(h[s]), p[s], self.z[s], self.counts[s], self.work[s], tau[s],
             )  # fmt: skip
+            if self.ports:
+                size = max(self.payload(n), 1)
+                zeros = np.zeros((2, size))
+                f = np.zeros((2, n)) if inp.f is None else inp.f
+                f_ee = np.zeros((2, 3)) if inp.f_ee is None else inp.f_ee
+                x = np.zeros((2, 3)) if inp.x is None else inp.x
+                J = np.zeros((2, 3, n)) if inp.J is None else inp.J
+                recv = zeros if inp.recv is None else inp.recv
+                send = np.zeros((2, size)) if inp.send is None else inp.send
+                out = c(send[s])
+                kern.torque(*args, c(f[s]), c(f_ee[s]), c(x[s]), c(J[s]), c(recv[s]), out)
+                if inp.send is not None:
+                    inp.send[s] = out
+            else:
+                kern.torque(*args)
         return tau
 
     def barrier_floor(self, inp: ControlInput) -> np.ndarray:
@@ -293,5 +347,7 @@ def check_law(cls: Any, where: str = "") -> None:
         raise TypeError(f"{what}{cls.__name__}.needs must be a subset of {sorted(NEEDS)}")
     if cls.kernel is None and cls.torque is Controller.torque:
         raise TypeError(f"{what}{cls.__name__} has neither a kernel nor a torque()")
+    if not cls.ports and cls.payload is not Controller.payload:
+        raise TypeError(f"{what}{cls.__name__} sends a payload: set ports = True")
     if cls.uses_barrier and (cls.kernel is None or cls.kernel.floor is None):
         raise TypeError(f"{what}{cls.__name__} uses the barrier but gives no kernel.floor")

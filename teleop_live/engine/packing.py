@@ -21,6 +21,19 @@ from teleop_live.spec.channel import DELAY_KINDS
 from teleop_live.spec.scenario import HUMAN_KINDS
 
 
+def _sensor(sim: Any) -> dict[str, float]:
+    """The port force sensor's scalars (scenario ``[sensor]``)."""
+    sensor = sim.scenario.sensor
+    dt = sim.dt
+    fc, rate = sensor.cutoff, sensor.rate
+    return dict(
+        sense_noise=sensor.noise, sense_bias=sensor.bias,
+        sense_alpha=1.0 if fc <= 0.0 else dt / (dt + 1.0 / (2.0 * math.pi * fc)),
+        sense_every=1.0 if rate <= 0.0 else float(max(1, round(1.0 / (rate * dt)))),
+        sense_seed=float(sim.scenario.sim.seed % (1 << 32)),
+    )  # fmt: skip
+
+
 def pack(sim: Any) -> tuple[Layout, np.ndarray]:
     """The configuration of ``sim`` (a :class:`~teleop_live.engine.simulation.Simulation`;
     not imported here: the simulation imports this module) as (layout, P) for the step
@@ -33,12 +46,13 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
         raise ConfigError(f"{ctl.name}.params() must be (2, m), got shape {law.shape}")
     human = sim.human
     knots = len(human.spec.times) if human.kind == "profile" else 0
-    layout = Layout(param_blocks(n, law.shape[1], knots))
+    ch = sim.channel
+    room = ch.width - 3 * n
+    layout = Layout(param_blocks(n, law.shape[1], knots, room))
     P = np.zeros(layout.size)
     v = layout.views(P)
     s: dict[str, float] = {name: 0.0 for name in SCALARS}
     lag = ctl.reference_lag()
-    ch = sim.channel
     env = sim.scenario.environment
     dist = sim.disturbance
     stops = sim.stops
@@ -62,6 +76,8 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
         law_z=ctl.z.shape[1], law_w=ctl.work.shape[1],
         rand_u_low=ch.stream.U.size - DRAWS_PER_STEP, rand_z_low=ch.stream.Z.size - 2,
         ref_lag=lag, ref_decay=math.exp(-sim.dt / lag) if lag > 0.0 else 0.0,
+        ports=float(ctl.ports), width=ch.width, payload=sim.payload,
+        **_sensor(sim),
     )  # fmt: skip
     for d, tag in ((0, "m"), (1, "s")):
         spec = ch.specs[d]

@@ -63,7 +63,7 @@ from teleop_live.engine.kernel.slots import (
 from teleop_live.engine.packing import pack
 from teleop_live.engine.stepping import Kernels, both_stepper, kernels, sample_calls
 from teleop_live.maths.recovery import CAUSES, METHODS
-from teleop_live.spec.channel import Channel, DelaySpec, capacity
+from teleop_live.spec.channel import Channel, DelaySpec, capacity, payload_room
 from teleop_live.spec.plant import (
     Disturbance,
     HumanForce,
@@ -151,8 +151,13 @@ class Simulation:
         n = self.n
         ch = sc.channel
         lead = 0 if self.side is None else int(math.ceil(LEAD / self.dt))
+        first = load(sc.controller.name, self._scenario_dir)
+        self.payload_room = max(payload_room(n), first.payload(n))
+        """Floats of a law's payload each sample has room for: enough for the shipped laws
+        and the scenario's; a law switched to live must send no more."""
+        room = self.payload_room
         # The persistent state: views into F and I (teleop_live/core/blocks.py).
-        self._f_layout = Layout(float_blocks(n, capacity(ch.max_delay, self.dt) + lead))
+        self._f_layout = Layout(float_blocks(n, capacity(ch.max_delay, self.dt) + lead, room))
         self._i_layout = Layout(INT_BLOCKS)
         self.F = np.zeros(self._f_layout.size)
         self.I = np.zeros(self._i_layout.size, dtype=np.int64)
@@ -162,7 +167,7 @@ class Simulation:
             n, self.dt, self.q0, (ch.T_m, ch.T_s), (ch.jitter_m, ch.jitter_s),
             (ch.loss_m, ch.loss_s), ch.max_delay, sc.sim.seed,
             tuple(per_joint(ch.max_delay_rate, 2, "channel.max_delay_rate")), f, i,
-            self.side, lead,
+            self.side, lead, room,
         )  # fmt: skip
         self._link_safe = i["link_safe"]
         self._remote_cols = np.zeros(0, dtype=np.int64)
@@ -294,6 +299,11 @@ class Simulation:
 
     def _make_controller(self, name: str) -> Controller:
         cls = load(name, self._scenario_dir)
+        if cls.payload(self.n) > self.payload_room:
+            raise ConfigError(
+                f"{cls.name} sends {cls.payload(self.n)} floats a step, this loop carries at "
+                f"most {self.payload_room}: start it with [controller] name = \"{name}\""
+            )
         safe = self.recovery != "none"
         ctl = cls(self._law_gains(cls.name), self.n, self.dt, safe=safe, inertia=self.inertia)
         ctl.context = self.arm_context()
@@ -320,6 +330,22 @@ class Simulation:
         from pathlib import Path
 
         return Path(self.scenario.path).parent if self.scenario.path else None
+
+    @property
+    def payload(self) -> int:
+        """Floats the current law sends per side and step besides the positions."""
+        return self.controller.payload(self.n)
+
+    @property
+    def sent(self) -> np.ndarray:
+        """The payload each side sent at the last step, (2, payload)."""
+        return self._f["sent"][:, : self.payload]
+
+    @property
+    def sensed(self) -> np.ndarray:
+        """What the port force sensors read at the last step (a law with ports), (2, n + 3):
+        per side the joint-space force, then the one at the end effector."""
+        return self._f["sensed"]
 
     def _changed(self) -> None:
         """The configuration changed: the step repacks it before the next step."""
@@ -497,7 +523,7 @@ class Simulation:
         self._control = None
         if self.compiled:
             assert kern is not None
-            self._control = compose.control_step(kern.torque, kern.floor)
+            self._control = compose.control_step(kern.torque, kern.floor, self.controller.ports)
         fns = kernels(self._control)
         if warm.mode() == "interpret":
             self._compiler = None

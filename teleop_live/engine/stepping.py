@@ -85,9 +85,14 @@ def numpy_law(sim: Any, kernel: Kernels) -> Callable[..., None]:
     other = f["other"]
     inp = ControlInput(
         0.0, f["q"], f["dq"], f["ddq_sent"], other[:, :n], other[:, n : 2 * n],
-        other[:, 2 * n :], f["e"], f["de"], f["k_act"][0], f["k_act"][1], f["k_act"][2],
+        other[:, 2 * n : 3 * n], f["e"], f["de"], f["k_act"][0], f["k_act"][1], f["k_act"][2],
         f["xi"], f["dxi"],
     )  # fmt: skip
+    if ctl.ports:  # views of the state the step fills before the law
+        pay = sim.payload
+        inp.f, inp.f_ee = f["sensed"][:, :n], f["sensed"][:, n:]
+        inp.x, inp.J = f["ee_p"], f["ee_J"]
+        inp.recv, inp.send = other[:, 3 * n : 3 * n + pay], f["sent"][:, :pay]
     tau = f["tau"]
     floors = f["floors"]
     sides = sim._sides
@@ -154,6 +159,8 @@ def both_stepper(sim: Any, fns: Kernels) -> Callable[[], np.ndarray]:
     ee_p, ee_J = sim._f["ee_p"], sim._f["ee_J"]
     handle, wall = sim._handle_active, sim.scenario.environment.wall
     cart = sim.human.kind in CARTESIAN_KINDS  # F_h = J^T f needs the master's J too
+    cart = cart or ctl.ports  # a law with ports reads both end effectors
+    wall = wall or ctl.ports
     nom_m, act_s = sim.nominal[0], sim.actual[1]
     refill = refill_for(sim)
     control = numpy_law(sim, fns) if fns.control is None else fns.control
@@ -204,7 +211,8 @@ def side_stepper(sim: Any, fns: Kernels) -> Callable[[], np.ndarray]:
     zeros = np.zeros(sim.n)
     ee_p, ee_J = sim._f["ee_p"], sim._f["ee_J"]
     handle, wall = sim._handle_active, sim.scenario.environment.wall
-    cart = sim.human.kind in CARTESIAN_KINDS
+    cart = sim.human.kind in CARTESIAN_KINDS or ctl.ports  # the own end effector for the law
+    wall = wall or ctl.ports
     safe = sim._link_safe
     refill = refill_for(sim)
     control = numpy_law(sim, fns) if fns.control is None else fns.control

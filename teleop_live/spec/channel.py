@@ -120,9 +120,10 @@ def delay_at(spec: DelaySpec, t: float, walk: np.ndarray, walk_t: np.ndarray, d:
 
 
 #: The channel's state blocks: name -> shape, for n joints and a history of ``capacity``.
-def state_blocks(n: int, capacity: int) -> list[tuple[str, tuple[int, ...]]]:
+def state_blocks(n: int, capacity: int, payload: int = 0) -> list[tuple[str, tuple[int, ...]]]:
+    """``payload``: floats a sample carries besides [q, q', q''] (the most a law may send)."""
     return [
-        ("ring", (capacity, 2, 3 * n)),  # samples [q, q', q''] of both arms by step
+        ("ring", (capacity, 2, 3 * n + payload)),  # samples [q, q', q'', payload] by step
         ("stamp", (capacity, 2)),  # one side of a split: the step the slot's data was taken at
         ("slewed", (2,)),  # T_k per direction (NaN before the first step)
         ("target", (2,)),  # T(t_k) per direction
@@ -174,8 +175,12 @@ class Channel:
         ints: dict[str, np.ndarray] | None = None,
         side: int | None = None,
         lead: int = 0,
+        payload: int = 0,
     ) -> None:
         self.n, self.dt = n, dt
+        self.width = 3 * n + payload
+        """Floats of one sample in the ring: [q, q', q''] and room for ``payload`` more (a
+        law's payload: :meth:`teleop_live.controllers.base.Controller.payload`)."""
         self.max_delay = max_delay
         self.side = side
         self.lead = lead if side is not None else 0
@@ -183,7 +188,7 @@ class Channel:
         """Steps of history the delays may reach back (the capacity without the lead)."""
         self.capacity = self.window + self.lead
         if floats is None or ints is None:
-            f, i = Layout(state_blocks(n, self.capacity)), Layout(INT_BLOCKS)
+            f, i = Layout(state_blocks(n, self.capacity, payload)), Layout(INT_BLOCKS)
             floats, ints = f.views(np.zeros(f.size)), i.views(np.zeros(i.size, np.int64))
         self.ring = floats["ring"]
         self.stamp = floats["stamp"]
@@ -198,7 +203,7 @@ class Channel:
         self.last = ints["last"]
         self.stream = RandomStream(seed, floats["rand_u"], floats["rand_z"], ints["rand"])
         self.q0 = np.asarray(q0, dtype=float).reshape(2, n)  # (2, n) initial positions
-        self.rest = np.zeros((2, 3 * n))
+        self.rest = np.zeros((2, self.width))
         self.rest[:, :n] = self.q0
         self.specs = [delays[0], delays[1]]
         """The delay profile of each direction (T_m, T_s)."""
@@ -237,19 +242,27 @@ class Channel:
         self.slewed[direction] = T
         return T
 
-    def push(self, k: int, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> None:
-        """Store step k's sample of both arms ((2, n) each); in side mode only the own arm's."""
+    def push(
+        self, k: int, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
+        payload: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
+        """Store step k's sample of both arms ((2, n) each, and a law's (2, m) payload);
+        in side mode only the own arm's."""
         row = self.ring[k % self.capacity]
         n = self.n
         if self.side is not None:
             row = row[self.side : self.side + 1]
             q, dq, ddq = (x[self.side : self.side + 1] for x in (q, dq, ddq))
+            if payload is not None:
+                payload = payload[self.side : self.side + 1]
         row[:, :n] = q
         row[:, n : 2 * n] = dq
-        row[:, 2 * n :] = ddq
+        row[:, 2 * n : 3 * n] = ddq
+        if payload is not None:
+            row[:, 3 * n : 3 * n + payload.shape[1]] = payload
 
     def receive(self, direction: int, j: int, k: int, sample: np.ndarray) -> str:
-        """Side mode: store the other arm's sample [q, q', q''] (3n,) of step ``j``, arrived
+        """Side mode: store the other arm's sample [q, q', q'', payload] of step ``j``, arrived
         while the receiver's next step is ``k``. Returns "ok", or why it was dropped:
         "duplicate" (j was received already), "out_of_order" (a newer one was), "stale"
         (older than the history kept) or "early" (more than ``lead`` steps ahead of k)."""
@@ -270,7 +283,7 @@ class Channel:
             slots = np.arange(first, j) % cap
             self.ring[slots, sender] = held
             self.stamp[slots, sender] = when
-        self.ring[j % cap, sender] = sample
+        self.ring[j % cap, sender, : sample.shape[-1]] = sample
         self.stamp[j % cap, sender] = float(j)
         self.newest[direction] = j
         return "ok"
@@ -292,7 +305,7 @@ class Channel:
             or start + count > cap
         ):
             return -1
-        self.ring[start : start + count, direction] = rows
+        self.ring[start : start + count, direction, : rows.shape[1]] = rows
         stamp = self.stamp
         for i in range(count):  # a few steps: cheaper than numpy's arange and assignment
             stamp[start + i, direction] = j0 + i
@@ -300,14 +313,15 @@ class Channel:
         return count
 
     def deliver(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """What each side receives at step k: ((2, 3n) other-side samples, (2,) ages in s).
+        """What each side receives at step k: ((2, width) other-side samples [q, q', q'',
+        payload], (2,) ages in s).
 
         Row 0 is what the master receives (the slave's sample, direction 1), row 1 what the
         slave receives (the master's sample, direction 0). In side mode the other side's row
         is the own arm's rest and its age 0 (nothing is delivered there).
         """
         self.stream.refill_if_low()
-        out = np.empty((2, 3 * self.n))
+        out = np.empty((2, self.width))
         ages = np.empty(2)
         for direction, receiver in ((0, 1), (1, 0)):
             sender = 1 - receiver
@@ -345,6 +359,12 @@ class Channel:
             j = min(j, int(self.newest[direction]))  # what has not arrived is not delivered
         self.last[direction] = j
         return j
+
+
+def payload_room(n: int) -> int:
+    """Floats of a law's payload a sample has room for by default, for n joints: 4 n + 8, as
+    much as the shipped laws send (a scenario's own law may ask for more)."""
+    return 4 * n + 8
 
 
 def capacity(max_delay: float, dt: float) -> int:

@@ -335,6 +335,29 @@ class EnvironmentSection:
         non_negative("damping", self.damping)
 
 
+@dataclass(frozen=True)
+class SensorSection:
+    """[sensor]: the force sensor at each port, as a law with ports reads it (F_h at the
+    master, F_e at the slave, in joint space and at the end effector): the true force plus a
+    bias and white noise, low-passed (first order) and sampled at a rate (held between
+    samples). The defaults are an ideal sensor: the true force, every step."""
+
+    noise: float = 0.0
+    """Standard deviation of the noise on each component, N m (joint space) and N (end
+    effector); 0: none."""
+    bias: float = 0.0
+    """Constant offset added to each component, N m and N."""
+    cutoff: float = 0.0
+    """Cut-off of the first-order low-pass, Hz; 0: unfiltered."""
+    rate: float = 0.0
+    """Readings per second, Hz (held in between; at most one per step); 0: every step."""
+
+    def __post_init__(self) -> None:
+        for name in ("noise", "cutoff", "rate"):
+            non_negative(name, getattr(self, name))
+        check(math.isfinite(self.bias), "bias", "must be finite")
+
+
 SECTIONS: dict[str, type] = {
     "scenario": SimSection,
     "robot": RobotSection,
@@ -345,6 +368,7 @@ SECTIONS: dict[str, type] = {
     "controller": ControllerSection,
     "human": HumanSection,
     "environment": EnvironmentSection,
+    "sensor": SensorSection,
 }
 
 
@@ -361,6 +385,7 @@ class Scenario:
     controller: ControllerSection = ControllerSection()
     human: HumanSection = HumanSection()
     environment: EnvironmentSection = EnvironmentSection()
+    sensor: SensorSection = SensorSection()
     gains: dict[str, Any] = field(default_factory=dict)
     path: str = ""
     """The file it was read from (URDF paths are relative to it)."""

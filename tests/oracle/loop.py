@@ -101,7 +101,7 @@ class ReferenceSimulation(Simulation):
         safe = own is not None and bool(self._link_safe[0])
         q, dq = self.q, self.dq
         other, ages = self.channel.deliver(k, t)  # (7)
-        q_d, dq_d, ddq_d = other[:, :n], other[:, n : 2 * n], other[:, 2 * n :]
+        q_d, dq_d, ddq_d = other[:, :n], other[:, n : 2 * n], other[:, 2 * n : 3 * n]
         q_d, dq_d, ddq_d = self._lag(q_d, dq_d, ddq_d)
         e = q - q_d
         de = dq - dq_d

@@ -32,7 +32,7 @@ from numba import njit
 from teleop_live.core.jit import JIT
 from teleop_live.engine.kernel import step
 
-_STEPS: dict[tuple[Any, Any], Any] = {}
+_STEPS: dict[tuple[Any, Any, bool], Any] = {}
 
 #: The package's modules the laws' compiled code may call: a change to any of them makes
 #: every composed step compile again.
@@ -78,10 +78,11 @@ def _digest(torque: Any, floor: Any) -> str:
     return h.hexdigest()[:12]
 
 
-def control_step(torque: Any, floor: Any = None) -> Any:
-    """The compiled control step for a law's torque (and floor) dispatchers."""
+def control_step(torque: Any, floor: Any = None, ports: bool = False) -> Any:
+    """The compiled control step for a law's torque (and floor) dispatchers; ``ports``: the
+    torque takes the port arguments (teleop_live/controllers/base.py)."""
     floor = step.no_floor if floor is None else floor
-    key = (torque, floor)
+    key = (torque, floor, bool(ports))
     found = _STEPS.get(key)
     if found is not None:
         return found
@@ -89,9 +90,11 @@ def control_step(torque: Any, floor: Any = None) -> Any:
     scope = dict(template.__globals__)
     scope["LAW_TORQUE"] = torque
     scope["LAW_FLOOR"] = floor
+    scope["LAW_PORTS"] = bool(ports)
     fn = types.FunctionType(template.__code__, scope, template.__name__)
     name = getattr(torque, "__name__", "law")
-    fn.__qualname__ = f"control_step__{name}__{_digest(torque, floor)}"
+    tag = "__ports" if ports else ""
+    fn.__qualname__ = f"control_step__{name}{tag}__{_digest(torque, floor)}"
     fn.__doc__ = template.__doc__
     compiled = njit(**JIT)(fn)
     _STEPS[key] = compiled

@@ -24,8 +24,9 @@ from teleop_live.spec.channel import state_blocks as channel_blocks
 from teleop_live.spec.row import row_width
 
 
-def float_blocks(n: int, capacity: int) -> list[tuple[str, tuple[int, ...]]]:
-    """The float state and scratch of a loop with n joints and a channel history."""
+def float_blocks(n: int, capacity: int, payload: int = 0) -> list[tuple[str, tuple[int, ...]]]:
+    """The float state and scratch of a loop with n joints and a channel history whose
+    samples have room for ``payload`` floats of a law's payload."""
     state = [
         ("q", (2, n)), ("dq", (2, n)), ("ddq", (2, n)), ("ddq_sent", (2, n)),
         ("row", (row_width(n),)),
@@ -40,15 +41,20 @@ def float_blocks(n: int, capacity: int) -> list[tuple[str, tuple[int, ...]]]:
         # the lagged reference r of each receiving side (the reference lag; NaN: not yet
         # started, it starts at the delivered q_other(t - T))
         ("ref", (2, n)),
+        # a law with ports: the payload each side sent at the last step (the channel carries
+        # it with the sample), the port force sensor's filter and its output (joint space,
+        # then at the end effector)
+        ("sent", (2, max(payload, 1))),
+        ("sense_filter", (2, n + 3)), ("sensed", (2, n + 3)),
     ]  # fmt: skip
     scratch = [
-        ("other", (2, 3 * n)), ("e", (2, n)), ("de", (2, n)),
+        ("other", (2, 3 * n + payload)), ("e", (2, n)), ("de", (2, n)),
         ("kk", (3, 2, 2, n)), ("kc", (2, 2, n)),
         ("k_act", (3, 2, n)), ("xi", (2, n)), ("dxi", (2, n)),
         ("tau", (2, n)), ("ext", (2, n)), ("B", (2, n)), ("floors", (2,)),
         ("side_scalars", (2, 8)),
     ]  # fmt: skip
-    return state + channel_blocks(n, capacity) + scratch
+    return state + channel_blocks(n, capacity, payload) + scratch
 
 
 SCRATCH = frozenset(
@@ -76,7 +82,7 @@ F_SLOTS = (
     "fh_cart", "fe_cart", "extra_fh", "handle_target", "handle_stiffness",
     "ee_p", "ee_J", "u", "ref", "ring", "slewed", "target", "walk", "walk_t", "rand_u", "rand_z",
     "other", "e", "de", "kk", "kc", "k_act", "xi", "dxi", "tau", "ext", "B", "floors",
-    "side_scalars", "stamp",
+    "side_scalars", "stamp", "sent", "sense_filter", "sensed",
 )  # fmt: skip
 I_SLOTS = (
     "k", "violation_samples", "in_violation", "recoveries", "recovering", "clipped",
@@ -100,19 +106,25 @@ SCALARS = (
     "law_z", "law_w",  # the sizes of a side's law state and scratch in the step's ZW
     "rand_u_low", "rand_z_low",  # past these draw indices, the channel's blocks are refilled
     "ref_lag", "ref_decay",  # beta of the reference lag, s (0: none), and exp(-dt / beta)
+    # a law with ports (ports 1): the ring's sample width (3 n + room), the law's payload,
+    # and the port sensor: noise (std), bias, filter coefficient, steps per sample, seed
+    "ports", "width", "payload",
+    "sense_noise", "sense_bias", "sense_alpha", "sense_every", "sense_seed",
 )  # fmt: skip
 
 
-def param_blocks(n: int, law_m: int, knots: int) -> list[tuple[str, tuple[int, ...]]]:
-    """The blocks of P for n joints, a law with ``law_m`` parameters per side and a human
-    force profile of ``knots`` knots."""
+def param_blocks(
+    n: int, law_m: int, knots: int, payload: int = 0
+) -> list[tuple[str, tuple[int, ...]]]:
+    """The blocks of P for n joints, a law with ``law_m`` parameters per side, a human
+    force profile of ``knots`` knots and samples with room for ``payload`` floats."""
     return [
         ("scalars", (len(SCALARS),)),
         ("k0", (2, 2, n)), ("k_inf", (2, 2, n)), ("l", (2, 2, n)),
         ("law", (2, max(law_m, 1))),
         ("viscous", (n,)), ("coulomb", (n,)), ("dist_amplitude", (n,)), ("phase", (2, n)),
         ("human_force", (n,)), ("times", (max(knots, 1),)), ("forces", (max(knots, 1), n)),
-        ("wall_point", (3,)), ("wall_normal", (3,)), ("rest", (2, 3 * n)),
+        ("wall_point", (3,)), ("wall_normal", (3,)), ("rest", (2, 3 * n + payload)),
         ("effort", (2, n)), ("stop_lower", (2, n)), ("stop_upper", (2, n)),
         ("stop_k", (2, n)), ("stop_c", (2, n)), ("human_cart", (3,)),
     ]  # fmt: skip

@@ -30,6 +30,7 @@ from teleop_live.core.jit import JIT
 from teleop_live.engine.kernel.slots import N_OFFSETS, f_slot, i_slot, p_slot, scalar
 from teleop_live.maths.envelope import bound, transformed
 from teleop_live.maths.linalg import interp
+from teleop_live.maths.noise import normal
 from teleop_live.maths.recovery import hand_back, reseed
 
 F_Q = f_slot("q")
@@ -71,6 +72,9 @@ F_B = f_slot("B")
 F_FLOORS = f_slot("floors")
 F_SIDE_SCALARS = f_slot("side_scalars")
 F_STAMP = f_slot("stamp")
+F_SENT = f_slot("sent")
+F_SENSE_FILTER = f_slot("sense_filter")
+F_SENSED = f_slot("sensed")
 I_K = i_slot("k")
 I_VIOLATION_SAMPLES = i_slot("violation_samples")
 I_IN_VIOLATION = i_slot("in_violation")
@@ -162,6 +166,14 @@ S_RAND_U_LOW = scalar("rand_u_low")
 S_RAND_Z_LOW = scalar("rand_z_low")
 S_REF_LAG = scalar("ref_lag")
 S_REF_DECAY = scalar("ref_decay")
+S_PORTS = scalar("ports")
+S_WIDTH = scalar("width")
+S_PAYLOAD = scalar("payload")
+S_SENSE_NOISE = scalar("sense_noise")
+S_SENSE_BIAS = scalar("sense_bias")
+S_SENSE_ALPHA = scalar("sense_alpha")
+S_SENSE_EVERY = scalar("sense_every")
+S_SENSE_SEED = scalar("sense_seed")
 NEVER = -(10**9)
 
 
@@ -179,15 +191,17 @@ def _deliver(F, I, P, O, k, t):
     win = int(P[sc + S_WINDOW])
     side = int(P[sc + S_SIDE])
     max_delay = P[sc + S_MAX_DELAY]
-    ring = F[O[F_RING] : O[F_RING] + cap * 2 * 3 * n].reshape((cap, 2, 3 * n))
-    rest = P[O[P_REST] : O[P_REST] + 2 * 3 * n].reshape((2, 3 * n))
-    other = F[O[F_OTHER] : O[F_OTHER] + 2 * 3 * n].reshape((2, 3 * n))
+    w = int(P[sc + S_WIDTH])  # a sample's floats in the ring: [q, q', q''] and room
+    used = 3 * n + int(P[sc + S_PAYLOAD])  # what crosses: the sample and the law's payload
+    ring = F[O[F_RING] : O[F_RING] + cap * 2 * w].reshape((cap, 2, w))
+    rest = P[O[P_REST] : O[P_REST] + 2 * w].reshape((2, w))
+    other = F[O[F_OTHER] : O[F_OTHER] + 2 * w].reshape((2, w))
     ages = F[O[F_SIDE_SCALARS] : O[F_SIDE_SCALARS] + 2]  # scratch: the delivered ages
     for d in range(2):
         receiver = 1 - d
         sender = d
         if side >= 0 and receiver != side:
-            for c in range(3 * n):
+            for c in range(used):
                 other[receiver, c] = rest[sender, c]
             ages[receiver] = 0.0
             continue
@@ -248,10 +262,10 @@ def _deliver(F, I, P, O, k, t):
             j = min(j, I[O[I_NEWEST] + d])  # what has not arrived is not delivered
         I[O[I_LAST] + d] = j
         if j >= 0:
-            for c in range(3 * n):
+            for c in range(used):
                 other[receiver, c] = ring[j % cap, sender, c]
         else:
-            for c in range(3 * n):
+            for c in range(used):
                 other[receiver, c] = rest[sender, c]
         if side >= 0 and j >= 0:
             ages[receiver] = (k - F[O[F_STAMP] + (j % cap) * 2 + sender]) * dt
@@ -281,7 +295,8 @@ def _lag(F, P, O, n):
         return
     decay = P[sc + S_REF_DECAY]  # exp(-dt / beta), packed with beta
     side = int(P[sc + S_SIDE])
-    other = F[O[F_OTHER] : O[F_OTHER] + 2 * 3 * n].reshape((2, 3 * n))
+    w = int(P[sc + S_WIDTH])
+    other = F[O[F_OTHER] : O[F_OTHER] + 2 * w].reshape((2, w))
     ref = F[O[F_REF] : O[F_REF] + 2 * n].reshape((2, n))
     for s in range(2):
         if side >= 0 and s != side:
@@ -425,6 +440,78 @@ def _forces(F, I, P, O, t, n):
 
 
 @njit(**JIT)
+def _sense(F, I, P, O, k, n):
+    """A law with ports: the force at each side's port as its sensor gives it, into
+    F["sensed"] (per side: n joint-space values, then 3 at the end effector). The true force
+    is F["ext"] (F_h at the master, F_e at the slave); at the end effector it is the f with
+    J^T f = F_ext of least norm ((J J^T + lambda I) f = J F_ext, lambda 1e-12 of the trace:
+    exact for a force at the end effector). The sensor adds a bias and noise (std
+    ``sense_noise``, :func:`teleop_live.maths.noise.normal`), low-passes the result (first
+    order, coefficient ``sense_alpha``; 1: none) and gives a new reading every
+    ``sense_every`` steps, holding it in between."""
+    sc = O[P_SCALARS]
+    side = int(P[sc + S_SIDE])
+    sigma = P[sc + S_SENSE_NOISE]
+    bias = P[sc + S_SENSE_BIAS]
+    alpha = P[sc + S_SENSE_ALPHA]
+    every = int(P[sc + S_SENSE_EVERY])
+    seed = int(P[sc + S_SENSE_SEED])
+    m = n + 3
+    ext = F[O[F_EXT] : O[F_EXT] + 2 * n].reshape((2, n))
+    filt = F[O[F_SENSE_FILTER] : O[F_SENSE_FILTER] + 2 * m].reshape((2, m))
+    out = F[O[F_SENSED] : O[F_SENSED] + 2 * m].reshape((2, m))
+    for s in range(2):
+        if side >= 0 and s != side:
+            continue
+        J = F[O[F_EE_J] + s * 3 * n : O[F_EE_J] + (s + 1) * 3 * n].reshape((3, n))
+        a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+        b0 = b1 = b2 = 0.0
+        for j in range(n):
+            a00 += J[0, j] * J[0, j]
+            a01 += J[0, j] * J[1, j]
+            a02 += J[0, j] * J[2, j]
+            a11 += J[1, j] * J[1, j]
+            a12 += J[1, j] * J[2, j]
+            a22 += J[2, j] * J[2, j]
+            b0 += J[0, j] * ext[s, j]
+            b1 += J[1, j] * ext[s, j]
+            b2 += J[2, j] * ext[s, j]
+        lam = 1e-12 * (a00 + a11 + a22) + 1e-300
+        a00 += lam
+        a11 += lam
+        a22 += lam
+        c00 = a11 * a22 - a12 * a12  # the cofactors of the symmetric 3x3 (Cramer's rule)
+        c01 = a02 * a12 - a01 * a22
+        c02 = a01 * a12 - a02 * a11
+        c11 = a00 * a22 - a02 * a02
+        c12 = a01 * a02 - a00 * a12
+        c22 = a00 * a11 - a01 * a01
+        det = a00 * c00 + a01 * c01 + a02 * c02
+        fee0 = (c00 * b0 + c01 * b1 + c02 * b2) / det
+        fee1 = (c01 * b0 + c11 * b1 + c12 * b2) / det
+        fee2 = (c02 * b0 + c12 * b1 + c22 * b2) / det
+        for c in range(m):
+            if c < n:
+                raw = ext[s, c]
+            elif c == n:
+                raw = fee0
+            elif c == n + 1:
+                raw = fee1
+            else:
+                raw = fee2
+            if sigma > 0.0:
+                raw += sigma * normal(seed, k, s * m + c)
+            raw += bias
+            if alpha >= 1.0:
+                filt[s, c] = raw
+            else:
+                filt[s, c] += alpha * (raw - filt[s, c])
+        if every <= 1 or k % every == 0:
+            for c in range(m):
+                out[s, c] = filt[s, c]
+
+
+@njit(**JIT)
 def _human(F, I, P, O, t, n, ext):
     """F_h on the master into ext[0]: the scenario's script, the sliders, the handle."""
     sc = O[P_SCALARS]
@@ -557,7 +644,8 @@ def begin_step(F, I, P, O):
     I[O[I_STARTED] + 1] = -1
     _deliver(F, I, P, O, k, t)  # (7)
     _lag(F, P, O, n)
-    other = F[O[F_OTHER] : O[F_OTHER] + 6 * n].reshape((2, 3 * n))
+    w = int(P[sc + S_WIDTH])
+    other = F[O[F_OTHER] : O[F_OTHER] + 2 * w].reshape((2, w))
     for s in range(2):
         for j in range(n):
             F[O[F_E] + s * n + j] = F[O[F_Q] + s * n + j] - other[s, j]
@@ -565,6 +653,9 @@ def begin_step(F, I, P, O):
     in_force = I[O[I_RECOVERING]] != 0 or I[O[I_RECOVERING] + 1] != 0
     _envelope(F, P, O, t, n, in_force)  # (8)
     _transform(F, O, n)  # (9)-(11)
+    _forces(F, I, P, O, t, n)  # F_h, F_e, B: of the state at step start, before the law
+    if P[sc + S_PORTS] != 0.0:
+        _sense(F, I, P, O, k, n)
 
 
 @njit(**JIT)
@@ -607,14 +698,16 @@ def safe_torque(F, P, O, g0, g1):
 @njit(**JIT)
 def end_step(F, I, P, O):
     """Steps 4-5 once F["tau"] holds the law's torques: the other arm of a split node zeroed,
-    the torque limit, F_h, F_e, B(q', t), the plant's input ``u`` and the row (but q'')."""
+    the torque limit, the plant's input ``u`` (with F_h, F_e and B(q', t) of
+    :func:`begin_step`) and the row (but q'')."""
     sc = O[P_SCALARS]
     n = int(P[sc + S_N])
     k = I[O[I_K]]
     t = k * P[sc + S_DT]
     side = int(P[sc + S_SIDE])
     ages = F[O[F_SIDE_SCALARS] : O[F_SIDE_SCALARS] + 2]
-    other = F[O[F_OTHER] : O[F_OTHER] + 6 * n].reshape((2, 3 * n))
+    w = int(P[sc + S_WIDTH])
+    other = F[O[F_OTHER] : O[F_OTHER] + 2 * w].reshape((2, w))
     tau = F[O[F_TAU] : O[F_TAU] + 2 * n].reshape((2, n))
     if side >= 0:
         for j in range(n):
@@ -629,7 +722,6 @@ def end_step(F, I, P, O):
                     hit = 1
                 tau[s, j] = min(max(tau[s, j], -lim), lim)
             I[O[I_CLIPPED] + s] = hit
-    _forces(F, I, P, O, t, n)
     ext = F[O[F_EXT] : O[F_EXT] + 2 * n].reshape((2, n))
     B = F[O[F_B] : O[F_B] + 2 * n].reshape((2, n))
     u = F[O[F_U] : O[F_U] + 2 * n].reshape((2, n))
@@ -697,6 +789,9 @@ def control_step_template(F, I, P, M0, M1, h0, h1, ZW):
     m = int(P[sc + S_LAW_M])
     zs = int(P[sc + S_LAW_Z])
     ws = int(P[sc + S_LAW_W])
+    w = int(P[sc + S_WIDTH])
+    room = w - 3 * n  # the ring's room for a payload, per sample (and F["sent"]'s, per side)
+    pay = int(P[sc + S_PAYLOAD])
     lp0 = O[P_LAW]
     xi0 = O[F_XI]
     dxi0 = O[F_DXI]
@@ -716,21 +811,43 @@ def control_step_template(F, I, P, M0, M1, h0, h1, ZW):
             if side >= 0 and s != side:
                 continue
             a = s * n  # this side's first element in the (2, n) blocks
-            od = O[F_OTHER] + s * 3 * n
+            od = O[F_OTHER] + s * w
             ka = O[F_K_ACT] + a
             c = O[I_LAW_COUNTS] + 2 * s
             w0 = 2 * zs + s * ws
-            LAW_TORQUE(  # noqa: F821
-                s, t, dt, F[O[F_Q] + a : O[F_Q] + a + n], F[O[F_DQ] + a : O[F_DQ] + a + n],
-                F[O[F_DDQ_SENT] + a : O[F_DDQ_SENT] + a + n],
-                F[od : od + n], F[od + n : od + 2 * n], F[od + 2 * n : od + 3 * n],
-                F[O[F_E] + a : O[F_E] + a + n], F[O[F_DE] + a : O[F_DE] + a + n],
-                F[ka : ka + n], F[ka + 2 * n : ka + 3 * n], F[ka + 4 * n : ka + 5 * n],
-                F[xi0 + a : xi0 + a + n], F[dxi0 + a : dxi0 + a + n],
-                M0 if s == 0 else M1, h0 if s == 0 else h1, P[lp0 + s * m : lp0 + (s + 1) * m],
-                ZW[s * zs : (s + 1) * zs], I[c : c + 2], ZW[w0 : w0 + ws],
-                F[O[F_TAU] + a : O[F_TAU] + a + n],
-            )  # fmt: skip
+            if LAW_PORTS:  # noqa: F821  (a constant: numba compiles one branch)
+                sn = O[F_SENSED] + s * (n + 3)
+                jac = O[F_EE_J] + s * 3 * n
+                sent = O[F_SENT] + s * room
+                LAW_TORQUE(  # noqa: F821
+                    s, t, dt, F[O[F_Q] + a : O[F_Q] + a + n], F[O[F_DQ] + a : O[F_DQ] + a + n],
+                    F[O[F_DDQ_SENT] + a : O[F_DDQ_SENT] + a + n],
+                    F[od : od + n], F[od + n : od + 2 * n], F[od + 2 * n : od + 3 * n],
+                    F[O[F_E] + a : O[F_E] + a + n], F[O[F_DE] + a : O[F_DE] + a + n],
+                    F[ka : ka + n], F[ka + 2 * n : ka + 3 * n], F[ka + 4 * n : ka + 5 * n],
+                    F[xi0 + a : xi0 + a + n], F[dxi0 + a : dxi0 + a + n],
+                    M0 if s == 0 else M1, h0 if s == 0 else h1,
+                    P[lp0 + s * m : lp0 + (s + 1) * m],
+                    ZW[s * zs : (s + 1) * zs], I[c : c + 2], ZW[w0 : w0 + ws],
+                    F[O[F_TAU] + a : O[F_TAU] + a + n],
+                    F[sn : sn + n], F[sn + n : sn + n + 3],
+                    F[O[F_EE_P] + 3 * s : O[F_EE_P] + 3 * s + 3],
+                    F[jac : jac + 3 * n].reshape((3, n)),
+                    F[od + 3 * n : od + 3 * n + pay], F[sent : sent + pay],
+                )  # fmt: skip
+            else:
+                LAW_TORQUE(  # noqa: F821
+                    s, t, dt, F[O[F_Q] + a : O[F_Q] + a + n], F[O[F_DQ] + a : O[F_DQ] + a + n],
+                    F[O[F_DDQ_SENT] + a : O[F_DDQ_SENT] + a + n],
+                    F[od : od + n], F[od + n : od + 2 * n], F[od + 2 * n : od + 3 * n],
+                    F[O[F_E] + a : O[F_E] + a + n], F[O[F_DE] + a : O[F_DE] + a + n],
+                    F[ka : ka + n], F[ka + 2 * n : ka + 3 * n], F[ka + 4 * n : ka + 5 * n],
+                    F[xi0 + a : xi0 + a + n], F[dxi0 + a : dxi0 + a + n],
+                    M0 if s == 0 else M1, h0 if s == 0 else h1,
+                    P[lp0 + s * m : lp0 + (s + 1) * m],
+                    ZW[s * zs : (s + 1) * zs], I[c : c + 2], ZW[w0 : w0 + ws],
+                    F[O[F_TAU] + a : O[F_TAU] + a + n],
+                )  # fmt: skip
     end_step(F, I, P, O)
 
 
@@ -754,7 +871,9 @@ def finish_step(F, I, P, ddq0, ddq1):
     row = O[F_ROW]
     alpha = P[sc + S_ACCEL_ALPHA]
     cap = int(P[sc + S_CAPACITY])
-    slot = O[F_RING] + (k % cap) * 2 * 3 * n
+    w = int(P[sc + S_WIDTH])
+    pay = int(P[sc + S_PAYLOAD])
+    slot = O[F_RING] + (k % cap) * 2 * w
     side = int(P[sc + S_SIDE])
     for s in range(2):
         if side >= 0 and s != side:
@@ -770,12 +889,16 @@ def finish_step(F, I, P, ddq0, ddq1):
             a = ddq0[j] if s == 0 else ddq1[j]
             F[row + 3 + 2 * m + i] = a
             F[O[F_DDQ_SENT] + i] += alpha * (a - F[O[F_DDQ_SENT] + i])
-            F[slot + s * 3 * n + j] = F[O[F_Q] + i]
-            F[slot + s * 3 * n + n + j] = F[O[F_DQ] + i]
-            F[slot + s * 3 * n + 2 * n + j] = F[O[F_DDQ_SENT] + i]
+            F[slot + s * w + j] = F[O[F_Q] + i]
+            F[slot + s * w + n + j] = F[O[F_DQ] + i]
+            F[slot + s * w + 2 * n + j] = F[O[F_DDQ_SENT] + i]
             F[O[F_DDQ] + i] = a
             F[O[F_DQ] + i] += dt * a
             F[O[F_Q] + i] += dt * F[O[F_DQ] + i]
+        if pay > 0:  # the law's payload crosses with the sample
+            sent = O[F_SENT] + s * (w - 3 * n)
+            for c in range(pay):
+                F[slot + s * w + 3 * n + c] = F[sent + c]
     I[O[I_K]] = k + 1
     if I[O[I_RAND]] > P[sc + S_RAND_U_LOW] or I[O[I_RAND] + 1] > P[sc + S_RAND_Z_LOW]:
         return 2
