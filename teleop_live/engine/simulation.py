@@ -302,7 +302,7 @@ class Simulation:
         if cls.payload(self.n) > self.payload_room:
             raise ConfigError(
                 f"{cls.name} sends {cls.payload(self.n)} floats a step, this loop carries at "
-                f"most {self.payload_room}: start it with [controller] name = \"{name}\""
+                f'most {self.payload_room}: start it with [controller] name = "{name}"'
             )
         safe = self.recovery != "none"
         ctl = cls(self._law_gains(cls.name), self.n, self.dt, safe=safe, inertia=self.inertia)
