@@ -343,10 +343,10 @@ class SensorSection:
     samples). The defaults are an ideal sensor: the true force, every step."""
 
     noise: float = 0.0
-    """Standard deviation of the noise on each component, N m (joint space) and N (end
-    effector); 0: none."""
+    """Standard deviation of the noise on each component, N m (N at the end effector); 0:
+    none."""
     bias: float = 0.0
-    """Constant offset added to each component, N m and N."""
+    """Constant offset added to each component, N m (N at the end effector)."""
     cutoff: float = 0.0
     """Cut-off of the first-order low-pass, Hz; 0: unfiltered."""
     rate: float = 0.0

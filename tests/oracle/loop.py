@@ -22,8 +22,10 @@ from oracle.numerics import matvec, rowdot, tmatvec
 from oracle.p_damping import PDampingController
 from oracle.pd_damping import PDDampingController
 from oracle.plant import disturbance, human_force, stops, wall_force
+from oracle.ports import sense
 from oracle.proposed import ProposedController
 from oracle.recovery import fits, reseed_bounds
+from oracle.wave import WaveController
 from teleop_live.engine.arm import ArmSimulation
 from teleop_live.engine.simulation import Simulation
 from teleop_live.maths.recovery import CAUSES, DELAY_WINDOW, cause
@@ -31,8 +33,11 @@ from teleop_live.spec.scenario import Scenario
 
 LAWS = {
     cls.name: cls
-    for cls in (ProposedController, NftsmController, PDampingController, PDDampingController)
-}
+    for cls in (
+        ProposedController, NftsmController, PDampingController, PDDampingController,
+        WaveController,
+    )
+}  # fmt: skip
 
 
 class ReferenceSimulation(Simulation):
@@ -48,6 +53,8 @@ class ReferenceSimulation(Simulation):
         self.ref = LAWS[ctl.name](
             self.gains[ctl.name], self.n, self.dt, safe=safe, inertia=self.inertia
         )
+        if getattr(self.ref, "ports", False):  # the gains in force: the shipped law derives them
+            self.ref.per_joint = ctl.gains_per_joint()
         return ctl
 
     def set_gains(self, gains: dict[str, Any]) -> None:
@@ -101,6 +108,9 @@ class ReferenceSimulation(Simulation):
         safe = own is not None and bool(self._link_safe[0])
         q, dq = self.q, self.dq
         other, ages = self.channel.deliver(k, t)  # (7)
+        ports = bool(getattr(self.ref, "ports", False))
+        pay = self.controller.payload(n)
+        recv = other[:, 3 * n : 3 * n + pay].copy()
         q_d, dq_d, ddq_d = other[:, :n], other[:, n : 2 * n], other[:, 2 * n : 3 * n]
         q_d, dq_d, ddq_d = self._lag(q_d, dq_d, ddq_d)
         e = q - q_d
@@ -124,6 +134,13 @@ class ReferenceSimulation(Simulation):
                 kk, dk, ddk = self._envelope_in_force(t)
                 inp = self._control_input(t, e, de, q_d, dq_d, ddq_d, kk, dk, ddk, inp)
         xi = inp.xi
+        if ports:  # the port's force (of the state at step start), as its sensor reads it
+            F_port = self._port_forces(t, own)
+            x, J = self._end_effectors()
+            sense(self, k, F_port, J, own)
+            inp.f, inp.f_ee = self._f["sensed"][:, :n].copy(), self._f["sensed"][:, n:].copy()
+            inp.x, inp.J, inp.recv = x, J, recv
+            inp.send = np.zeros((2, pay))
         if safe:
             assert inp.G is not None
             tau = inp.G - self.safe_damping * dq  # the safe law: the link is down
@@ -131,6 +148,9 @@ class ReferenceSimulation(Simulation):
             tau = self._own_law(inp)
         else:
             tau = self.ref.torque(inp)
+        if ports:
+            sides = [0, 1] if own is None else [own]
+            self._f["sent"][sides, :pay] = inp.send[sides]
         if own is not None:
             tau[1 - own] = 0.0  # the other arm is not controlled here
         if self.torque_limit > 0.0:
@@ -172,14 +192,14 @@ class ReferenceSimulation(Simulation):
         )  # fmt: skip
         if own is None:
             self.ddq_sent += self.accel_alpha * (ddq - self.ddq_sent)
-            self.channel.push(k, q, dq, self.ddq_sent)
+            self.channel.push(k, q, dq, self.ddq_sent, self._f["sent"][:, :pay])
             self.ddq[:] = ddq
             dq += dt * ddq  # semi-implicit Euler (in place: q and dq are the state)
             q += dt * dq
         else:
             self.row[self._remote_cols] = 0.0
             self.ddq_sent[own] += self.accel_alpha * (ddq[own] - self.ddq_sent[own])
-            self.channel.push(k, q, dq, self.ddq_sent)  # the own arm's half only
+            self.channel.push(k, q, dq, self.ddq_sent, self._f["sent"][:, :pay])  # own half
             self.ddq[own] = ddq[own]
             dq[own] += dt * ddq[own]
             q[own] += dt * dq[own]
@@ -275,6 +295,24 @@ class ReferenceSimulation(Simulation):
                     self.recovering[side] = 0
                     changed = True
         return changed
+
+    def _port_forces(self, t: float, own: int | None) -> np.ndarray:
+        """F_h and F_e of this step, (2, n), the way the plant gets them below (the state at
+        the step's start); the wall's fe_cart and the handle's fh_cart are set again there."""
+        F = np.zeros((2, self.n))
+        if own != 1:
+            F[0] = self._human_force(t)
+        if own != 0:
+            F[1] = self._environment_force()
+        return F
+
+    def _end_effectors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each end effector's position (2, 3) and Jacobian (2, 3, n): the master's from its
+        nominal model, the slave's from the actual arm (as the wall sees it)."""
+        arms = (self.nominal[0], self.actual[1])
+        x = np.stack([arm.ee_position(q) for arm, q in zip(arms, self.q, strict=True)])
+        J = np.stack([arm.ee_jacobian(q) for arm, q in zip(arms, self.q, strict=True)])
+        return x, J
 
     def _human_force(self, t: float) -> np.ndarray:
         q, dq = self.q[0], self.dq[0]
