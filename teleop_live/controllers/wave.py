@@ -11,8 +11,8 @@ and each side solves its own port from the wave it receives and its own velocity
     master:  F_m = b q'_m - r v_m            u_m = r q'_m - v_m       tau_m = -F_m + G_o(q_m)
     slave:   F_s = r u'_s - b q'_s           v_s = r q'_s - u'_s      tau_s =  F_s + G_o(q_s)
 
-with v_m(t) = v_s(t - T_s) and u_s(t) = u_m(t - T_m) as the channel delivers them (the law's
-payload: n floats per side). F_m is the force the channel puts against the master's motion
+with v_m and u_s the waves v_s(t - T_s) and u_m(t - T_m) the channel delivers (the law's
+payload: n floats per side), filtered (below). F_m is the force the channel puts against the master's motion
 (the operator feels -F_m), F_s the one it drives the slave with. At each port the power into
 the channel is q'^T F = 1/2 (|u|^2 - |v|^2) exactly, sample by sample (the transform is
 algebraic), so the channel stores
@@ -34,9 +34,17 @@ in wave terms, but never lets the corrected wave carry more energy than the rece
 so the correction only dissipates (1/2 (|u_s|^2 - |u'_s|^2) >= 0) and the channel stays
 passive. It acts while the master moves (a wave to correct); at rest an offset stays.
 
+**Wave filtering** (Niemeyer and Slotine 2004, section 4). The ends are not matched, so a wave
+is reflected back and forth at every round trip; across a short delay (T below about 50 ms
+here) the echo's frequency is high, the arms barely absorb it and the sampled loop rings up
+(measured: 2-DOF sandbox arms, T = 10 ms, unfiltered: |q'| grows past 100 rad/s in 3 s, b
+halved or tripled alike). Each side therefore low-passes the wave it receives (first order,
+``cutoff``, default 5 Hz): a filter with |H| <= 1 in the wave domain only takes energy out, so
+the loop stays passive; the filtered wave is the law's state z.
+
 **Known trade-offs** (Niemeyer and Slotine 2004): a large b feels stiff and heavy, a small one
 light and loose; a wall feels soft across a long delay (the wave's compliance is about T / b);
-reflections are left undamped here (no impedance matching at the ends).
+the wave filter adds lag (a softer feel at high frequency).
 
 **Default gains (a gain left at 0 is derived)**, per joint, from the loop's
 :class:`ArmContext`: b_j = m_j OMEGA (the slave's velocity follows its command with time
@@ -73,40 +81,50 @@ class WaveGains:
     """Wave impedance b; 0 (the default): derived per joint, m_j OMEGA, N m s/rad."""
     drift: float = param(-1.0, ge=-1.0, unit="1/s")
     """Position-correction rate lambda; -1 (the default): derived from the delays; 0: off, 1/s."""
+    cutoff: float = param(5.0, ge=0.0, unit="Hz")
+    """Cut-off of the first-order low-pass on the received wave (damps the echoes between the
+    unmatched ends); 0: unfiltered, Hz."""
 
     def __post_init__(self) -> None:
         check_params(self)  # the bounds declared above
 
 
 def wave_gains(gains: WaveGains, ctx: ArmContext | None, n: int, dt: float) -> np.ndarray:
-    """b per joint then lambda, (n + 1,): as given, or derived (module docstring)."""
+    """b per joint, lambda and the wave filter's coefficient a, (n + 2,): as given, or
+    derived (module docstring)."""
+    fc = gains.cutoff
+    a = 1.0 if fc <= 0.0 else dt / (dt + 1.0 / (2.0 * math.pi * fc))
     if ctx is None:
         b = np.full(n, gains.b if gains.b > 0.0 else FALLBACK["b"])
         lam = gains.drift if gains.drift >= 0.0 else FALLBACK["drift"]
-        return np.append(b, lam)
+        return np.append(b, [lam, a])
     m = arm_inertia(ctx)
     b = np.full(n, gains.b) if gains.b > 0.0 else np.minimum(m * OMEGA, STEP * m / dt)
     lam = gains.drift if gains.drift >= 0.0 else 1.0 / (ctx.T_m + ctx.T_s + DRIFT_LAG)
-    return np.append(b, lam)
+    return np.append(b, [lam, a])
 
 
 @njit(**JIT)
 def wave_torque(side, t, dt, q, dq, ddq, q_d, dq_d, ddq_d, e, de, k, dk, ddk, xi, dxi,
                 M, h, p, z, c, work, tau, f, f_ee, x, J, recv, send):  # fmt: skip
-    """The wave transform of one side; p = [b_1..b_n, lambda], h = G_o(q), recv the other
-    side's wave as delivered, send this side's wave (module docstring)."""
+    """The wave transform of one side; p = [b_1..b_n, lambda, a], h = G_o(q), recv the other
+    side's wave as delivered, z the received wave low-passed (coefficient a), send this
+    side's wave (module docstring)."""
     n = q.size
     lam = p[n]
+    a = p[n + 1]
+    for j in range(n):
+        z[j] += a * (recv[j] - z[j])  # |H| <= 1: the filter only takes energy out of the wave
     for j in range(n):
         b = p[j]
         r = math.sqrt(2.0 * b)
         if side == 0:
-            v = recv[j]
+            v = z[j]
             F = b * dq[j] - r * v
             send[j] = r * dq[j] - v
             tau[j] = -F + h[j]
         else:
-            u = recv[j]
+            u = z[j]
             uc = u + math.sqrt(0.5 * b) * lam * (q_d[j] - q[j])
             if abs(uc) > abs(u):  # the correction may only take energy out of the wave
                 uc = math.copysign(abs(u), uc)
@@ -129,8 +147,11 @@ class WaveController(Controller):
     def payload(cls, n: int) -> int:
         return n  # the wave: u from the master, v from the slave
 
+    def state_size(self) -> int:
+        return self.n  # the received wave, low-passed
+
     def gains_per_joint(self) -> np.ndarray:
-        """b per joint then lambda, (n + 1,), in force (the derived ones where left 0)."""
+        """b per joint, lambda, the filter's a, (n + 2,), in force (derived where left)."""
         return wave_gains(self.gains, self.context, self.n, self.dt)
 
     def params(self) -> np.ndarray:
@@ -139,5 +160,8 @@ class WaveController(Controller):
 
     def note(self) -> str | None:
         g = self.gains_per_joint()
-        b = ", ".join(f"{x:.3g}" for x in g[:-1])
-        return f"wave: b = [{b}] N m s/rad, drift correction lambda = {g[-1]:.3g} 1/s"
+        b = ", ".join(f"{x:.3g}" for x in g[: self.n])
+        return (
+            f"wave: b = [{b}] N m s/rad, drift correction lambda = {g[self.n]:.3g} 1/s, "
+            f"received waves low-passed at {self.gains.cutoff:g} Hz"
+        )

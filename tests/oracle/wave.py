@@ -24,17 +24,23 @@ class WaveController(Controller):
     ports: ClassVar[bool] = True
     per_joint: np.ndarray
 
+    def reset(self) -> None:
+        super().reset()
+        self.filtered = np.zeros((2, self.n))
+        """The wave each side received, low-passed."""
+
     def torque(self, inp: ControlInput) -> np.ndarray:
         n = inp.q.shape[1]
-        b, lam = self.per_joint[:n], self.per_joint[n]
+        b, lam, a = self.per_joint[:n], self.per_joint[n], self.per_joint[n + 1]
         r = np.sqrt(2.0 * b)
         assert inp.G is not None and inp.recv is not None and inp.send is not None
+        self.filtered += a * (inp.recv - self.filtered)
         tau = np.zeros_like(inp.q)
-        v_m = inp.recv[0]  # the master: the slave's wave v as delivered
+        v_m = self.filtered[0]  # the master: the slave's wave v as delivered, filtered
         F_m = b * inp.dq[0] - r * v_m
         inp.send[0] = r * inp.dq[0] - v_m
         tau[0] = -F_m + inp.G[0]
-        u_s = inp.recv[1]  # the slave: the master's wave u, corrected towards q_m(t - T_m)
+        u_s = self.filtered[1]  # the slave: the master's wave u, corrected towards q_m(t - T_m)
         u_c = u_s + np.sqrt(b / 2.0) * lam * (inp.q_d[1] - inp.q[1])
         u_c = np.where(np.abs(u_c) > np.abs(u_s), np.sign(u_c) * np.abs(u_s), u_c)
         F_s = r * u_c - b * inp.dq[1]
