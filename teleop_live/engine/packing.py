@@ -18,7 +18,7 @@ from teleop_live.core.random_stream import DRAWS_PER_STEP
 from teleop_live.engine.kernel.slots import SCALARS, param_blocks
 from teleop_live.maths.recovery import DELAY_WINDOW
 from teleop_live.spec.channel import DELAY_KINDS
-from teleop_live.spec.scenario import HUMAN_KINDS
+from teleop_live.spec.scenario import HUMAN_KINDS, PROFILE_KINDS
 
 
 def pack(sim: Any) -> tuple[Layout, np.ndarray]:
@@ -32,7 +32,7 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
     if law.ndim != 2 or law.shape[0] != 2:
         raise ConfigError(f"{ctl.name}.params() must be (2, m), got shape {law.shape}")
     human = sim.human
-    knots = len(human.spec.times) if human.kind == "profile" else 0
+    knots = len(human.spec.times) if human.kind in PROFILE_KINDS else 0
     layout = Layout(param_blocks(n, law.shape[1], knots))
     P = np.zeros(layout.size)
     v = layout.views(P)
@@ -78,6 +78,9 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
     if human.kind == "profile":
         v["times"][:] = human.times
         v["forces"][:] = human.forces
+    if human.kind == "cartesian_profile":
+        v["times"][:] = human.times
+        v["cart_forces"][:] = human.cartesian_forces
     v["human_cart"][:] = human.cartesian
     v["wall_point"][:] = env.point
     normal = np.asarray(env.normal, dtype=float)

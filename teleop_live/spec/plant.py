@@ -70,7 +70,7 @@ class HumanForce:
         self.n = n
         self.kind = spec.kind
         self.cartesian = np.zeros(3)
-        """f of the Cartesian kinds at the master's end effector, N (zero otherwise)."""
+        """f of cartesian and cartesian_sine at the master's end effector, N (zero otherwise)."""
         if spec.kind in ("constant", "sine"):
             self.force = per_joint(spec.force, n, "human.force")
         if spec.kind in ("cartesian", "cartesian_sine"):
@@ -78,6 +78,10 @@ class HumanForce:
         if spec.kind == "profile":
             self.times = np.asarray(spec.times, dtype=float)
             self.forces = np.stack([per_joint(f, n, "human.forces") for f in spec.forces])
+        if spec.kind == "cartesian_profile":
+            self.times = np.asarray(spec.times, dtype=float)  # (K,)
+            self.cartesian_forces = np.asarray(spec.forces, dtype=float).reshape(-1, 3)
+            """f at each knot of cartesian_profile, (K, 3) N."""
 
 
 @dataclass(frozen=True)

@@ -258,9 +258,15 @@ class ControllerSection:
         check_params(self)  # torque_limit, recovery, recovery_margin
 
 
-HUMAN_KINDS = ("none", "constant", "profile", "sine", "operator", "cartesian", "cartesian_sine")
-CARTESIAN_KINDS = ("cartesian", "cartesian_sine")
-"""The kinds whose ``force`` is a force at the master's end effector, applied as J^T f."""
+HUMAN_KINDS = (
+    "none", "constant", "profile", "sine", "operator", "cartesian", "cartesian_sine",
+    "cartesian_profile",
+)  # fmt: skip
+"""The kinds of [human]; a kind's index is its code in the compiled step (``_human``)."""
+CARTESIAN_KINDS = ("cartesian", "cartesian_sine", "cartesian_profile")
+"""The kinds whose force is a force at the master's end effector, applied as J^T f."""
+PROFILE_KINDS = ("profile", "cartesian_profile")
+"""The kinds given as knots: ``times`` and one row of ``forces`` per time."""
 
 
 @dataclass(frozen=True)
@@ -269,15 +275,18 @@ class HumanSection:
 
     kind: str = "none"
     """none, constant, profile (piecewise linear), sine, operator (PD spring to q_d(t)), or a
-    force at the master's end effector: cartesian (constant) or cartesian_sine, applied as
-    F_h = J(q)^T f with J the translational Jacobian at the end effector (the handle's path)."""
+    force at the master's end effector: cartesian (constant), cartesian_sine or
+    cartesian_profile (piecewise linear), applied as F_h = J(q)^T f with J the translational
+    Jacobian at the end effector (the handle's path)."""
     force: tuple[float, ...] = ()
     """constant: F_h; sine: its amplitude, per joint; cartesian, cartesian_sine: f (its
     amplitude) at the end effector, 3 components in the master's base frame (N m, N)."""
     times: tuple[float, ...] = ()
-    """profile: knot times, s (increasing)."""
+    """profile, cartesian_profile: knot times, s (increasing)."""
     forces: tuple[tuple[float, ...], ...] = ()
-    """profile: F_h at each knot, N m per joint (linear in between, held after)."""
+    """profile: F_h at each knot, per joint; cartesian_profile: f at each knot, 3 components
+    in the master's base frame (N m, N; linear in between, held before the first knot and
+    after the last)."""
     frequency: float = 0.0
     """sine: frequency, Hz."""
     offset: float = 0.0
@@ -293,7 +302,7 @@ class HumanSection:
 
     def __post_init__(self) -> None:
         check(self.kind in HUMAN_KINDS, "kind", f"must be one of {', '.join(HUMAN_KINDS)}")
-        if self.kind == "profile":
+        if self.kind in PROFILE_KINDS:
             check(len(self.times) >= 1, "times", "must list at least one knot")
             check(len(self.times) == len(self.forces), "forces", "must have one row per time")
             check(
@@ -301,7 +310,18 @@ class HumanSection:
                 "times",
                 "must increase",
             )
-        if self.kind in CARTESIAN_KINDS:
+        if self.kind == "cartesian_profile":
+            check(
+                all(len(row) == 3 for row in self.forces),
+                "forces",
+                "must have 3 components (N) per row for cartesian_profile",
+            )
+            check(
+                all(math.isfinite(f) for row in self.forces for f in row),
+                "forces",
+                "must be finite",
+            )
+        elif self.kind in CARTESIAN_KINDS:
             check(len(self.force) == 3, "force", f"must have 3 components (N) for {self.kind}")
             check(all(math.isfinite(f) for f in self.force), "force", "must be finite")
         if self.kind == "operator":

@@ -21,7 +21,7 @@ from oracle.nftsm import NftsmController
 from oracle.numerics import matvec, rowdot, tmatvec
 from oracle.p_damping import PDampingController
 from oracle.pd_damping import PDDampingController
-from oracle.plant import disturbance, human_force, stops, wall_force
+from oracle.plant import disturbance, hand_force, human_force, stops, wall_force
 from oracle.proposed import ProposedController
 from oracle.recovery import fits, reseed_bounds
 from teleop_live.engine.arm import ArmSimulation
@@ -280,7 +280,10 @@ class ReferenceSimulation(Simulation):
         q, dq = self.q[0], self.dq[0]
         scripted = self._script_on[0] and not self._handle_active[0]  # the handle overrides it
         fh = (human_force(self.human, t, q, dq) if scripted else np.zeros(self.n)) + self.extra_fh
-        if scripted and self.human.kind in ("cartesian", "cartesian_sine"):
+        if scripted and self.human.kind == "cartesian_profile":
+            J = self.nominal[0].ee_jacobian(q)
+            fh = fh + tmatvec(J, hand_force(self.human, t))
+        elif scripted and self.human.kind in ("cartesian", "cartesian_sine"):
             J = self.nominal[0].ee_jacobian(q)
             scale = 1.0
             if self.human.kind == "cartesian_sine":

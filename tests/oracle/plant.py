@@ -33,7 +33,7 @@ def human_reference(h: HumanForce, t: float) -> tuple[np.ndarray, np.ndarray]:
 def human_force(h: HumanForce, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """The scenario's scripted F_h on the master, (n,)."""
     kind = h.kind
-    if kind in ("none", "cartesian", "cartesian_sine"):  # the Cartesian kinds: J^T f, loop.py
+    if kind in ("none", "cartesian", "cartesian_sine", "cartesian_profile"):  # J^T f, loop.py
         return np.zeros(h.n)
     if kind == "constant":
         return h.force.copy()
@@ -43,6 +43,17 @@ def human_force(h: HumanForce, t: float, q: np.ndarray, dq: np.ndarray) -> np.nd
         return np.array([interp(t, h.times, h.forces[:, j]) for j in range(h.n)])
     qd, dqd = human_reference(h, t)
     return h.spec.kp * (qd - q) + h.spec.kd * (dqd - dq)
+
+
+def hand_force(h: HumanForce, t: float) -> np.ndarray:
+    """f(t) at the master's end effector of the Cartesian kinds, (3,) N: read from the
+    scenario's [human] itself (not HumanForce's arrays); cartesian_sine without its sine."""
+    s = h.spec
+    if s.kind != "cartesian_profile":
+        return np.asarray(s.force, dtype=float)
+    times = np.array(s.times, dtype=float)
+    table = np.array(s.forces, dtype=float)  # (K, 3)
+    return np.array([interp(t, times, table[:, c]) for c in range(3)])
 
 
 def wall_force(env: EnvironmentSection, p: np.ndarray, v: np.ndarray) -> np.ndarray:

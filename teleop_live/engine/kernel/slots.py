@@ -105,7 +105,7 @@ SCALARS = (
 
 def param_blocks(n: int, law_m: int, knots: int) -> list[tuple[str, tuple[int, ...]]]:
     """The blocks of P for n joints, a law with ``law_m`` parameters per side and a human
-    force profile of ``knots`` knots."""
+    force profile (joint or Cartesian) of ``knots`` knots."""
     return [
         ("scalars", (len(SCALARS),)),
         ("k0", (2, 2, n)), ("k_inf", (2, 2, n)), ("l", (2, 2, n)),
@@ -115,6 +115,7 @@ def param_blocks(n: int, law_m: int, knots: int) -> list[tuple[str, tuple[int, .
         ("wall_point", (3,)), ("wall_normal", (3,)), ("rest", (2, 3 * n)),
         ("effort", (2, n)), ("stop_lower", (2, n)), ("stop_upper", (2, n)),
         ("stop_k", (2, n)), ("stop_c", (2, n)), ("human_cart", (3,)),
+        ("cart_forces", (max(knots, 1), 3)),  # cartesian_profile: f at each knot, N
     ]  # fmt: skip
 
 
@@ -122,7 +123,7 @@ P_SLOTS = (
     "scalars", "k0", "k_inf", "l", "law", "viscous",
     "coulomb", "dist_amplitude", "phase", "human_force", "times", "forces", "wall_point",
     "wall_normal", "rest", "effort", "stop_lower", "stop_upper", "stop_k", "stop_c",
-    "human_cart",
+    "human_cart", "cart_forces",
 )  # fmt: skip
 
 

@@ -96,6 +96,7 @@ P_DIST_AMPLITUDE = p_slot("dist_amplitude")
 P_PHASE = p_slot("phase")
 P_HUMAN_FORCE = p_slot("human_force")
 P_HUMAN_CART = p_slot("human_cart")
+P_CART_FORCES = p_slot("cart_forces")
 P_TIMES = p_slot("times")
 P_FORCES = p_slot("forces")
 P_WALL_POINT = p_slot("wall_point")
@@ -455,7 +456,21 @@ def _human(F, I, P, O, t, n, ext):
         else:
             f = 0.0  # a Cartesian kind: added below through J^T
         ext[0, j] = f + F[O[F_EXTRA_FH] + j]
-    if kind >= 5:  # cartesian (5) or cartesian_sine (6): F_h = J^T f at the end effector
+    if kind == 7:  # cartesian_profile: F_h = J^T f(t), f piecewise linear between knots
+        J = F[O[F_EE_J] : O[F_EE_J] + 3 * n].reshape((3, n))
+        K = int(P[sc + S_KNOTS])
+        times = P[O[P_TIMES] : O[P_TIMES] + K]
+        table = P[O[P_CART_FORCES] : O[P_CART_FORCES] + 3 * K].reshape((K, 3))
+        f0 = interp(t, times, table[:, 0])
+        f1 = interp(t, times, table[:, 1])
+        f2 = interp(t, times, table[:, 2])
+        for j in range(n):
+            acc = 0.0
+            acc += J[0, j] * f0
+            acc += J[1, j] * f1
+            acc += J[2, j] * f2
+            ext[0, j] = ext[0, j] + acc
+    elif kind >= 5:  # cartesian (5) or cartesian_sine (6): F_h = J^T f at the end effector
         J = F[O[F_EE_J] : O[F_EE_J] + 3 * n].reshape((3, n))
         scale = 1.0
         if kind == 6:
