@@ -241,6 +241,14 @@ def test_a_cartesian_human_force_equals_the_reference():
     _same_run(dataclasses.replace(sc, human=human))
 
 
+def test_a_push_into_the_wall_equals_the_reference():
+    """The wall preset's first 2.5 s: a hand's cartesian_profile push (F_h = J^T f(t), f
+    piecewise linear), the slave reaching the stiff wall at 1.86 s. Under the paper's law:
+    the reference's P+d takes its gains as given, not the derived defaults the preset's
+    p_d runs with (teleop_live/controllers/p_damping.py)."""
+    _same_run(load_scenario("wall").with_controller("proposed").with_duration(2.5))
+
+
 def test_an_arm_with_a_mimic_joint_equals_the_reference():
     """pinocchio's ABA has no mimic joints: that arm's forward dynamics solves with M."""
     from pathlib import Path
