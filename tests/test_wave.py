@@ -32,7 +32,10 @@ def _scenario(T: float, wall: bool = False, sensor: SensorSection | None = None)
         human=HumanSection(kind="operator", offset=0.3, amplitude=0.5, omega=3.0, kp=8, kd=0.5),
         # a floor under the slave's swing (the arms move in the x-z plane; start z = 0.35 m)
         environment=EnvironmentSection(
-            wall=wall, point=(0.0, 0.0, 0.15), normal=(0.0, 0.0, 1.0), stiffness=20000.0,
+            wall=wall,
+            point=(0.0, 0.0, 0.15),
+            normal=(0.0, 0.0, 1.0),
+            stiffness=20000.0,
             damping=20.0,
         ),  # fmt: skip
         controller=dataclasses.replace(sc.controller, torque_limit=500.0),  # no clipping

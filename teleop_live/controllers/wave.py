@@ -12,10 +12,10 @@ and each side solves its own port from the wave it receives and its own velocity
     slave:   F_s = r u'_s - b q'_s           v_s = r q'_s - u'_s      tau_s =  F_s + G_o(q_s)
 
 with v_m and u_s the waves v_s(t - T_s) and u_m(t - T_m) the channel delivers (the law's
-payload: n floats per side), filtered (below). F_m is the force the channel puts against the master's motion
-(the operator feels -F_m), F_s the one it drives the slave with. At each port the power into
-the channel is q'^T F = 1/2 (|u|^2 - |v|^2) exactly, sample by sample (the transform is
-algebraic), so the channel stores
+payload: n floats per side), filtered (below). F_m is the force the channel puts against the
+master's motion (the operator feels -F_m), F_s the one it drives the slave with. At each port
+the power into the channel is q'^T F = 1/2 (|u|^2 - |v|^2) exactly, sample by sample (the
+transform is algebraic), so the channel stores
 
     E_ch(t) = dt sum [1/2 (|u_m|^2 - |v_m|^2) - 1/2 (|u_s|^2 - |v_s|^2)]
             = dt/2 (sum of |u|^2 over the master's waves in flight + |v|^2 over the slave's)
