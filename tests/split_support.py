@@ -54,11 +54,12 @@ class Procs:
         return proc
 
     def node(
-        self, side: str, *extra: str, name: str | None = None, config: Path | None = None
-    ) -> subprocess.Popen[bytes]:
+        self, side: str, *extra: str, name: str | None = None, config: Path | None = None,
+        scenario: str = SCENARIO,
+    ) -> subprocess.Popen[bytes]:  # fmt: skip
         name = name or side
         conf = self.client if config is None else config
-        argv = ["node", side, SCENARIO, "--zenoh-config", str(conf), "--quiet"]
+        argv = ["node", side, scenario, "--zenoh-config", str(conf), "--quiet"]
         argv += ["--summary-file", str(self.tmp / f"{name}.json"), *extra]
         return self.start(name, argv)
 

@@ -104,6 +104,42 @@ def test_split_run_matches_the_single_process_run(procs: Procs, tmp_path: Path) 
         np.testing.assert_allclose(split[name][:n], single_arrays[name][:n], atol=1e-9)
 
 
+def test_a_law_s_payload_crosses_the_split_deployment(procs: Procs, tmp_path: Path) -> None:
+    """Wave variables on two nodes: the waves cross in the binary frames (3 n + n floats a
+    sample) and the run's errors and torques are the single process's."""
+    from teleop_live.spec.scenario import PRESETS_DIR
+
+    text = (PRESETS_DIR / f"{SCENARIO}.toml").read_text(encoding="utf-8")
+    text = text.replace('name = "proposed"', 'name = "wave"', 1)
+    text = text.replace('"../../urdf/', f'"{PRESETS_DIR.parent.parent / "urdf"}/', 1)
+    scenario = tmp_path / "wave.toml"
+    scenario.write_text(text, encoding="utf-8")
+    procs.router()
+    for side in ("slave", "master"):
+        out = str(tmp_path / f"{side}.npz")
+        procs.node(
+            side, "--until", str(UNTIL), "--out", out, "--link-timeout", "0.5",
+            scenario=str(scenario),
+        )  # fmt: skip
+    for side in ("master", "slave"):
+        assert procs.wait_exit(side) == 0, procs.logs()
+    (m, meta), (s, _) = (read_recording(tmp_path / f"{side}.npz") for side in ("master", "slave"))
+    assert meta["controller"]["name"] == "wave"
+    split = merge_recordings(m, s, meta["sim"]["dt"])
+    steps = int(split["t"].size)
+    sc = load_scenario(scenario)
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=steps * sc.sim.dt))
+    simulate(sc, out=tmp_path / "single.npz")
+    single, _ = read_recording(tmp_path / "single.npz")
+    for side in ("master", "slave"):
+        summary = json.loads((tmp_path / f"{side}.json").read_text())
+        assert not any(summary["dropped"].values()), summary["dropped"]  # no frame refused
+    n = min(single["t"].size, steps) - 100  # until the first node stops (as above)
+    assert np.abs(single["taum"][:n]).max() > 0.1  # the waves drove the arms
+    for name in ("em", "es", "taum", "taus", "qm", "qs"):
+        np.testing.assert_allclose(split[name][:n], single[name][:n], atol=1e-9, err_msg=name)
+
+
 def wait_running(watcher: Watcher, since: float, timeout: float = 60) -> None:
     def both_up(m: dict[str, Any]) -> bool:
         return m.get("link") == {"m": "up", "s": "up"} and m["t"] > 0.2

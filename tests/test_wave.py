@@ -113,3 +113,18 @@ def test_the_channel_stores_energy_never_below_zero(T):
     assert energy.max() > 1e-4  # waves did cross: the test could fail
     assert worst < 1e-9  # the port's power is the waves' (the torque is the law's F)
     assert push > 1.0  # the slave met the floor
+
+
+def test_a_stiff_wall_across_half_a_second():
+    """The wall preset (20 kN/m, 0.5 s each way, a hand that pushes 3 s and lets go): nothing
+    diverges, and the slave comes to rest after the release. Waves hold no position: under the
+    plant's 10 % heavier links the uncompensated gravity lets both arms sink (damped by b)
+    until they hang at rest, about 16 s in (docs/controllers.md)."""
+    sim = Simulation(load_scenario("wall").with_controller("wave").with_duration(20.0))
+    late = 0.0
+    for k in range(20000):
+        sim.step()
+        assert np.abs(sim.q).max() < 4.0  # bounded
+        if k >= 19000:
+            late = max(late, float(np.abs(sim.dq[1]).max()))
+    assert late < 0.01, late

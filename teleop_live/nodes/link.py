@@ -611,15 +611,19 @@ class SplitTransport(Transport):
         self._tx_count = 0
         if count == 0 or tx is None:
             return
+        sim = self.loop.sim
+        width = 3 * sim.n + sim.payload  # the sample and the law's payload
+        if tx.width != width:  # the law changed live: its payload with it
+            tx = self._tx = FrameWriter(KIND_SAMPLES, self.own, sim.n, width, TX_MAX)
         buf, rows = tx.buffer(count)
-        channel = self.loop.sim.channel
+        channel = sim.channel
         ring, cap, own = channel.ring, channel.capacity, self.own
         start = first % cap
         if start + count <= cap:
-            rows[:] = ring[start : start + count, own]
+            rows[:] = ring[start : start + count, own, :width]
         else:
             for i in range(count):
-                rows[i] = ring[(first + i) % cap, own]
+                rows[i] = ring[(first + i) % cap, own, :width]
         frame = tx.seal(buf, count, self._session_code, first, self.clock())
         with self.loop._pub_lock:  # the buffer as it is: Zenoh copies it once, into its own
             pub = self.loop._pubs.get("sample")
@@ -684,7 +688,7 @@ class SplitTransport(Transport):
         self.loop._prev_out = [False, False]
         self.epoch = epoch
         self._session_code = session_code(self.session_id) if self.session_id else 0
-        self._tx = FrameWriter(KIND_SAMPLES, self.own, sim.n, 3 * sim.n, TX_MAX)
+        self._tx = FrameWriter(KIND_SAMPLES, self.own, sim.n, 3 * sim.n + sim.payload, TX_MAX)
         self._tx_count = 0
         self._rows_cols = slave_columns(sim.n)
         self._rows_count = 0
@@ -748,12 +752,13 @@ class SplitTransport(Transport):
             return
         sim = self.loop.sim
         n = sim.n
+        width = 3 * n + sim.payload  # the sample and the law's payload (docs/split.md)
         other = 1 - self.own
         while (sample := sub.try_recv()) is not None:
             arrived, mono = self.clock(), time.monotonic()
             data = sample.payload.to_bytes()
             try:
-                frame = decode(data, kind=KIND_SAMPLES, sender=other, n=n, width=3 * n)
+                frame = decode(data, kind=KIND_SAMPLES, sender=other, n=n, width=width)
             except FrameError as exc:
                 self.dropped[exc.reason] += 1
                 if exc.reason == "version":
