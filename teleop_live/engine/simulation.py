@@ -73,7 +73,14 @@ from teleop_live.spec.plant import (
     per_joint,
 )
 from teleop_live.spec.robot import ModelPerturbation, RobotModel
-from teleop_live.spec.row import BLOCKS, RECORDED, SIDES, row_width, sample_layout
+from teleop_live.spec.row import (
+    BLOCKS,
+    PORT_BLOCKS,
+    RECORDED,
+    SIDES,
+    row_width,
+    sample_layout,
+)
 
 __all__ = [
     "BLOCKS", "RECORDED", "SIDES", "Simulation", "SimulationDiverged",
@@ -172,12 +179,6 @@ class Simulation:
         self._link_safe = i["link_safe"]
         self._remote_cols = np.zeros(0, dtype=np.int64)
         """Columns of the other side's half of the row (side mode: kept at zero)."""
-        if self.side is not None:
-            cols = sample_layout(n)
-            remote = [pair[1 - self.side] for pair in BLOCKS if len(pair) == 2]
-            self._remote_cols = np.concatenate(
-                [np.arange(cols[name].start, cols[name].stop) for name in remote]
-            )
 
     def _configure(self, sc: Scenario) -> None:
         """The configuration the step reads: envelope, human, disturbance, the arms' inertia,
@@ -201,8 +202,7 @@ class Simulation:
         self.torque_limit = sc.controller.torque_limit
         self.effort_limit = effort_limits(self.nominal)  # (2, n) or None: when torque_limit = 0
         self.stops = JointStops.for_arms(self.actual, self.q0, self.dt)  # URDF position limits
-        self.layout = sample_layout(n)
-        self.row = f["row"]
+        self._set_row(0, False)
         self.ddq, self.ddq_sent = f["ddq"], f["ddq_sent"]  # q'' and the q'' sent (low-passed)
         self.handle_stiffness_box = f["handle_stiffness"]
         limit = (
@@ -308,6 +308,7 @@ class Simulation:
         ctl = cls(self._law_gains(cls.name), self.n, self.dt, safe=safe, inertia=self.inertia)
         ctl.context = self.arm_context()
         ctl.bind_state(self._i["law_counts"])
+        self._set_row(cls.payload(self.n), cls.ports)
         self._changed()
         return ctl
 
@@ -330,6 +331,20 @@ class Simulation:
         from pathlib import Path
 
         return Path(self.scenario.path).parent if self.scenario.path else None
+
+    def _set_row(self, payload: int, ports: bool) -> None:
+        """The row's layout and view for a law sending ``payload`` floats (and its ports)."""
+        n = self.n
+        self.layout = sample_layout(n, payload, ports)
+        """Name -> slice of :attr:`row` (spec/row.py): the law's port blocks when it has ports."""
+        self.row = self._f["row"][: row_width(n, payload, ports)]
+        """The flat sample row of the last step (a view of the state)."""
+        if self.side is not None:
+            pairs = [pair for pair in (*BLOCKS, *PORT_BLOCKS) if len(pair) == 2]
+            remote = [pair[1 - self.side] for pair in pairs if pair[0] in self.layout]
+            self._remote_cols = np.concatenate(
+                [np.arange(self.layout[name].start, self.layout[name].stop) for name in remote]
+            )
 
     @property
     def payload(self) -> int:

@@ -32,9 +32,23 @@ RECORDED = (
 SCALARS = ("t", "Tm", "Ts", "recm", "recs")
 """Recorded arrays with one value per sample (the others have one per joint)."""
 
+#: A law with ports adds these blocks after :data:`BLOCKS`, (master name, slave name) pairs:
+#: the payload each side sent (its law's payload floats), the payload each side received as
+#: delivered, the force each side's sensor read in joint space (n) and at the end effector (3).
+PORT_BLOCKS: tuple[tuple[str, str], ...] = (
+    ("paym", "pays"), ("pays_delayed", "paym_delayed"),
+    ("fh_sensed", "fe_sensed"), ("fh_ee_sensed", "fe_ee_sensed"),
+)  # fmt: skip
+PORT_RECORDED = (
+    "paym", "pays", "paym_delayed", "pays_delayed",
+    "fh_sensed", "fe_sensed", "fh_ee_sensed", "fe_ee_sensed",
+)  # fmt: skip
+"""The recording's arrays of a law with ports, after :data:`RECORDED` (docs/recordings.md)."""
 
-def sample_layout(n: int) -> dict[str, slice]:
-    """Name -> slice of the flat sample row for an arm with n joints."""
+
+def sample_layout(n: int, payload: int = 0, ports: bool = False) -> dict[str, slice]:
+    """Name -> slice of the flat sample row for an arm with n joints (and, for a law with
+    ports sending ``payload`` floats a step, the :data:`PORT_BLOCKS` after the others)."""
     layout: dict[str, slice] = {}
     i = 0
     for block in BLOCKS:
@@ -42,9 +56,32 @@ def sample_layout(n: int) -> dict[str, slice]:
         for name in block:
             layout[name] = slice(i, i + width)
             i += width
+    if ports:
+        for block, width in zip(PORT_BLOCKS, (payload, payload, n, 3), strict=True):
+            for name in block:
+                layout[name] = slice(i, i + width)
+                i += width
     return layout
 
 
-def row_width(n: int) -> int:
-    """Length of the flat sample row for an arm with n joints."""
-    return max(sl.stop for sl in sample_layout(n).values())
+def row_width(n: int, payload: int = 0, ports: bool = False) -> int:
+    """Length of the flat sample row for an arm with n joints (and a law's ports)."""
+    return max(sl.stop for sl in sample_layout(n, payload, ports).values())
+
+
+def layout_of(n: int, width: int) -> dict[str, slice]:
+    """The layout of a row of ``width`` values for n joints: :data:`BLOCKS`, and the port
+    blocks of the payload the width leaves room for (ValueError if it fits none)."""
+    base = row_width(n)
+    if width == base:
+        return sample_layout(n)
+    payload, rest = divmod(width - base - 2 * (n + 3), 4)
+    if payload < 0 or rest:
+        raise ValueError(f"a row of {width} values is no layout of {n} joints")
+    return sample_layout(n, payload, True)
+
+
+def recorded(layout: dict[str, slice]) -> tuple[str, ...]:
+    """The recording's arrays a row of ``layout`` holds: :data:`RECORDED`, then the port
+    arrays when there are ports."""
+    return RECORDED + PORT_RECORDED if "paym" in layout else RECORDED

@@ -29,6 +29,7 @@ from oracle.wave import WaveController
 from teleop_live.engine.arm import ArmSimulation
 from teleop_live.engine.simulation import Simulation
 from teleop_live.maths.recovery import CAUSES, DELAY_WINDOW, cause
+from teleop_live.spec.row import row_width
 from teleop_live.spec.scenario import Scenario
 
 LAWS = {
@@ -188,8 +189,14 @@ class ReferenceSimulation(Simulation):
             ((t,), ages, q.ravel(), dq.ravel(), ddq.ravel(), e.ravel(), de.ravel(),
              kk[0].ravel(), kk[1].ravel(), xi.ravel(), tau.ravel(), F.ravel(), q_d.ravel(),
              self.recovering),
-            out=self.row,
+            out=self.row[: row_width(n)],
         )  # fmt: skip
+        if ports:  # the port blocks (spec/row.py PORT_BLOCKS), the other side's zero on a split
+            sensed = self._f["sensed"]
+            port = [self._f["sent"][:, :pay], recv, sensed[:, :n], sensed[:, n:]]
+            if own is not None:
+                port = [np.where(np.arange(2)[:, None] == own, x, 0.0) for x in port]
+            self.row[row_width(n) :] = np.concatenate([x.ravel() for x in port])
         if own is None:
             self.ddq_sent += self.accel_alpha * (ddq - self.ddq_sent)
             self.channel.push(k, q, dq, self.ddq_sent, self._f["sent"][:, :pay])

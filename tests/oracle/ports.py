@@ -1,8 +1,7 @@
 """The numpy reference of a law's port (teleop_live/engine/kernel/step.py ``_sense``): the force
 each side's sensor reads, in joint space and at the end effector.
 
-The end-effector force is the damped least-squares f of J^T f = F (J J^T + lambda I) f = J F,
-lambda 1e-12 of the trace, solved by numpy; bias, noise (the shared counter-based normals of
+The end-effector force is the f of least norm with J^T f = F (numpy's lstsq, by SVD); bias, noise (the shared counter-based normals of
 teleop_live/maths/noise.py), a first-order filter and a sample-and-hold at the sensor's rate.
 """
 
@@ -26,9 +25,8 @@ def sense(sim: Any, k: int, F: np.ndarray, J: np.ndarray, own: int | None) -> No
     seed = sim.scenario.sim.seed % (1 << 32)
     filt, out = sim._f["sense_filter"], sim._f["sensed"]
     for s in [0, 1] if own is None else [own]:
-        A = J[s] @ J[s].T
-        A = A + (1e-12 * np.trace(A) + 1e-300) * np.eye(3)
-        raw = np.concatenate([F[s], np.linalg.solve(A, J[s] @ F[s])])
+        f_ee = np.linalg.lstsq(J[s].T, F[s], rcond=None)[0]  # least norm, by SVD
+        raw = np.concatenate([F[s], f_ee])
         if sensor.noise > 0.0:
             raw = raw + sensor.noise * np.array(
                 [normal.py_func(seed, k, s * (n + 3) + c) for c in range(n + 3)]

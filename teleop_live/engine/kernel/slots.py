@@ -29,7 +29,7 @@ def float_blocks(n: int, capacity: int, payload: int = 0) -> list[tuple[str, tup
     samples have room for ``payload`` floats of a law's payload."""
     state = [
         ("q", (2, n)), ("dq", (2, n)), ("ddq", (2, n)), ("ddq_sent", (2, n)),
-        ("row", (row_width(n),)),
+        ("row", (row_width(n, payload, True),)),  # room for a law's ports (spec/row.py)
         ("k0_force", (2, 2, n)), ("t0_force", (2, 2, n)),
         ("ages", (2,)), ("age_jump_t", (2,)),
         ("fh_cart", (3,)), ("fe_cart", (3,)),
@@ -53,13 +53,14 @@ def float_blocks(n: int, capacity: int, payload: int = 0) -> list[tuple[str, tup
         ("k_act", (3, 2, n)), ("xi", (2, n)), ("dxi", (2, n)),
         ("tau", (2, n)), ("ext", (2, n)), ("B", (2, n)), ("floors", (2,)),
         ("side_scalars", (2, 8)),
+        ("ls", (3 * max(n, 3) + 9,)),  # the sensor's least-norm solve: Q, then R
     ]  # fmt: skip
     return state + channel_blocks(n, capacity, payload) + scratch
 
 
 SCRATCH = frozenset(
     ("other", "e", "de", "kk", "kc", "k_act", "xi", "dxi", "tau", "ext", "B", "floors",
-     "side_scalars", "ee_p", "ee_J", "u")
+     "side_scalars", "ee_p", "ee_J", "u", "ls")
 )  # fmt: skip
 """Blocks of F that only the kernel writes, within a step (not state)."""
 
@@ -82,7 +83,7 @@ F_SLOTS = (
     "fh_cart", "fe_cart", "extra_fh", "handle_target", "handle_stiffness",
     "ee_p", "ee_J", "u", "ref", "ring", "slewed", "target", "walk", "walk_t", "rand_u", "rand_z",
     "other", "e", "de", "kk", "kc", "k_act", "xi", "dxi", "tau", "ext", "B", "floors",
-    "side_scalars", "stamp", "sent", "sense_filter", "sensed",
+    "side_scalars", "stamp", "sent", "sense_filter", "sensed", "ls",
 )  # fmt: skip
 I_SLOTS = (
     "k", "violation_samples", "in_violation", "recoveries", "recovering", "clipped",

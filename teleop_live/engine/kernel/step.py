@@ -75,6 +75,7 @@ F_STAMP = f_slot("stamp")
 F_SENT = f_slot("sent")
 F_SENSE_FILTER = f_slot("sense_filter")
 F_SENSED = f_slot("sensed")
+F_LS = f_slot("ls")
 I_K = i_slot("k")
 I_VIOLATION_SAMPLES = i_slot("violation_samples")
 I_IN_VIOLATION = i_slot("in_violation")
@@ -441,12 +442,74 @@ def _forces(F, I, P, O, t, n):
 
 
 @njit(**JIT)
+def _least_norm_force(J, tau, n, Q, R):
+    """The f of least norm with J^T f = tau, J (3, n), by modified Gram-Schmidt (an error of
+    about cond(J) eps, not its square): for n <= 3, J = Q R and f = Q R^-T tau; for n > 3 the
+    least-squares f of J^T = Q R, f = R^-1 Q^T tau. A column that Gram-Schmidt finds dependent
+    (below 1e-10 of the largest) is dropped: at a singular pose the component along it is 0.
+    ``Q`` (3 max(n, 3)) and ``R`` (9) are scratch."""
+    rows = 3 if n <= 3 else n
+    cols = n if n <= 3 else 3
+    big = 0.0
+    for c in range(cols):
+        for r in range(rows):
+            x = J[r, c] if n <= 3 else J[c, r]
+            Q[r * cols + c] = x
+            big = max(big, abs(x))
+    for c in range(cols):
+        for i in range(c):
+            acc = 0.0
+            for r in range(rows):
+                acc += Q[r * cols + i] * Q[r * cols + c]
+            R[i * 3 + c] = acc
+            for r in range(rows):
+                Q[r * cols + c] -= acc * Q[r * cols + i]
+        norm = 0.0
+        for r in range(rows):
+            norm += Q[r * cols + c] * Q[r * cols + c]
+        norm = math.sqrt(norm)
+        R[c * 3 + c] = norm
+        keep = norm > 1e-10 * big
+        for r in range(rows):
+            Q[r * cols + c] = Q[r * cols + c] / norm if keep else 0.0
+    tol = 1e-10 * big
+    if n <= 3:  # R^T z = tau (forward), f = Q z
+        z0 = tau[0] / R[0] if R[0] > tol else 0.0
+        z1 = z2 = 0.0
+        if cols > 1 and R[4] > tol:
+            z1 = (tau[1] - R[1] * z0) / R[4]
+        if cols > 2 and R[8] > tol:
+            z2 = (tau[2] - R[2] * z0 - R[5] * z1) / R[8]
+        f0 = Q[0] * z0
+        f1 = Q[cols] * z0
+        f2 = Q[2 * cols] * z0
+        if cols > 1:
+            f0 += Q[1] * z1
+            f1 += Q[cols + 1] * z1
+            f2 += Q[2 * cols + 1] * z1
+        if cols > 2:
+            f0 += Q[2] * z2
+            f1 += Q[cols + 2] * z2
+            f2 += Q[2 * cols + 2] * z2
+        return f0, f1, f2
+    y0 = y1 = y2 = 0.0  # y = Q^T tau, then R f = y (backward)
+    for r in range(n):
+        y0 += Q[r * 3 + 0] * tau[r]
+        y1 += Q[r * 3 + 1] * tau[r]
+        y2 += Q[r * 3 + 2] * tau[r]
+    f2 = y2 / R[8] if R[8] > tol else 0.0
+    f1 = (y1 - R[5] * f2) / R[4] if R[4] > tol else 0.0
+    f0 = (y0 - R[1] * f1 - R[2] * f2) / R[0] if R[0] > tol else 0.0
+    return f0, f1, f2
+
+
+@njit(**JIT)
 def _sense(F, I, P, O, k, n):
     """A law with ports: the force at each side's port as its sensor gives it, into
     F["sensed"] (per side: n joint-space values, then 3 at the end effector). The true force
     is F["ext"] (F_h at the master, F_e at the slave); at the end effector it is the f with
-    J^T f = F_ext of least norm ((J J^T + lambda I) f = J F_ext, lambda 1e-12 of the trace:
-    exact for a force at the end effector). The sensor adds a bias and noise (std
+    J^T f = F_ext of least norm (:func:`_least_norm_force`: exact for a force at the end
+    effector). The sensor adds a bias and noise (std
     ``sense_noise``, :func:`teleop_live.maths.noise.normal`), low-passes the result (first
     order, coefficient ``sense_alpha``; 1: none) and gives a new reading every
     ``sense_every`` steps, holding it in between."""
@@ -461,36 +524,13 @@ def _sense(F, I, P, O, k, n):
     ext = F[O[F_EXT] : O[F_EXT] + 2 * n].reshape((2, n))
     filt = F[O[F_SENSE_FILTER] : O[F_SENSE_FILTER] + 2 * m].reshape((2, m))
     out = F[O[F_SENSED] : O[F_SENSED] + 2 * m].reshape((2, m))
+    ls_q = F[O[F_LS] : O[F_LS] + 3 * max(n, 3)]
+    ls_r = F[O[F_LS] + 3 * max(n, 3) : O[F_LS] + 3 * max(n, 3) + 9]
     for s in range(2):
         if side >= 0 and s != side:
             continue
         J = F[O[F_EE_J] + s * 3 * n : O[F_EE_J] + (s + 1) * 3 * n].reshape((3, n))
-        a00 = a01 = a02 = a11 = a12 = a22 = 0.0
-        b0 = b1 = b2 = 0.0
-        for j in range(n):
-            a00 += J[0, j] * J[0, j]
-            a01 += J[0, j] * J[1, j]
-            a02 += J[0, j] * J[2, j]
-            a11 += J[1, j] * J[1, j]
-            a12 += J[1, j] * J[2, j]
-            a22 += J[2, j] * J[2, j]
-            b0 += J[0, j] * ext[s, j]
-            b1 += J[1, j] * ext[s, j]
-            b2 += J[2, j] * ext[s, j]
-        lam = 1e-12 * (a00 + a11 + a22) + 1e-300
-        a00 += lam
-        a11 += lam
-        a22 += lam
-        c00 = a11 * a22 - a12 * a12  # the cofactors of the symmetric 3x3 (Cramer's rule)
-        c01 = a02 * a12 - a01 * a22
-        c02 = a01 * a12 - a02 * a11
-        c11 = a00 * a22 - a02 * a02
-        c12 = a01 * a02 - a00 * a12
-        c22 = a00 * a11 - a01 * a01
-        det = a00 * c00 + a01 * c01 + a02 * c02
-        fee0 = (c00 * b0 + c01 * b1 + c02 * b2) / det
-        fee1 = (c01 * b0 + c11 * b1 + c12 * b2) / det
-        fee2 = (c02 * b0 + c12 * b1 + c22 * b2) / det
+        fee0, fee1, fee2 = _least_norm_force(J, ext[s], n, ls_q, ls_r)
         for c in range(m):
             if c < n:
                 raw = ext[s, c]
@@ -771,6 +811,30 @@ def end_step(F, I, P, O):
         for b in range(11):
             for j in range(n):
                 F[row + 3 + b * m + r * n + j] = 0.0
+    if P[sc + S_PORTS] != 0.0:
+        _port_row(F, P, O, n, row + 3 + 11 * m + 2)
+
+
+@njit(**JIT)
+def _port_row(F, P, O, n, at):
+    """A law with ports: its blocks of the row from ``at`` (spec/row.py PORT_BLOCKS): the
+    payload each side sent and received, the sensed force in joint space and at the end
+    effector; the other side's half of each zero on one side of a split."""
+    sc = O[P_SCALARS]
+    side = int(P[sc + S_SIDE])
+    w = int(P[sc + S_WIDTH])
+    room = w - 3 * n
+    pay = int(P[sc + S_PAYLOAD])
+    for s in range(2):
+        own = side < 0 or s == side
+        for c in range(pay):
+            F[at + s * pay + c] = F[O[F_SENT] + s * room + c] if own else 0.0
+            F[at + 2 * pay + s * pay + c] = F[O[F_OTHER] + s * w + 3 * n + c] if own else 0.0
+        base = at + 4 * pay
+        for c in range(n):
+            F[base + s * n + c] = F[O[F_SENSED] + s * (n + 3) + c] if own else 0.0
+        for c in range(3):
+            F[base + 2 * n + s * 3 + c] = F[O[F_SENSED] + s * (n + 3) + n + c] if own else 0.0
 
 
 @njit(**JIT)

@@ -22,7 +22,15 @@ import numpy as np
 
 from teleop_live.core.errors import TeleopError
 from teleop_live.run.recordings.mcap import read_mcap, write_mcap
-from teleop_live.spec.row import RECORDED, SCALARS, row_width, sample_layout
+from teleop_live.spec.row import (
+    PORT_RECORDED,
+    RECORDED,
+    SCALARS,
+    layout_of,
+    recorded,
+    row_width,
+    sample_layout,
+)
 
 SUFFIXES = (".npz", ".csv", ".mcap")
 """The recording formats, by file suffix (``.mcap``: :mod:`teleop_live.run.recordings.mcap`)."""
@@ -35,21 +43,25 @@ class Recorder:
         self.n = n
         self.meta = meta
         self.layout = sample_layout(n)
-        width = row_width(n)
-        self.data = np.zeros((max(capacity, 16), width))
+        """The rows' layout: that of the first row appended (a law with ports adds blocks)."""
+        self._capacity = max(capacity, 16)
+        self.data = np.zeros((self._capacity, row_width(n)))
         self.count = 0
 
     def append(self, row: np.ndarray) -> None:
+        if self.count == 0 and row.size != self.data.shape[1]:  # a law with ports: its blocks
+            self.layout = layout_of(self.n, row.size)
+            self.data = np.zeros((self._capacity, row.size))
         if self.count == self.data.shape[0]:
             self.data = np.concatenate([self.data, np.zeros_like(self.data)])
-        self.data[self.count] = row
+        self.data[self.count] = row[: self.data.shape[1]]
         self.count += 1
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The recorded arrays by name (copies), without ``meta``."""
         rows = self.data[: self.count]
         out: dict[str, np.ndarray] = {}
-        for name in RECORDED:
+        for name in recorded(self.layout):
             block = rows[:, self.layout[name]]
             out[name] = block[:, 0].copy() if name in SCALARS else block.copy()
         return out
@@ -79,7 +91,7 @@ def write_recording(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[
             np.savez(fh, **contents)
     else:
         names, cols = [], []
-        for name in RECORDED:
+        for name in (*RECORDED, *(p for p in PORT_RECORDED if p in arrays)):
             arr = arrays[name]
             if arr.ndim == 1:
                 names.append(name)
@@ -114,7 +126,8 @@ def read_recording(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, A
         table = np.loadtxt(fh, delimiter=",", ndmin=2)
     meta = json.loads(first.removeprefix("# meta: "))
     arrays: dict[str, np.ndarray] = {}
-    for name in RECORDED:
+    ports = any(h.startswith("paym_") for h in header)
+    for name in RECORDED + PORT_RECORDED if ports else RECORDED:
         if name in header:
             arrays[name] = table[:, header.index(name)]
         else:
