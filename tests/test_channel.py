@@ -83,7 +83,7 @@ def test_live_delay_change_is_exactly_the_new_delay():
 def test_bad_delay_specs():
     with pytest.raises(ConfigError, match="value must be >= 0"):
         DelaySpec("constant", -0.1)
-    with pytest.raises(ConfigError, match="kind must be constant, sine or random_walk"):
+    with pytest.raises(ConfigError, match="kind must be constant, sine, random_walk or trace"):
         DelaySpec("gaussian", 0.1)
 
 

@@ -134,6 +134,7 @@ DELAY_TABLE = "A **delay table**"
 CONTEXT: dict[tuple[str, str], dict[str, Any]] = {
     ("human", "kp"): {"kind": "operator"},
     ("human", "kd"): {"kind": "operator", "kp": 1.0},
+    ("channel.T_m", "delays"): {"kind": "trace", "times": [0.0]},
 }
 # Choices that need other keys to load: (section, choice) -> those keys.
 CHOICE_CONTEXT: dict[tuple[str, str], dict[str, Any]] = {
@@ -141,6 +142,7 @@ CHOICE_CONTEXT: dict[tuple[str, str], dict[str, Any]] = {
     ("human", "operator"): {"kp": 1.0},
     ("human", "cartesian"): {"force": [1.0, 0.0, 0.0]},
     ("human", "cartesian_sine"): {"force": [1.0, 0.0, 0.0], "frequency": 0.5},
+    ("channel.T_m", "trace"): {"times": [0.0], "delays": [0.1]},
 }
 
 

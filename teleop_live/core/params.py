@@ -199,6 +199,24 @@ LOSS = bound(ge=0.0, le=0.99)
 """Probability that a sample is lost: [0, 0.99]. Closed, as DELAY_RATE, so that the bounds the
 info message sends (min, max) are values the channel takes; 1 would be no link at all (the
 split deployment's link-down, not a channel setting)."""
+LOSS_MODELS = ("bernoulli", "gilbert_elliott")
+"""How a direction loses samples: independently (``loss_m``), or in bursts (Gilbert-Elliott)."""
+LOSS_MODEL = bound(choices=LOSS_MODELS)
+"""``[channel] loss_model_m`` / ``loss_model_s`` and the delay command's."""
+GE_P = bound(ge=0.0, le=1.0)
+"""Gilbert-Elliott: probability per step of going from the good state to the bad one."""
+GE_R = bound(gt=0.0, le=1.0)
+"""Gilbert-Elliott: probability per step of leaving the bad state (> 0: bursts end; mean
+burst 1/r steps)."""
+GE_LOSS_BAD = bound(ge=0.0, le=1.0)
+"""Gilbert-Elliott: loss probability in the bad state (1, Gilbert's model, is allowed: the
+bad state ends)."""
+JITTER_DISTS = ("uniform", "normal", "pareto")
+"""The distributions of a jitter's extra delay (netem's)."""
+JITTER_DIST = bound(choices=JITTER_DISTS)
+"""``[channel] jitter_dist_m`` / ``jitter_dist_s`` and the delay command's."""
+JITTER_ALPHA = bound(gt=1.0, le=100.0)
+"""The shape alpha of a Pareto jitter (> 1: the mean J / (alpha - 1) is finite)."""
 DELAY_RATE = bound(unit="s/s", ge=0.0, le=0.99)
 """The rate at which a delivered delay follows a change (0: at once); below 1, or a delay
 could grow faster than time passes and the samples would arrive out of order."""

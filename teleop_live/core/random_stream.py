@@ -12,7 +12,11 @@ import numpy as np
 BLOCK = 1024
 """Random numbers drawn per refill, of each kind."""
 DRAWS_PER_STEP = 4
-"""Most uniforms (and normals) one step can take: jitter and loss per direction."""
+"""Most uniforms one step of the channel takes without its network models: jitter and loss
+per direction (a Gilbert-Elliott chain adds one per direction:
+:func:`teleop_live.spec.channel.draws_per_step`)."""
+NORMALS_PER_STEP = 2
+"""Most normals one step takes without a normal jitter: the random walk of each direction."""
 
 
 class RandomStream:
@@ -43,8 +47,12 @@ class RandomStream:
         self.Z[:] = self.rng.standard_normal(self.Z.size)
         self.index[:] = 0
 
-    def refill_if_low(self) -> None:
-        if self.index[0] > self.U.size - DRAWS_PER_STEP or self.index[1] > self.Z.size - 2:
+    def refill_if_low(
+        self, uniforms: int = DRAWS_PER_STEP, normals: int = NORMALS_PER_STEP
+    ) -> None:
+        """Refill unless a step of at most ``uniforms`` uniforms and ``normals`` normals is
+        left (the channel's own counts: they decide where the sequence is refilled)."""
+        if self.index[0] > self.U.size - uniforms or self.index[1] > self.Z.size - normals:
             self._refill()
 
     def uniform(self) -> float:

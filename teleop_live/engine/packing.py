@@ -14,7 +14,7 @@ import numpy as np
 
 from teleop_live.core.blocks import Layout
 from teleop_live.core.errors import ConfigError
-from teleop_live.core.random_stream import DRAWS_PER_STEP
+from teleop_live.core.params import JITTER_DISTS, LOSS_MODELS
 from teleop_live.engine.kernel.slots import SCALARS, param_blocks
 from teleop_live.maths.recovery import DELAY_WINDOW
 from teleop_live.spec.channel import DELAY_KINDS
@@ -33,12 +33,14 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
         raise ConfigError(f"{ctl.name}.params() must be (2, m), got shape {law.shape}")
     human = sim.human
     knots = len(human.spec.times) if human.kind == "profile" else 0
-    layout = Layout(param_blocks(n, law.shape[1], knots))
+    ch = sim.channel
+    traces = [len(spec.times) if spec.kind == "trace" else 0 for spec in ch.specs]
+    layout = Layout(param_blocks(n, law.shape[1], knots, max(traces)))
     P = np.zeros(layout.size)
     v = layout.views(P)
     s: dict[str, float] = {name: 0.0 for name in SCALARS}
     lag = ctl.reference_lag()
-    ch = sim.channel
+    uniforms, normals = ch.draws_per_step()
     env = sim.scenario.environment
     dist = sim.disturbance
     stops = sim.stops
@@ -55,12 +57,12 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
         max_delay=ch.max_delay, capacity=ch.capacity,
         jitter_m=ch.jitter[0], jitter_s=ch.jitter[1], loss_m=ch.loss[0], loss_s=ch.loss[1],
         rate_m=ch.max_rate[0], rate_s=ch.max_rate[1],
-        delay_window=DELAY_WINDOW, draws=DRAWS_PER_STEP,
+        delay_window=DELAY_WINDOW, draws=uniforms,
         effort_active=float(sim.effort_limit is not None), stops_active=float(limited),
         side=-1.0 if sim.side is None else float(sim.side), window=ch.window,
         safe_B=sim.safe_damping,
         law_z=ctl.z.shape[1], law_w=ctl.work.shape[1],
-        rand_u_low=ch.stream.U.size - DRAWS_PER_STEP, rand_z_low=ch.stream.Z.size - 2,
+        rand_u_low=ch.stream.U.size - uniforms, rand_z_low=ch.stream.Z.size - normals,
         ref_lag=lag, ref_decay=math.exp(-sim.dt / lag) if lag > 0.0 else 0.0,
     )  # fmt: skip
     for d, tag in ((0, "m"), (1, "s")):
@@ -68,6 +70,12 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
         s[f"kind_{tag}"] = DELAY_KINDS.index(spec.kind)
         for key in ("value", "amplitude", "frequency", "step", "lower", "upper"):
             s[f"{key}_{tag}"] = getattr(spec, key)
+        link = ch.links[d]
+        s[f"loss_model_{tag}"] = LOSS_MODELS.index(link.loss_model)
+        s[f"jitter_dist_{tag}"] = JITTER_DISTS.index(link.jitter_dist)
+        for key in ("ge_p", "ge_r", "ge_loss_good", "ge_loss_bad", "jitter_alpha"):
+            s[f"{key}_{tag}"] = getattr(link, key)
+        s[f"trace_knots_{tag}"] = traces[d]
     v["scalars"][:] = [float(s[name]) for name in SCALARS]
     v["k0"][:], v["k_inf"][:], v["l"][:] = sim.k0, sim.k_inf, sim.l
     v["law"][:, : law.shape[1]] = law
@@ -86,4 +94,8 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
     v["effort"][:] = np.inf if sim.effort_limit is None else sim.effort_limit
     v["stop_lower"][:], v["stop_upper"][:] = stops.lower, stops.upper
     v["stop_k"][:], v["stop_c"][:] = stops.stiffness, stops.damping
+    for d, spec in enumerate(ch.specs):
+        if spec.kind == "trace":
+            v["trace_t"][d, : traces[d]] = spec.times
+            v["trace_d"][d, : traces[d]] = spec.delays
     return layout, P

@@ -53,7 +53,7 @@ from teleop_live.controllers import (
     spec_of,
 )  # fmt: skip
 from teleop_live.core.errors import ConfigError, TeleopError
-from teleop_live.core.params import DELAY_RATE, RECOVERY_MARGIN, to_dict, violation_of
+from teleop_live.core.params import DELAY_RATE, RECOVERY_MARGIN, params, to_dict, violation_of
 from teleop_live.engine.compiles import StepCompiles, process_compiles
 from teleop_live.engine.kernel.slots import (
     INT_BLOCKS,
@@ -63,7 +63,7 @@ from teleop_live.engine.kernel.slots import (
 from teleop_live.engine.packing import pack
 from teleop_live.engine.stepping import Kernels, both_stepper, kernels, sample_calls
 from teleop_live.maths.recovery import CAUSES, METHODS
-from teleop_live.spec.channel import Channel, DelaySpec, capacity
+from teleop_live.spec.channel import Channel, DelaySpec, LinkModel, capacity
 from teleop_live.spec.plant import (
     Disturbance,
     HumanForce,
@@ -84,6 +84,9 @@ from teleop_live.spec.scenario import Scenario
 
 LEAD = 1.0
 """s: how far ahead of a side's clock the other side's samples may be and still be kept."""
+
+LINK_FIELDS = params(LinkModel)
+"""The network models' settings of a direction, by name (set_channel takes each with _m/_s)."""
 
 
 class SimulationDiverged(TeleopError):
@@ -162,7 +165,7 @@ class Simulation:
             n, self.dt, self.q0, (ch.T_m, ch.T_s), (ch.jitter_m, ch.jitter_s),
             (ch.loss_m, ch.loss_s), ch.max_delay, sc.sim.seed,
             tuple(per_joint(ch.max_delay_rate, 2, "channel.max_delay_rate")), f, i,
-            self.side, lead,
+            self.side, lead, (ch.link(0), ch.link(1)),
         )  # fmt: skip
         self._link_safe = i["link_safe"]
         self._remote_cols = np.zeros(0, dtype=np.int64)
@@ -600,12 +603,20 @@ class Simulation:
             self._f["handle_target"][:] = np.asarray(target, dtype=float)
             self._handle_active[0] = 1
 
-    def set_channel(self, **values: float) -> None:
+    def set_channel(self, **values: Any) -> None:
         """Constant delays T_m/T_s, jitter_m/jitter_s, loss_m/loss_s, max_delay_rate (both
-        directions; s/s in [0, 0.99]) (any subset). A new delay is reached at that rate."""
+        directions; s/s in [0, 0.99]) and the network models of each direction (the
+        :class:`~teleop_live.spec.channel.LinkModel` fields with _m or _s: loss_model_m,
+        ge_p_m, ..., jitter_dist_m, jitter_alpha_m) (any subset). A new delay is reached at
+        that rate; a Gilbert-Elliott chain carries on in its state."""
         ch = self.channel
         known = ("T_m", "T_s", "jitter_m", "jitter_s", "loss_m", "loss_s", "max_delay_rate")
+        links: list[dict[str, Any]] = [{}, {}]
         for key, value in values.items():  # check them all first: a refused change changes nothing
+            name, _, tag = key.rpartition("_")
+            if name in LINK_FIELDS and tag in ("m", "s"):
+                links["ms".index(tag)][name] = value
+                continue
             if key not in known:
                 raise ConfigError(f"unknown channel setting {key}")
             if key in ("T_m", "T_s") and not 0.0 <= value <= ch.max_delay:
@@ -614,7 +625,17 @@ class Simulation:
                 problem = violation_of(DELAY_RATE, value, "max_delay_rate")
                 if problem is not None:
                     raise ConfigError(problem)
+        for d, changes in enumerate(links):
+            for name, value in changes.items():
+                problem = violation_of(LINK_FIELDS[name], value, f"{name}_{'ms'[d]}")
+                if problem is not None:
+                    raise ConfigError(problem)
+        for d, changes in enumerate(links):
+            if changes:
+                ch.set_link(d, **changes)
         for key, value in values.items():
+            if key.rpartition("_")[0] in LINK_FIELDS:
+                continue
             if key == "max_delay_rate":
                 ch.max_rate = [float(value), float(value)]
             elif key in ("T_m", "T_s"):
@@ -725,6 +746,8 @@ def _largest_delay(spec: DelaySpec) -> float:
         return float(spec.value + spec.amplitude)
     if spec.kind == "random_walk":
         return float(max(spec.upper, spec.value))
+    if spec.kind == "trace":
+        return float(spec.max)
     return float(spec.value)
 
 

@@ -234,12 +234,13 @@ def refill_for(sim: Any) -> Callable[[int], None]:
     """What a step does when :func:`~teleop_live.engine.kernel.step.finish_step` returns
     non-zero: 1, the step diverged; 2, the channel's random blocks run low (refilled now, so the
     draws are those of a refill at the start of the next step)."""
-    stream = sim.channel.stream
-    stream.refill_if_low()  # the state may have been restored since the last step
+    channel = sim.channel
+    stream = channel.stream
+    stream.refill_if_low(*channel.draws_per_step())  # the state may have been restored
 
     def refill(code: int) -> None:
         if code == 1:
             raise sim._diverged(sim.t)
-        stream.refill_if_low()
+        stream.refill_if_low(*channel.draws_per_step())  # the counts the packing used
 
     return refill

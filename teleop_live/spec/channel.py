@@ -36,30 +36,70 @@ the received indices is filled with the newest sample before it (held, with its 
 sample at or below r_k (a duplicate, or one overtaken) is dropped, so what is delivered
 never goes back. The ring keeps ``lead`` more steps than the delays need, for samples of a
 sender whose clock runs up to ``lead`` steps ahead; later ones are dropped too.
+
+**Network models** (each per direction; the keys in docs/scenario.md). Each draws only when
+it is on, so a channel without them draws what it always drew.
+
+- *Bursty loss*, Gilbert-Elliott (Gilbert 1960, Elliott 1963): a two-state Markov chain, good
+  and bad, stepped once per step before the loss draw, s_k = bad with probability p from good
+  and 1 - r from bad (so bursts in the bad state last 1/r steps on average, and the chain is
+  in the bad state a fraction pi_bad = p / (p + r) of the time); the sample is then lost with
+  the probability of its state, loss_good or loss_bad: a mean loss of
+  pi_bad loss_bad + (1 - pi_bad) loss_good. The state starts good. Bernoulli loss (``loss``)
+  is the one-state case.
+- *Jitter distributions* (netem's): the extra delay J u_k above is, with u_k ~ U[0, 1),
+  z_k ~ N(0, 1), J u_k (uniform), J |z_k| (normal: half-normal, mean J sqrt(2/pi)) or
+  J ((1 - u_k)^(-1/alpha) - 1) (Pareto: Lomax of scale J, mean J / (alpha - 1)). However
+  large, it is capped by the window: the oldest sample kept is delivered.
+- *Delay traces*: T(t) (kind ``trace``) interpolates linearly between knots (t_i, T_i) and
+  holds the first before t_0 and the last after t_K; measured traces are read from a CSV of
+  (t, delay) rows (:func:`read_trace`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from teleop_live.core.blocks import Layout
-from teleop_live.core.params import check, in_range, non_negative
-from teleop_live.core.random_stream import BLOCK, RandomStream
+from teleop_live.core.errors import ConfigError
+from teleop_live.core.params import (
+    GE_LOSS_BAD,
+    GE_P,
+    GE_R,
+    JITTER_ALPHA,
+    JITTER_DIST,
+    LOSS,
+    LOSS_MODEL,
+    check,
+    check_params,
+    in_range,
+    non_negative,
+    param,
+)
+from teleop_live.core.random_stream import (
+    BLOCK,
+    DRAWS_PER_STEP,
+    NORMALS_PER_STEP,
+    RandomStream,
+)
+from teleop_live.maths.linalg import interp
 
-DELAY_KINDS = ("constant", "sine", "random_walk")
+DELAY_KINDS = ("constant", "sine", "random_walk", "trace")
 """The delay kinds of ``[channel]``, in the order the step's ``kind_m`` / ``kind_s`` slots
 number them."""
 
 
 @dataclass(frozen=True)
 class DelaySpec:
-    """A one-way delay T(t): constant, a bounded sinusoid or a bounded random walk."""
+    """A one-way delay T(t): constant, a bounded sinusoid, a bounded random walk or a trace."""
 
     kind: str = "constant"
-    """'constant', 'sine' or 'random_walk'."""
+    """'constant', 'sine', 'random_walk' or 'trace'."""
     value: float = 0.0
     """The constant delay, or the mean of the sine, or the walk's start, s."""
     amplitude: float = 0.0
@@ -72,6 +112,12 @@ class DelaySpec:
     """Random walk: lower bound, s."""
     upper: float = 1.0
     """Random walk: upper bound, s."""
+    file: str = ""
+    """Trace: a CSV of (t, delay) rows, s (relative to the scenario file); or give the knots."""
+    times: tuple[float, ...] = ()
+    """Trace: the knots' times, s, increasing (read from ``file`` if it is given)."""
+    delays: tuple[float, ...] = ()
+    """Trace: the delay at each knot, s, >= 0."""
 
     def __post_init__(self) -> None:
         check(
@@ -89,10 +135,23 @@ class DelaySpec:
         if self.kind == "random_walk":
             check(self.upper > self.lower, "upper", "must be > lower")
             in_range("value", self.value, self.lower, self.upper)
+        if self.kind == "trace":
+            check(len(self.times) > 0, "times", "a trace needs knots: give file or times")
+            check(len(self.delays) == len(self.times), "delays", "must be one per time")
+            for i, (t, T) in enumerate(zip(self.times, self.delays, strict=True)):
+                check(math.isfinite(t), f"times[{i}]", f"must be finite, got {t}")
+                check(math.isfinite(T) and T >= 0.0, f"delays[{i}]", f"must be >= 0, got {T}")
+                if i > 0:
+                    prev = self.times[i - 1]
+                    check(t > prev, f"times[{i}]", f"must be above times[{i - 1}] = {prev}")
+        else:
+            check(not (self.times or self.delays or self.file), "kind", "must be 'trace' for knots")
 
     @property
     def max(self) -> float:
         """The largest delay this profile can give, s."""
+        if self.kind == "trace":
+            return max(self.delays)
         if self.kind == "sine":
             return self.value + self.amplitude
         if self.kind == "random_walk":
@@ -100,14 +159,113 @@ class DelaySpec:
         return self.value
 
 
+def read_trace(path: Path, where: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The knots (times, delays) of a delay trace: a CSV of ``t, delay`` rows in seconds, t
+    increasing, delays >= 0; a first row that is not two numbers is a header, blank lines and
+    ``#`` comments are skipped. Raises ConfigError naming ``where``, the file and the line."""
+    if not path.is_file():
+        raise ConfigError(f"{where}: no such trace file: {path}")
+    times: list[float] = []
+    delays: list[float] = []
+    header_allowed = True
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        cells = [c.strip() for c in text.split(",")]
+        try:
+            t, T = (float(c) for c in cells) if len(cells) == 2 else (math.nan, math.nan)
+        except ValueError:
+            t, T = math.nan, math.nan
+        if not (math.isfinite(t) and math.isfinite(T)):
+            if header_allowed and not times:
+                header_allowed = False
+                continue
+            raise ConfigError(f"{where}: {path.name} line {number}: want 't, delay', got {line!r}")
+        header_allowed = False
+        if times and t <= times[-1]:
+            raise ConfigError(
+                f"{where}: {path.name} line {number}: t = {t} s does not increase (the row "
+                f"before has {times[-1]} s)"
+            )
+        if T < 0.0:
+            raise ConfigError(f"{where}: {path.name} line {number}: delay {T} s is negative")
+        times.append(t)
+        delays.append(T)
+    if not times:
+        raise ConfigError(f"{where}: {path.name} has no (t, delay) rows")
+    return tuple(times), tuple(delays)
+
+
+@dataclass(frozen=True)
+class LinkModel:
+    """The loss and jitter models of one direction (the ``[channel]`` keys of one suffix,
+    ``_m`` or ``_s``, without it; see the module's docstring)."""
+
+    loss_model: str = param("bernoulli", like=LOSS_MODEL)
+    """'bernoulli' (independent losses of probability ``loss``) or 'gilbert_elliott'."""
+    ge_p: float = param(0.01, like=GE_P)
+    """Gilbert-Elliott: probability per step of going from the good state to the bad one."""
+    ge_r: float = param(0.25, like=GE_R)
+    """Gilbert-Elliott: probability per step of going back; bursts last 1/r steps on average."""
+    ge_loss_good: float = param(0.0, like=LOSS)
+    """Gilbert-Elliott: loss probability in the good state."""
+    ge_loss_bad: float = param(1.0, like=GE_LOSS_BAD)
+    """Gilbert-Elliott: loss probability in the bad state."""
+    jitter_dist: str = param("uniform", like=JITTER_DIST)
+    """The jitter's distribution: 'uniform', 'normal' (half-normal) or 'pareto' (Lomax)."""
+    jitter_alpha: float = param(2.5, like=JITTER_ALPHA)
+    """The Pareto jitter's shape alpha."""
+
+    def __post_init__(self) -> None:
+        check_params(self)
+
+    @property
+    def bursty(self) -> bool:
+        """Whether the Gilbert-Elliott chain runs (and draws)."""
+        return self.loss_model == "gilbert_elliott"
+
+    def stationary_loss(self) -> float:
+        """The mean loss rate of Gilbert-Elliott: pi_bad loss_bad + pi_good loss_good."""
+        bad = self.ge_p / (self.ge_p + self.ge_r)
+        return bad * self.ge_loss_bad + (1.0 - bad) * self.ge_loss_good
+
+
+def draws_per_step(links: list[LinkModel] | tuple[LinkModel, ...],
+                   jitter: list[float] | tuple[float, ...]) -> tuple[int, int]:  # fmt: skip
+    """(uniforms, normals) a step of a channel with these models may take: besides the loss
+    and jitter uniforms and the walk's normal of each direction, a Gilbert-Elliott step (one
+    uniform) and a normal jitter (one normal instead of a uniform). Without them, the counts
+    a channel always refilled at (so its draws stay the same)."""
+    ge = sum(1 for link in links if link.bursty)
+    normal = sum(1 for link, J in zip(links, jitter, strict=True)
+                 if J > 0.0 and link.jitter_dist == "normal")  # fmt: skip
+    return DRAWS_PER_STEP + ge, NORMALS_PER_STEP + normal
+
+
+def jitter_extra(J: float, dist: str, alpha: float, stream: RandomStream) -> float:
+    """The extra delay of a jitter J > 0 of distribution ``dist``: one draw (module docstring)."""
+    if dist == "normal":
+        return J * abs(stream.normal())
+    u = stream.uniform()
+    if dist == "pareto":
+        return J * ((1.0 - u) ** (-1.0 / alpha) - 1.0)
+    return J * u
+
+
 def delay_at(spec: DelaySpec, t: float, walk: np.ndarray, walk_t: np.ndarray, d: int,
-             normal) -> float:  # fmt: skip
+             normal, knots: tuple[np.ndarray, np.ndarray] | None = None) -> float:  # fmt: skip
     """T(t) of ``spec`` for direction ``d``; a random walk advances ``walk[d]`` (in place)
-    from ``walk_t[d]`` to t with one draw of ``normal()``. Call with non-decreasing t."""
+    from ``walk_t[d]`` to t with one draw of ``normal()``; a trace interpolates its ``knots``
+    (arrays of its times and delays; made from ``spec`` if not given). Call with
+    non-decreasing t."""
     if spec.kind == "constant":
         return spec.value
     if spec.kind == "sine":
         return spec.value + spec.amplitude * math.sin(2.0 * math.pi * spec.frequency * t)
+    if spec.kind == "trace":
+        times, values = knots if knots is not None else trace_knots(spec)
+        return float(interp(t, times, values))
     step = t - walk_t[d]
     if step > 0.0:
         x = walk[d] + spec.step * math.sqrt(step) * normal()
@@ -117,6 +275,11 @@ def delay_at(spec: DelaySpec, t: float, walk: np.ndarray, walk_t: np.ndarray, d:
         walk[d] = spec.lower + (x if x <= span else 2.0 * span - x)
         walk_t[d] = t
     return float(walk[d])
+
+
+def trace_knots(spec: DelaySpec) -> tuple[np.ndarray, np.ndarray]:
+    """A trace's knots as arrays (times, delays), as the step reads them."""
+    return np.asarray(spec.times, dtype=float), np.asarray(spec.delays, dtype=float)
 
 
 #: The channel's state blocks: name -> shape, for n joints and a history of ``capacity``.
@@ -137,6 +300,7 @@ INT_BLOCKS: list[tuple[str, tuple[int, ...]]] = [
     ("last", (2,)),  # last delivered step index per direction
     ("rand", (2,)),  # RandomStream indices
     ("newest", (2,)),  # one side of a split: the newest step received per direction
+    ("ge_bad", (2,)),  # Gilbert-Elliott: 1 while a direction is in the bad state
 ]
 NEVER = -(10**9)
 """``last`` before anything was delivered."""
@@ -174,6 +338,7 @@ class Channel:
         ints: dict[str, np.ndarray] | None = None,
         side: int | None = None,
         lead: int = 0,
+        links: tuple[LinkModel, LinkModel] = (LinkModel(), LinkModel()),
     ) -> None:
         self.n, self.dt = n, dt
         self.max_delay = max_delay
@@ -206,6 +371,11 @@ class Channel:
         self.loss = list(loss)
         self.max_rate = list(max_rate)
         """Largest |dT/dt| of the delay each direction delivers (0: follow at once)."""
+        self.links = list(links)
+        """The loss and jitter models of each direction (:class:`LinkModel`)."""
+        self.ge_bad = ints["ge_bad"]
+        """Gilbert-Elliott: 1 while a direction is in the bad state."""
+        self._knots = [trace_knots(s) if s.kind == "trace" else None for s in self.specs]
         self.reset()
 
     def reset(self) -> None:
@@ -215,6 +385,7 @@ class Channel:
         self.stamp[:] = -1.0
         self.slewed[:] = np.nan
         self.target[:] = 0.0
+        self.ge_bad[:] = 0  # the good state
         for d, spec in enumerate(self.specs):
             self.walk[d] = spec.value
             self.walk_t[d] = 0.0
@@ -222,8 +393,19 @@ class Channel:
     def set_delay(self, direction: int, spec: DelaySpec, t: float = 0.0) -> None:
         """A new delay profile from time t; the delivered delay slews to it from where it is."""
         self.specs[direction] = spec
+        self._knots[direction] = trace_knots(spec) if spec.kind == "trace" else None
         self.walk[direction] = spec.value
         self.walk_t[direction] = t
+
+    def set_link(self, direction: int, **changes: object) -> None:
+        """Change fields of a direction's :class:`LinkModel` (validated); its Gilbert-Elliott
+        state carries on."""
+        self.links[direction] = dataclasses.replace(self.links[direction], **changes)
+
+    def draws_per_step(self) -> tuple[int, int]:
+        """(uniforms, normals) one step may take (:func:`draws_per_step`): what the random
+        blocks are refilled to hold, by both paths."""
+        return draws_per_step(self.links, self.jitter)
 
     def _slew(self, direction: int, T: float) -> float:
         self.target[direction] = T
@@ -306,7 +488,7 @@ class Channel:
         slave receives (the master's sample, direction 0). In side mode the other side's row
         is the own arm's rest and its age 0 (nothing is delivered there).
         """
-        self.stream.refill_if_low()
+        self.stream.refill_if_low(*self.draws_per_step())
         out = np.empty((2, 3 * self.n))
         ages = np.empty(2)
         for direction, receiver in ((0, 1), (1, 0)):
@@ -326,18 +508,29 @@ class Channel:
     def _index(self, direction: int, k: int, t: float) -> int:
         stream = self.stream
         spec = self.specs[direction]
-        T_cfg = delay_at(spec, t, self.walk, self.walk_t, direction, stream.normal)
+        T_cfg = delay_at(
+            spec, t, self.walk, self.walk_t, direction, stream.normal, self._knots[direction]
+        )
         T = self._slew(direction, min(max(T_cfg, 0.0), self.max_delay))
         # The sample the delay names; a tolerance keeps exact multiples exact.
         nominal = min(k - 1, math.floor((t - T) / self.dt + 1e-9))
         nominal = max(nominal, k - self.window + 1)
         last = int(self.last[direction])
-        if self.loss[direction] > 0.0 and stream.uniform() < self.loss[direction]:
+        link = self.links[direction]
+        loss = self.loss[direction]
+        if link.bursty:  # Gilbert-Elliott: step the chain, then lose with its state's loss
+            u = stream.uniform()
+            bad = int(self.ge_bad[direction])
+            bad = int(u >= link.ge_r) if bad else int(u < link.ge_p)
+            self.ge_bad[direction] = bad
+            loss = link.ge_loss_bad if bad else link.ge_loss_good
+        if loss > 0.0 and stream.uniform() < loss:
             j = min(last, nominal) if last > NEVER else nominal
         else:
             cand = nominal
-            if self.jitter[direction] > 0.0:
-                extra = self.jitter[direction] * stream.uniform()
+            J = self.jitter[direction]
+            if J > 0.0:
+                extra = jitter_extra(J, link.jitter_dist, link.jitter_alpha, stream)
                 cand = min(nominal, math.floor((t - T - extra) / self.dt + 1e-9))
             j = min(max(cand, last), nominal)
         j = max(j, k - self.window + 1)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +20,13 @@ from teleop_live.core.params import (
     DELAY_RATE,
     ENVELOPE_BOUND,
     ENVELOPE_RATE,
+    GE_LOSS_BAD,
+    GE_P,
+    GE_R,
+    JITTER_ALPHA,
+    JITTER_DIST,
     LOSS,
+    LOSS_MODEL,
     MAX_DELAY,
     RECOVERY,
     RECOVERY_MARGIN,
@@ -35,7 +41,7 @@ from teleop_live.core.params import (
     positive,
 )
 from teleop_live.core.resources import presets_dir, urdf_dir
-from teleop_live.spec.channel import DelaySpec
+from teleop_live.spec.channel import DelaySpec, LinkModel, read_trace
 
 
 def _default_law() -> str:
@@ -160,6 +166,36 @@ class ChannelSection:
     """Probability that a master-to-slave sample is lost (the last one is held), in [0, 0.99]."""
     loss_s: float = param(0.0, like=LOSS)
     """Probability that a slave-to-master sample is lost, in [0, 0.99]."""
+    loss_model_m: str = param("bernoulli", like=LOSS_MODEL)
+    """How master-to-slave samples are lost: 'bernoulli' (each with probability loss_m) or
+    'gilbert_elliott' (in bursts: the ge_ keys)."""
+    loss_model_s: str = param("bernoulli", like=LOSS_MODEL)
+    """The same, slave to master."""
+    ge_p_m: float = param(0.01, like=GE_P)
+    """Gilbert-Elliott, master to slave: probability per step of going from good to bad."""
+    ge_p_s: float = param(0.01, like=GE_P)
+    """The same, slave to master."""
+    ge_r_m: float = param(0.25, like=GE_R)
+    """Gilbert-Elliott: probability per step of going from bad to good (bursts of 1/r steps)."""
+    ge_r_s: float = param(0.25, like=GE_R)
+    """The same, slave to master."""
+    ge_loss_good_m: float = param(0.0, like=LOSS)
+    """Gilbert-Elliott: loss probability in the good state."""
+    ge_loss_good_s: float = param(0.0, like=LOSS)
+    """The same, slave to master."""
+    ge_loss_bad_m: float = param(1.0, like=GE_LOSS_BAD)
+    """Gilbert-Elliott: loss probability in the bad state."""
+    ge_loss_bad_s: float = param(1.0, like=GE_LOSS_BAD)
+    """The same, slave to master."""
+    jitter_dist_m: str = param("uniform", like=JITTER_DIST)
+    """Distribution of jitter_m's extra delay: 'uniform' J u, 'normal' J |z|, 'pareto'
+    J ((1 - u)^(-1/alpha) - 1)."""
+    jitter_dist_s: str = param("uniform", like=JITTER_DIST)
+    """The same, on T_s."""
+    jitter_alpha_m: float = param(2.5, like=JITTER_ALPHA)
+    """Shape alpha of a Pareto jitter on T_m (mean J / (alpha - 1))."""
+    jitter_alpha_s: float = param(2.5, like=JITTER_ALPHA)
+    """The same, on T_s."""
     max_delay: float = MAX_DELAY
     """Longest delay the channel keeps history for, s."""
     max_delay_rate: tuple[float, ...] = param((0.4,), like=DELAY_RATE)
@@ -176,17 +212,40 @@ class ChannelSection:
         non_negative("accel_cutoff", self.accel_cutoff)
         non_negative("jitter_m", self.jitter_m)
         non_negative("jitter_s", self.jitter_s)
-        check_params(self)  # loss_m, loss_s, max_delay_rate
+        check_params(self)  # loss_m, loss_s, the network models, max_delay_rate
+        for tag in ("m", "s"):
+            bursty = getattr(self, f"loss_model_{tag}") == "gilbert_elliott"
+            check(
+                not (bursty and getattr(self, f"loss_{tag}") > 0.0),
+                f"loss_{tag}",
+                f"is the Bernoulli loss; with loss_model_{tag} = 'gilbert_elliott' give "
+                f"ge_loss_good_{tag} and ge_loss_bad_{tag} instead",
+            )
         in_range("max_delay", self.max_delay, 0.0, 60.0, open_lo=True)
         check(len(self.max_delay_rate) in (1, 2), "max_delay_rate", "must have 1 or 2 values")
         for name in ("T_m", "T_s"):
             spec: DelaySpec = getattr(self, name)
             jitter = self.jitter_m if name == "T_m" else self.jitter_s
+            if spec.kind == "trace":
+                i = spec.delays.index(spec.max)
+                where = f"the trace {spec.file}" if spec.file else "the trace"
+                check(
+                    spec.max + jitter <= self.max_delay,
+                    name,
+                    f"{where} reaches {spec.max} s (at t = {spec.times[i]} s)"
+                    + (f" plus jitter {jitter} s" if jitter else "")
+                    + f", above max_delay = {self.max_delay} s",
+                )
             check(
                 spec.max + jitter <= self.max_delay,
                 name,
                 f"can reach {spec.max + jitter} s, above max_delay = {self.max_delay} s",
             )
+
+    def link(self, direction: int) -> LinkModel:
+        """The loss and jitter models of direction 0 (master to slave) or 1."""
+        tag = "ms"[direction]
+        return LinkModel(**{f.name: getattr(self, f"{f.name}_{tag}") for f in fields(LinkModel)})
 
 
 @dataclass(frozen=True)
@@ -412,7 +471,7 @@ def resolve_urdf(name: str, base: Path | None) -> Path:
     return candidates[0].resolve()
 
 
-def _delay(value: Any, where: str) -> DelaySpec:
+def _delay(value: Any, where: str, base: Path | None = None) -> DelaySpec:
     if isinstance(value, bool):
         raise ConfigError(f"{where} must be a number of seconds or a table")
     if isinstance(value, (int, float)):
@@ -420,6 +479,17 @@ def _delay(value: Any, where: str) -> DelaySpec:
             raise ConfigError(f"{where} must be a delay >= 0 s, got {value}")
         return DelaySpec("constant", float(value))
     if isinstance(value, dict):
+        file = value.get("file")
+        if file is not None and value.get("kind") == "trace":
+            if not isinstance(file, str) or not file:
+                raise ConfigError(f"{where}.file must name a CSV file, got {file!r}")
+            if "times" in value or "delays" in value:
+                raise ConfigError(f"{where}: give file or times and delays, not both")
+            path = Path(file).expanduser()
+            if not path.is_absolute():
+                path = (base if base is not None else Path.cwd()) / path
+            times, delays = read_trace(path, f"{where}.file")
+            value = {**value, "times": times, "delays": delays}
         return build(DelaySpec, value, where)
     raise ConfigError(f"{where} must be a number of seconds or a table, got {value!r}")
 
@@ -434,6 +504,7 @@ def scenario_from_dict(data: dict[str, Any], path: str = "") -> Scenario:
             f"unknown section [{unknown[0]}] (known: {', '.join([*SECTIONS, 'gains'])})"
         )
     parts: dict[str, Any] = {}
+    base = Path(path).parent if path else None
     for name, cls in SECTIONS.items():
         table = data.get(name, {})
         if not isinstance(table, dict):
@@ -442,9 +513,8 @@ def scenario_from_dict(data: dict[str, Any], path: str = "") -> Scenario:
             table = dict(table)
             for key in ("T_m", "T_s"):
                 if key in table:
-                    table[key] = _delay(table[key], f"channel.{key}")
+                    table[key] = _delay(table[key], f"channel.{key}", base)
         parts["sim" if name == "scenario" else name] = build(cls, table, name)
-    base = Path(path).parent if path else None
     if ":" in parts["controller"].name:
         load(parts["controller"].name, base)  # a user's law: its gains table may follow
     gains_table = data.get("gains", {})

@@ -81,7 +81,7 @@ F_SLOTS = (
 I_SLOTS = (
     "k", "violation_samples", "in_violation", "recoveries", "recovering", "clipped",
     "started", "law_counts", "handle_active", "script_on", "last", "rand",
-    "newest", "link_safe",
+    "newest", "link_safe", "ge_bad",
 )  # fmt: skip
 
 #: Scalars at the start of P, by name; the kernel reads P[O[P_SCALARS] + index].
@@ -100,12 +100,21 @@ SCALARS = (
     "law_z", "law_w",  # the sizes of a side's law state and scratch in the step's ZW
     "rand_u_low", "rand_z_low",  # past these draw indices, the channel's blocks are refilled
     "ref_lag", "ref_decay",  # beta of the reference lag, s (0: none), and exp(-dt / beta)
+    # the channel's network models, per direction (spec/channel.py LinkModel): the loss model
+    # (0 Bernoulli, 1 Gilbert-Elliott) and its chain, the jitter's distribution (0 uniform,
+    # 1 normal, 2 Pareto) and shape, and the knots of a delay trace (kind 3)
+    "loss_model_m", "loss_model_s", "ge_p_m", "ge_p_s", "ge_r_m", "ge_r_s",
+    "ge_loss_good_m", "ge_loss_good_s", "ge_loss_bad_m", "ge_loss_bad_s",
+    "jitter_dist_m", "jitter_dist_s", "jitter_alpha_m", "jitter_alpha_s",
+    "trace_knots_m", "trace_knots_s",
 )  # fmt: skip
 
 
-def param_blocks(n: int, law_m: int, knots: int) -> list[tuple[str, tuple[int, ...]]]:
-    """The blocks of P for n joints, a law with ``law_m`` parameters per side and a human
-    force profile of ``knots`` knots."""
+def param_blocks(
+    n: int, law_m: int, knots: int, trace: int = 0
+) -> list[tuple[str, tuple[int, ...]]]:
+    """The blocks of P for n joints, a law with ``law_m`` parameters per side, a human
+    force profile of ``knots`` knots and delay traces of at most ``trace`` knots."""
     return [
         ("scalars", (len(SCALARS),)),
         ("k0", (2, 2, n)), ("k_inf", (2, 2, n)), ("l", (2, 2, n)),
@@ -115,6 +124,7 @@ def param_blocks(n: int, law_m: int, knots: int) -> list[tuple[str, tuple[int, .
         ("wall_point", (3,)), ("wall_normal", (3,)), ("rest", (2, 3 * n)),
         ("effort", (2, n)), ("stop_lower", (2, n)), ("stop_upper", (2, n)),
         ("stop_k", (2, n)), ("stop_c", (2, n)), ("human_cart", (3,)),
+        ("trace_t", (2, max(trace, 1))), ("trace_d", (2, max(trace, 1))),  # per direction
     ]  # fmt: skip
 
 
@@ -122,7 +132,7 @@ P_SLOTS = (
     "scalars", "k0", "k_inf", "l", "law", "viscous",
     "coulomb", "dist_amplitude", "phase", "human_force", "times", "forces", "wall_point",
     "wall_normal", "rest", "effort", "stop_lower", "stop_upper", "stop_k", "stop_c",
-    "human_cart",
+    "human_cart", "trace_t", "trace_d",
 )  # fmt: skip
 
 

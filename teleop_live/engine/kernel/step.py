@@ -85,6 +85,7 @@ I_LAST = i_slot("last")
 I_RAND = i_slot("rand")
 I_NEWEST = i_slot("newest")
 I_LINK_SAFE = i_slot("link_safe")
+I_GE_BAD = i_slot("ge_bad")
 P_SCALARS = p_slot("scalars")
 P_K0 = p_slot("k0")
 P_K_INF = p_slot("k_inf")
@@ -106,6 +107,8 @@ P_STOP_LOWER = p_slot("stop_lower")
 P_STOP_UPPER = p_slot("stop_upper")
 P_STOP_K = p_slot("stop_k")
 P_STOP_C = p_slot("stop_c")
+P_TRACE_T = p_slot("trace_t")
+P_TRACE_D = p_slot("trace_d")
 S_DT = scalar("dt")
 S_N = scalar("n")
 S_LAW_M = scalar("law_m")
@@ -162,6 +165,14 @@ S_RAND_U_LOW = scalar("rand_u_low")
 S_RAND_Z_LOW = scalar("rand_z_low")
 S_REF_LAG = scalar("ref_lag")
 S_REF_DECAY = scalar("ref_decay")
+S_LOSS_MODEL_M = scalar("loss_model_m")  # each _m scalar below is followed by its _s twin
+S_GE_P_M = scalar("ge_p_m")
+S_GE_R_M = scalar("ge_r_m")
+S_GE_LOSS_GOOD_M = scalar("ge_loss_good_m")
+S_GE_LOSS_BAD_M = scalar("ge_loss_bad_m")
+S_JITTER_DIST_M = scalar("jitter_dist_m")
+S_JITTER_ALPHA_M = scalar("jitter_alpha_m")
+S_TRACE_KNOTS_M = scalar("trace_knots_m")
 NEVER = -(10**9)
 
 
@@ -171,7 +182,9 @@ def _deliver(F, I, P, O, k, t):
     """The channel (7) at step k: the samples each side receives into F["other"], their ages
     into the first two side scalars (row 0: the master, receiving the slave's sample). One
     side of a split (side >= 0) receives only its own direction, capped at the newest sample
-    received, and reports the age of the delivered data (its stamp)."""
+    received, and reports the age of the delivered data (its stamp). The network models
+    (Gilbert-Elliott loss, the jitter's distribution, a delay trace) are those of
+    teleop_live/spec/channel.py, draw for draw."""
     n = int(P[O[P_SCALARS] + S_N])
     dt = P[O[P_SCALARS] + S_DT]
     sc = O[P_SCALARS]
@@ -198,7 +211,7 @@ def _deliver(F, I, P, O, k, t):
             T_cfg = value
         elif kind == 1:
             T_cfg = value + P[base + 2] * math.sin(2.0 * math.pi * P[base + 3] * t)
-        else:
+        elif kind == 2:
             walk = O[F_WALK] + d
             walk_t = O[F_WALK_T] + d
             step_t = t - F[walk_t]
@@ -212,6 +225,12 @@ def _deliver(F, I, P, O, k, t):
                 F[walk] = lower + (x if x <= span else 2.0 * span - x)
                 F[walk_t] = t
             T_cfg = F[walk]
+        else:  # a trace (kind 3): its knots, held outside them; row d of (2, width) blocks
+            K = int(P[sc + S_TRACE_KNOTS_M + d])
+            width = max(int(P[sc + S_TRACE_KNOTS_M]), int(P[sc + S_TRACE_KNOTS_M + 1]), 1)
+            t0 = O[P_TRACE_T] + d * width
+            d0 = O[P_TRACE_D] + d * width
+            T_cfg = interp(t, P[t0 : t0 + K], P[d0 : d0 + K])
         T = min(max(T_cfg, 0.0), max_delay)
         # slew (a playout buffer): |dT/dt| <= rate
         F[O[F_TARGET] + d] = T
@@ -228,6 +247,17 @@ def _deliver(F, I, P, O, k, t):
         last = I[O[I_LAST] + d]
         loss = P[sc + S_LOSS_M + d]
         jitter = P[sc + S_JITTER_M + d]
+        if P[sc + S_LOSS_MODEL_M + d] != 0.0:  # Gilbert-Elliott: step the chain, then lose
+            iu = I[O[I_RAND]]
+            I[O[I_RAND]] = iu + 1
+            u = F[O[F_RAND_U] + iu]
+            bad = I[O[I_GE_BAD] + d]
+            if bad != 0:
+                bad = 1 if u >= P[sc + S_GE_R_M + d] else 0
+            else:
+                bad = 1 if u < P[sc + S_GE_P_M + d] else 0
+            I[O[I_GE_BAD] + d] = bad
+            loss = P[sc + S_GE_LOSS_BAD_M + d] if bad != 0 else P[sc + S_GE_LOSS_GOOD_M + d]
         lost = False
         if loss > 0.0:
             iu = I[O[I_RAND]]
@@ -238,9 +268,19 @@ def _deliver(F, I, P, O, k, t):
         else:
             cand = nominal
             if jitter > 0.0:
-                iu = I[O[I_RAND]]
-                I[O[I_RAND]] = iu + 1
-                extra = jitter * F[O[F_RAND_U] + iu]
+                dist = int(P[sc + S_JITTER_DIST_M + d])
+                if dist == 1:  # normal: half-normal, J |z|
+                    iz = I[O[I_RAND] + 1]
+                    I[O[I_RAND] + 1] = iz + 1
+                    extra = jitter * abs(F[O[F_RAND_Z] + iz])
+                else:
+                    iu = I[O[I_RAND]]
+                    I[O[I_RAND]] = iu + 1
+                    u = F[O[F_RAND_U] + iu]
+                    if dist == 2:  # Pareto (Lomax): J ((1 - u)^(-1/alpha) - 1)
+                        extra = jitter * ((1.0 - u) ** (-1.0 / P[sc + S_JITTER_ALPHA_M + d]) - 1.0)
+                    else:  # uniform: J u
+                        extra = jitter * u
                 cand = min(nominal, math.floor((t - T - extra) / dt + 1e-9))
             j = min(max(cand, last), nominal)
         j = max(j, k - win + 1)
