@@ -6,6 +6,7 @@ connects to it; each test starts and stops its own server.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Iterator
@@ -20,6 +21,7 @@ from teleop_live.core.errors import ConfigError
 from teleop_live.live import access, bus
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.server import SimServer
+from teleop_live.spec.channel import LinkModel
 
 N = 2  # the sandbox's planar arm
 DT = 0.001
@@ -127,6 +129,7 @@ def test_info_is_published_and_answers_queries(live):
         "loss_m": 0.0,
         "loss_s": 0.0,
         "max_delay_rate": 0.4,
+        **{f"{k}_{tag}": v for k, v in dataclasses.asdict(LinkModel()).items() for tag in "ms"},
     }
     assert info["envelope"] == {"k0": 1.5, "k_inf": 0.1, "l": 1.0}
     assert info["torque_limit"] == 30.0 and info["speed"] == 1.0 and info["wall"] is None

@@ -361,3 +361,23 @@ def test_a_live_change_is_refused_naming_the_key_and_changes_nothing():
     assert sim.channel.links[1] == LinkModel()
     with pytest.raises(ConfigError, match="jitter_dist_m must be one of"):
         sim.set_channel(jitter_dist_m="gamma")
+
+
+def test_one_side_of_a_split_runs_the_models_of_the_direction_it_receives():
+    """The slave's node receives T_m's direction (0), the master's T_s's (1): each runs (and
+    draws for) only the models of its own direction, as loss and jitter."""
+    specs = (DelaySpec(), DelaySpec())
+    bursty = LinkModel(loss_model="gilbert_elliott", ge_p=1.0, jitter_dist="normal")
+    for side, direction in ((1, 0), (0, 1)):
+        links = [LinkModel(), LinkModel()]
+        links[direction] = bursty
+        jitter = [0.0, 0.0]
+        jitter[direction] = 0.01
+        here = Channel(1, DT, np.zeros(2), specs, tuple(jitter), side=side, links=tuple(links))
+        here.deliver(0, 0.0)
+        assert here.ge_bad[direction] == 1 and here.stream.index.tolist() == [2, 0]
+        links.reverse()
+        jitter.reverse()
+        there = Channel(1, DT, np.zeros(2), specs, tuple(jitter), side=side, links=tuple(links))
+        there.deliver(0, 0.0)
+        assert there.ge_bad.tolist() == [0, 0] and there.stream.index.tolist() == [0, 0]

@@ -1,5 +1,5 @@
-"""The control tabs: Run (simulation, demo motion, speed, F_h), Channel (delays) and Setup
-(envelope, torque limit, single steps, publishing, view, scenario).
+"""The control tabs: Run (simulation, demo motion, speed, F_h), Channel (delays, network
+models) and Setup (envelope, torque limit, single steps, publishing, view, scenario).
 
 Every callback only sends a Zenoh command (or changes what is drawn); values set from the
 simulation's info are assigned quietly (see :mod:`sync`) and send nothing. Each tab ends with a
@@ -25,6 +25,12 @@ from teleop_live.wire.commands import command_params
 
 #: Each input's range, unit and step come from the command field it sets (one definition).
 DELAY = command_params(commands.Delay)
+NETWORK_MODELS = frozenset(
+    name
+    for name in DELAY
+    if name.startswith(("loss_model_", "ge_", "jitter_dist_", "jitter_alpha_"))
+)
+"""The delay command's fields of the network models: in a folder per direction."""
 ENVELOPE = command_params(commands.Envelope)
 FH = command_params(commands.HumanForce)["fh"]
 STEPS = command_params(commands.Step)["n"]
@@ -160,26 +166,56 @@ class ControlPanel:
             )
 
     def _build_channel_tab(self) -> None:
-        """The Channel tab: one slider per delay, the delays delivered, its answer."""
+        """The Channel tab: one slider per delay, jitter and loss, a folder per direction of
+        network models (loss model, Gilbert-Elliott chain, jitter distribution), the delays
+        delivered, its answer."""
         gui = self._gui
         self.delays: dict[str, viser.GuiSliderHandle] = {}
+        self.delay_choices: dict[str, viser.GuiDropdownHandle] = {}
+        """The network models' choices (loss_model_m, jitter_dist_m ...), by field."""
         for name, spec in DELAY.items():
-            low, high, inc = spec.gui_range()
-            assert low is not None and high is not None
-            slider = self._keep(
-                gui.add_slider(label(name, spec), low, high, inc, low, hint=spec.doc)
-            )
-            slider.on_update(
-                self._quiet_guard(
-                    lambda name=name: commands.Delay(**{name: float(self.delays[name].value)}),
-                    lambda name=name, spec=spec: (
-                        f"{name} = {self.delays[name].value:g} {spec.unit}".rstrip()
-                    ),
-                )
-            )
-            self.delays[name] = slider
+            if name not in NETWORK_MODELS:
+                self._channel_control(name, spec)
+        for tag, title in (("m", "network models, master to slave"),
+                           ("s", "network models, slave to master")):  # fmt: skip
+            with self._keep(gui.add_folder(title, expand_by_default=False)):
+                for name, spec in DELAY.items():
+                    if name in NETWORK_MODELS and name.endswith(f"_{tag}"):
+                        self._channel_control(name, spec, in_folder=True)
         self.delivered = self._keep(gui.add_markdown("delivered: -"))
         self.results["Channel"] = self._keep(gui.add_markdown(""))
+
+    def _channel_control(self, name: str, spec: Param, in_folder: bool = False) -> None:
+        """The Channel tab's control of one field of the delay command: a dropdown for a
+        choice, else a slider (kept for removal unless its folder is: it goes with it)."""
+        gui = self._gui
+        keep = (lambda handle: handle) if in_folder else self._keep
+        if spec.choices:
+            choices = list(spec.choices)
+            dropdown = keep(
+                gui.add_dropdown(name, choices, initial_value=choices[0], hint=spec.doc)
+            )
+            dropdown.on_update(
+                self._quiet_guard(
+                    lambda: commands.Delay(**{name: str(self.delay_choices[name].value)}),
+                    lambda: f"{name} = {self.delay_choices[name].value}",
+                )
+            )
+            self.delay_choices[name] = dropdown
+            return
+        low, high, inc = spec.gui_range()
+        assert low is not None and high is not None
+        slider = keep(gui.add_slider(label(name, spec), low, high, inc, low, hint=spec.doc))
+
+        def what() -> str:
+            return f"{name} = {self.delays[name].value:g} {spec.unit}".rstrip()
+
+        slider.on_update(
+            self._quiet_guard(
+                lambda: commands.Delay(**{name: float(self.delays[name].value)}), what
+            )
+        )
+        self.delays[name] = slider
 
     def _build_setup_tab(self, info: dict[str, Any], on_ghosts: Callable[[bool], None]) -> None:
         """The Setup tab: its four folders, then its answer."""
@@ -337,6 +373,9 @@ class ControlPanel:
         for name, slider in self.delays.items():
             if name in delays:
                 set_quietly(slider, float(delays[name]))
+        for name, dropdown in self.delay_choices.items():
+            if name in delays:
+                set_quietly(dropdown, str(delays[name]))
         envelope = info.get("envelope") or {}
         for name, number in self.envelope.items():
             if name in envelope:

@@ -33,10 +33,16 @@ from teleop_live.core.params import (
     DELAY_RATE,
     ENVELOPE_BOUND,
     ENVELOPE_RATE,
+    GE_LOSS_BAD,
+    GE_P,
+    GE_R,
     HANDLE_STIFFNESS,
     HANDLE_STIFFNESS_MAX,
     HUMAN_FORCE,
+    JITTER_ALPHA,
+    JITTER_DIST,
     LOSS,
+    LOSS_MODEL,
     RECORDING_FORMATS,
     RECOVERY,
     SPEED,
@@ -229,8 +235,10 @@ class Handle(Command):
 @command("delay", {"T_m": 0.3, "T_s": 0.3})
 @dataclass(frozen=True, kw_only=True)
 class Delay(Command):
-    """Constant delays, jitter and loss of the channel; the fields left out stay. A delay above
-    the scenario's `[channel] max_delay` (5 s by default) is refused by the simulation."""
+    """Constant delays, jitter and loss of the channel, and its network models per direction
+    (Gilbert-Elliott loss, the jitter's distribution: docs/scenario.md); the fields left out
+    stay. A delay above the scenario's `[channel] max_delay` (5 s by default) is refused by
+    the simulation."""
 
     at_least_one: ClassVar[bool] = True
 
@@ -247,17 +255,51 @@ class Delay(Command):
     max_delay_rate: float | None = param(
         None, like=DELAY_RATE, doc="rate the delivered delays slew at (0: at once)"
     )
+    loss_model_m: str | None = param(
+        None, like=LOSS_MODEL, doc="master-to-slave losses: independent, or in bursts"
+    )
+    loss_model_s: str | None = param(None, like=LOSS_MODEL, doc="the same, slave to master")
+    ge_p_m: float | None = param(
+        None, like=GE_P, step=0.001, doc="Gilbert-Elliott: P(good to bad) per step, master to slave"
+    )
+    ge_p_s: float | None = param(None, like=GE_P, step=0.001, doc="the same, slave to master")
+    ge_r_m: float | None = param(
+        None, like=GE_R, doc="Gilbert-Elliott: P(bad to good) per step; bursts of 1/r steps"
+    )
+    ge_r_s: float | None = param(None, like=GE_R, doc="the same, slave to master")
+    ge_loss_good_m: float | None = param(
+        None, like=LOSS, doc="Gilbert-Elliott: loss probability in the good state"
+    )
+    ge_loss_good_s: float | None = param(None, like=LOSS, doc="the same, slave to master")
+    ge_loss_bad_m: float | None = param(
+        None, like=GE_LOSS_BAD, doc="Gilbert-Elliott: loss probability in the bad state"
+    )
+    ge_loss_bad_s: float | None = param(None, like=GE_LOSS_BAD, doc="the same, slave to master")
+    jitter_dist_m: str | None = param(
+        None, like=JITTER_DIST, doc="distribution of jitter_m's extra delay"
+    )
+    jitter_dist_s: str | None = param(None, like=JITTER_DIST, doc="the same, on T_s")
+    jitter_alpha_m: float | None = param(
+        None,
+        like=JITTER_ALPHA,
+        slider=(1.1, 10.0),
+        step=0.1,
+        doc="shape alpha of a Pareto jitter_m",
+    )
+    jitter_alpha_s: float | None = param(
+        None, like=JITTER_ALPHA, slider=(1.1, 10.0), step=0.1, doc="the same, on T_s"
+    )
 
     def apply(self, target: CommandTarget) -> bool:
         target.sim.set_channel(**self.changes())  # refuses a delay beyond max_delay
         return True
 
     def answerer(self) -> str:
-        """Both nodes apply it (the laws' default gains follow both delays); T_m, its jitter
-        and loss act at the slave's receiver and T_s's at the master's, which answers
-        unless only the master-to-slave direction changes."""
+        """Both nodes apply it (the laws' default gains follow both delays); T_m, its jitter,
+        loss and network models act at the slave's receiver and T_s's at the master's, which
+        answers unless only the master-to-slave direction changes."""
         given = self.changes().keys()
-        if given & {"T_s", "jitter_s", "loss_s", "max_delay_rate"}:
+        if any(key.endswith("_s") for key in given) or "max_delay_rate" in given:
             return "master"
         return "slave"
 

@@ -93,6 +93,11 @@ def build_info(sim: Simulation, speed: float) -> dict[str, Any]:
             "loss_m": float(ch.loss[0]),
             "loss_s": float(ch.loss[1]),
             "max_delay_rate": float(max(ch.max_rate)),
+            **{
+                f"{name}_{tag}": getattr(link, name)  # the network models, per direction
+                for tag, link in zip("ms", ch.links, strict=True)
+                for name in params(link)
+            },
         },
         "envelope": {
             "k0": float(sim.envelope.k0[0]),
