@@ -1,7 +1,8 @@
 """The numpy reference of a law's port (teleop_live/engine/kernel/step.py ``_sense``): the force
 each side's sensor reads, in joint space and at the end effector.
 
-The end-effector force is the f of least norm with J^T f = F (numpy's lstsq, by SVD); bias, noise (the shared counter-based normals of
+The end-effector force is the f of least norm with J^T f = F (numpy's lstsq, by SVD); bias,
+noise (the shared counter-based normals of
 teleop_live/maths/noise.py), a first-order filter and a sample-and-hold at the sensor's rate.
 """
 

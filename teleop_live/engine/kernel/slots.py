@@ -88,7 +88,7 @@ F_SLOTS = (
 I_SLOTS = (
     "k", "violation_samples", "in_violation", "recoveries", "recovering", "clipped",
     "started", "law_counts", "handle_active", "script_on", "last", "rand",
-    "newest", "link_safe",
+    "newest", "link_safe", "ge_bad",
 )  # fmt: skip
 
 #: Scalars at the start of P, by name; the kernel reads P[O[P_SCALARS] + index].
@@ -111,15 +111,22 @@ SCALARS = (
     # and the port sensor: noise (std), bias, filter coefficient, steps per sample, seed
     "ports", "width", "payload",
     "sense_noise", "sense_bias", "sense_alpha", "sense_every", "sense_seed",
+    # the channel's network models, per direction (spec/channel.py LinkModel): the loss model
+    # (0 Bernoulli, 1 Gilbert-Elliott) and its chain, the jitter's distribution (0 uniform,
+    # 1 normal, 2 Pareto) and shape, and the knots of a delay trace (kind 3)
+    "loss_model_m", "loss_model_s", "ge_p_m", "ge_p_s", "ge_r_m", "ge_r_s",
+    "ge_loss_good_m", "ge_loss_good_s", "ge_loss_bad_m", "ge_loss_bad_s",
+    "jitter_dist_m", "jitter_dist_s", "jitter_alpha_m", "jitter_alpha_s",
+    "trace_knots_m", "trace_knots_s",
 )  # fmt: skip
 
 
 def param_blocks(
-    n: int, law_m: int, knots: int, payload: int = 0
+    n: int, law_m: int, knots: int, payload: int = 0, trace: int = 0
 ) -> list[tuple[str, tuple[int, ...]]]:
     """The blocks of P for n joints, a law with ``law_m`` parameters per side, a human
-    force profile (joint or Cartesian) of ``knots`` knots and samples with room for
-    ``payload`` floats."""
+    force profile (joint or Cartesian) of ``knots`` knots, samples with room for
+    ``payload`` floats and delay traces of at most ``trace`` knots."""
     return [
         ("scalars", (len(SCALARS),)),
         ("k0", (2, 2, n)), ("k_inf", (2, 2, n)), ("l", (2, 2, n)),
@@ -130,6 +137,7 @@ def param_blocks(
         ("effort", (2, n)), ("stop_lower", (2, n)), ("stop_upper", (2, n)),
         ("stop_k", (2, n)), ("stop_c", (2, n)), ("human_cart", (3,)),
         ("cart_forces", (max(knots, 1), 3)),  # cartesian_profile: f at each knot, N
+        ("trace_t", (2, max(trace, 1))), ("trace_d", (2, max(trace, 1))),  # per direction
     ]  # fmt: skip
 
 
@@ -137,7 +145,7 @@ P_SLOTS = (
     "scalars", "k0", "k_inf", "l", "law", "viscous",
     "coulomb", "dist_amplitude", "phase", "human_force", "times", "forces", "wall_point",
     "wall_normal", "rest", "effort", "stop_lower", "stop_upper", "stop_k", "stop_c",
-    "human_cart", "cart_forces",
+    "human_cart", "cart_forces", "trace_t", "trace_d",
 )  # fmt: skip
 
 
