@@ -1,8 +1,9 @@
 """The numpy reference of a law's port (teleop_live/engine/kernel/step.py ``_sense``): the force
 each side's sensor reads, in joint space and at the end effector.
 
-The end-effector force is the f of least norm with J^T f = F (numpy's lstsq, by SVD); bias,
-noise (the shared counter-based normals of
+The end-effector force is the f of least norm with J^T f = F, by numpy's Householder QR (the
+kernel uses Gram-Schmidt; a reflector keeps a row of J that is exactly zero, a planar arm's,
+exactly zero in f); bias, noise (the shared counter-based normals of
 teleop_live/maths/noise.py), a first-order filter and a sample-and-hold at the sensor's rate.
 """
 
@@ -16,6 +17,17 @@ import numpy as np
 from teleop_live.maths.noise import normal
 
 
+def least_norm(J: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """The f of least norm with J^T f = tau, J (3, n) of full rank: J = Q R and f = Q R^-T tau
+    for n <= 3, the least-squares f of J^T = Q R, f = R^-1 Q^T tau, for n > 3."""
+    n = J.shape[1]
+    if n <= 3:
+        Q, R = np.linalg.qr(J)
+        return Q @ np.linalg.solve(R.T, tau)
+    Q, R = np.linalg.qr(J.T)
+    return np.linalg.solve(R, Q.T @ tau)
+
+
 def sense(sim: Any, k: int, F: np.ndarray, J: np.ndarray, own: int | None) -> None:
     """Update ``sim``'s sensor state (its "sense_filter" and "sensed" blocks) for step k from
     the true port forces F (2, n) and the Jacobians J (2, 3, n)."""
@@ -26,8 +38,7 @@ def sense(sim: Any, k: int, F: np.ndarray, J: np.ndarray, own: int | None) -> No
     seed = sim.scenario.sim.seed % (1 << 32)
     filt, out = sim._f["sense_filter"], sim._f["sensed"]
     for s in [0, 1] if own is None else [own]:
-        f_ee = np.linalg.lstsq(J[s].T, F[s], rcond=None)[0]  # least norm, by SVD
-        raw = np.concatenate([F[s], f_ee])
+        raw = np.concatenate([F[s], least_norm(J[s], F[s])])
         if sensor.noise > 0.0:
             raw = raw + sensor.noise * np.array(
                 [normal.py_func(seed, k, s * (n + 3) + c) for c in range(n + 3)]
