@@ -30,13 +30,14 @@ from teleop_live.controllers.nftsm import NftsmController
 from teleop_live.controllers.p_damping import PDampingController
 from teleop_live.controllers.pd_damping import PDDampingController
 from teleop_live.controllers.proposed import ProposedController
+from teleop_live.controllers.tdpa import TdpaController
 from teleop_live.controllers.wave import WaveController
 from teleop_live.core.errors import ConfigError
 from teleop_live.core.params import build
 
 SHIPPED: tuple[type[Controller], ...] = (
     ProposedController, NftsmController, PDampingController, PDDampingController,
-    WaveController,
+    WaveController, TdpaController,
 )  # fmt: skip
 REGISTRY: dict[str, type[Controller]] = {cls.name: cls for cls in SHIPPED}
 """Every law known to this process, by name (the shipped ones, then those loaded)."""
