@@ -25,6 +25,7 @@ from oracle.plant import disturbance, hand_force, human_force, stops, wall_force
 from oracle.ports import sense
 from oracle.proposed import ProposedController
 from oracle.recovery import fits, reseed_bounds
+from oracle.tdpa import TdpaController
 from oracle.wave import WaveController
 from teleop_live.engine.arm import ArmSimulation
 from teleop_live.engine.simulation import Simulation
@@ -35,7 +36,7 @@ LAWS = {
     cls.name: cls
     for cls in (
         ProposedController, NftsmController, PDampingController, PDDampingController,
-        WaveController,
+        WaveController, TdpaController,
     )
 }  # fmt: skip
 
