@@ -92,8 +92,7 @@ class TdpaGains:
     Kd: float = param(0.0, ge=0.0, unit="N m s/rad")
     """The coupling's damping Kd; 0 (the default): derived per joint, critical, N m s/rad."""
     pc: float = param(1.0, ge=0.0, le=1.0)
-    """The passivity controller: 1 on (as written), 0 off (the observers only); between, that
-    share of its damping (no passivity then)."""
+    """The passivity controller: 1 on (as written), 0 off (observers only), between: that share."""
 
     def __post_init__(self) -> None:
         check_params(self)  # the bounds declared above
