@@ -199,6 +199,24 @@ def test_a_stiff_wall_half_a_second_each_way_stays_bounded_and_comes_to_rest():
 
 
 # --- the gains -------------------------------------------------------------------------------
+def test_the_pc_switched_live_is_the_step_s():
+    """The gains command's path (Simulation.set_gains, as the Gains tab sends it): off, the
+    observer goes negative; on again, it never falls further (the controller takes out all
+    the port's output, min(-W, -P dt), until the other port's input pays the debt back)."""
+    sim = Simulation(scene(0.2))
+    on = run(sim, 1.0)
+    assert (on["z"][:, :, W] >= W_ROUNDING).all()
+    sim.set_gains({"pc": 0.0})
+    assert sim.controller.params()[0, -1] == 0.0
+    off = run(sim, 2.0, push=1.0)
+    assert off["z"][:, :, W].min() < -1e-3 and (off["z"][:, :, ALPHA] == 0).all()
+    sim.set_gains({"pc": 1.0})
+    again = run(sim, 2.0, push=0.0)
+    W_again = np.concatenate((off["z"][-1:, :, W], again["z"][:, :, W]))
+    assert (np.diff(W_again, axis=0) >= -1e-12).all()
+    assert (again["z"][:, :, ALPHA] > 0).any()
+
+
 def test_the_gains_are_derived_from_the_arm_and_kept_when_given():
     sim = Simulation(scene())
     law = sim.controller
