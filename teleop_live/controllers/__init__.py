@@ -26,6 +26,8 @@ from pathlib import Path
 from typing import Any
 
 from teleop_live.controllers.base import ArmContext, ControlInput, Controller, Kernel, check_law
+from teleop_live.controllers.four_channel import FourChannelController
+from teleop_live.controllers.mmt import MmtController
 from teleop_live.controllers.nftsm import NftsmController
 from teleop_live.controllers.p_damping import PDampingController
 from teleop_live.controllers.pd_damping import PDDampingController
@@ -36,7 +38,7 @@ from teleop_live.core.params import build
 
 SHIPPED: tuple[type[Controller], ...] = (
     ProposedController, NftsmController, PDampingController, PDDampingController,
-    WaveController,
+    WaveController, FourChannelController, MmtController,
 )  # fmt: skip
 REGISTRY: dict[str, type[Controller]] = {cls.name: cls for cls in SHIPPED}
 """Every law known to this process, by name (the shipped ones, then those loaded)."""

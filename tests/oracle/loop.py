@@ -16,7 +16,9 @@ from typing import Any
 import numpy as np
 
 from oracle.envelope import exp_envelope, transformed_error
+from oracle.four_channel import FourChannelController
 from oracle.law_base import ControlInput
+from oracle.mmt import MmtController
 from oracle.nftsm import NftsmController
 from oracle.numerics import matvec, rowdot, tmatvec
 from oracle.p_damping import PDampingController
@@ -35,7 +37,7 @@ LAWS = {
     cls.name: cls
     for cls in (
         ProposedController, NftsmController, PDampingController, PDDampingController,
-        WaveController,
+        WaveController, FourChannelController, MmtController,
     )
 }  # fmt: skip
 
