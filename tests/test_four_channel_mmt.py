@@ -99,14 +99,13 @@ def _same_run(sc: Scenario, rtol: float = 0.0) -> None:
 @pytest.mark.parametrize("law", ["four_channel", "mmt"])
 def test_whole_run_equals_the_reference(law):
     """2 s through the wall with a Cartesian hand and 0.1 s each way (the model error of the
-    sandbox kept). MMT to 1e-6 relative instead (measured: up to ~2e-9 relative, 7e-7
-    absolute on q'' of ~2000 rad/s^2): the sensor's least-squares f_ee differs between the
-    step and tests/oracle/ports.py by ~1e-13 N in its components that are 0 in exact
-    arithmetic, and the estimate of k from millimetres of penetration amplifies rounding
-    (dk / dx ~ k / depth ~ 1e7) while the model's first arrival throws the master."""
+    sandbox kept). MMT to 1e-9 relative (measured: 1e-10 relative, 4e-8 absolute, on q'' of
+    ~2000 rad/s^2 when the first model arrives): the estimate of k from millimetres of
+    penetration amplifies the last bits of the sensed end-effector force (Gram-Schmidt in the
+    step, Householder in tests/oracle/ports.py; dk / dx ~ k / depth ~ 1e7)."""
     force = (15.0, 0.0, -3.0) if law == "four_channel" else (3.0, 0.0, 0.0)
     sc = contact(law, 0.1, force=force, wall_x=0.53, duration=2.0, exact=False)
-    _same_run(sc, rtol=1e-6 if law == "mmt" else 0.0)
+    _same_run(sc, rtol=1e-9 if law == "mmt" else 0.0)
 
 
 def _mmt_state(ref) -> np.ndarray:

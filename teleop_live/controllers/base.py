@@ -7,7 +7,9 @@ A law is one class (usually one file) with
   ``[gains.<name>]``, the ``gains`` command, the dashboard's Gains tab and the docs' tables are
   all derived from it;
 - ``needs``: which nominal-model terms the step computes for it, from ``"M"`` (M_o(q)),
-  ``"h"`` (C_o(q, q') q' + G_o(q)) and ``"G"`` (G_o(q));
+  ``"h"`` (C_o(q, q') q' + G_o(q)), ``"G"`` (G_o(q)) and, for a law with ports, ``"X"``
+  (both end effectors' position and Jacobian, and the port force at the end effector: two
+  kinematics calls and a solve a step, so only a law that reads them asks);
 - its torque, in one of two styles:
 
   * **compiled** (runs inside the step, at the kernel's speed): set ``kernel`` to a
@@ -46,7 +48,9 @@ Jacobian (the master's from its nominal model, the slave's from the actual arm, 
 base frame); ``recv`` (:meth:`Controller.payload` floats) the other side's payload as the
 channel delivered it (with the same delay, jitter, loss and hold as the positions; zeros
 before the first delivery); ``send`` (as many floats) the payload this side sends this step,
-which the law writes. The sensor's model (noise, bias, a first-order filter, a rate) is the
+which the law writes. ``x``, ``J`` and ``f_ee`` are given only to a law that ``needs`` "X"
+(else ``f_ee`` is zero and ``x``, ``J`` are whatever the hand or the wall needed). The sensor's
+model (noise, bias, a first-order filter, a rate) is the
 scenario's ``[sensor]``.
 A law with ``uses_barrier`` also gives ``floor(dt, xi, dxi, p, work) -> float``: the smallest
 barrier margin D its sampled loop integrates at, which the envelope recovery of
@@ -65,8 +69,8 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-NEEDS = frozenset({"M", "h", "G"})
-"""The nominal-model terms a law may ask for."""
+NEEDS = frozenset({"M", "h", "G", "X"})
+"""The nominal-model terms a law may ask for ("X": a law with ports reads the end effectors)."""
 
 
 @dataclass(frozen=True)

@@ -198,7 +198,7 @@ class MmtController(Controller):
 
     name: ClassVar[str] = "mmt"
     Gains: ClassVar[type] = MmtGains
-    needs: ClassVar[frozenset[str]] = frozenset({"G"})
+    needs: ClassVar[frozenset[str]] = frozenset({"G", "X"})
     equation: ClassVar[str] = "model-mediated teleoperation (Mitra and Niemeyer 2008)"
     kernel: ClassVar[Kernel] = Kernel(mmt_torque)
     ports: ClassVar[bool] = True

@@ -79,6 +79,7 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
         rand_u_low=ch.stream.U.size - uniforms, rand_z_low=ch.stream.Z.size - normals,
         ref_lag=lag, ref_decay=math.exp(-sim.dt / lag) if lag > 0.0 else 0.0,
         ports=float(ctl.ports), width=ch.width, payload=sim.payload,
+        sense_ee=float(ctl.ports and "X" in ctl.needs),
         **_sensor(sim),
     )  # fmt: skip
     for d, tag in ((0, "m"), (1, "s")):

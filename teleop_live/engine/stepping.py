@@ -159,8 +159,8 @@ def both_stepper(sim: Any, fns: Kernels) -> Callable[[], np.ndarray]:
     ee_p, ee_J = sim._f["ee_p"], sim._f["ee_J"]
     handle, wall = sim._handle_active, sim.scenario.environment.wall
     cart = sim.human.kind in CARTESIAN_KINDS  # F_h = J^T f needs the master's J too
-    cart = cart or ctl.ports  # a law with ports reads both end effectors
-    wall = wall or ctl.ports
+    ends = ctl.ports and "X" in ctl.needs  # a law that reads both end effectors
+    cart, wall = cart or ends, wall or ends
     nom_m, act_s = sim.nominal[0], sim.actual[1]
     refill = refill_for(sim)
     control = numpy_law(sim, fns) if fns.control is None else fns.control
@@ -211,8 +211,9 @@ def side_stepper(sim: Any, fns: Kernels) -> Callable[[], np.ndarray]:
     zeros = np.zeros(sim.n)
     ee_p, ee_J = sim._f["ee_p"], sim._f["ee_J"]
     handle, wall = sim._handle_active, sim.scenario.environment.wall
-    cart = sim.human.kind in CARTESIAN_KINDS or ctl.ports  # the own end effector for the law
-    wall = wall or ctl.ports
+    ends = ctl.ports and "X" in ctl.needs  # the own end effector for the law
+    cart = sim.human.kind in CARTESIAN_KINDS or ends
+    wall = wall or ends
     safe = sim._link_safe
     refill = refill_for(sim)
     control = numpy_law(sim, fns) if fns.control is None else fns.control

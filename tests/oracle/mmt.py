@@ -21,7 +21,7 @@ class MmtController(Controller):
 
     name: ClassVar[str] = "mmt"
     Gains: ClassVar[type] = MmtGains
-    needs: ClassVar[frozenset[str]] = frozenset({"G"})
+    needs: ClassVar[frozenset[str]] = frozenset({"G", "X"})
     ports: ClassVar[bool] = True
     per_joint: np.ndarray
 

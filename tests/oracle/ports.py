@@ -38,7 +38,8 @@ def sense(sim: Any, k: int, F: np.ndarray, J: np.ndarray, own: int | None) -> No
     seed = sim.scenario.sim.seed % (1 << 32)
     filt, out = sim._f["sense_filter"], sim._f["sensed"]
     for s in [0, 1] if own is None else [own]:
-        raw = np.concatenate([F[s], least_norm(J[s], F[s])])
+        f_ee = least_norm(J[s], F[s]) if "X" in sim.controller.needs else np.zeros(3)
+        raw = np.concatenate([F[s], f_ee])
         if sensor.noise > 0.0:
             raw = raw + sensor.noise * np.array(
                 [normal.py_func(seed, k, s * (n + 3) + c) for c in range(n + 3)]

@@ -110,7 +110,7 @@ SCALARS = (
     # a law with ports (ports 1): the ring's sample width (3 n + room), the law's payload,
     # and the port sensor: noise (std), bias, filter coefficient, steps per sample, seed
     "ports", "width", "payload",
-    "sense_noise", "sense_bias", "sense_alpha", "sense_every", "sense_seed",
+    "sense_noise", "sense_bias", "sense_alpha", "sense_every", "sense_seed", "sense_ee",
     # the channel's network models, per direction (spec/channel.py LinkModel): the loss model
     # (0 Bernoulli, 1 Gilbert-Elliott) and its chain, the jitter's distribution (0 uniform,
     # 1 normal, 2 Pareto) and shape, and the knots of a delay trace (kind 3)

@@ -179,6 +179,7 @@ S_SENSE_BIAS = scalar("sense_bias")
 S_SENSE_ALPHA = scalar("sense_alpha")
 S_SENSE_EVERY = scalar("sense_every")
 S_SENSE_SEED = scalar("sense_seed")
+S_SENSE_EE = scalar("sense_ee")
 S_LOSS_MODEL_M = scalar("loss_model_m")  # each _m scalar below is followed by its _s twin
 S_GE_P_M = scalar("ge_p_m")
 S_GE_R_M = scalar("ge_r_m")
@@ -570,7 +571,9 @@ def _sense(F, I, P, O, k, n):
         if side >= 0 and s != side:
             continue
         J = F[O[F_EE_J] + s * 3 * n : O[F_EE_J] + (s + 1) * 3 * n].reshape((3, n))
-        fee0, fee1, fee2 = _least_norm_force(J, ext[s], n, ls_q, ls_r)
+        fee0 = fee1 = fee2 = 0.0
+        if P[sc + S_SENSE_EE] != 0.0:  # a law that needs "X": the force at the end effector
+            fee0, fee1, fee2 = _least_norm_force(J, ext[s], n, ls_q, ls_r)
         for c in range(m):
             if c < n:
                 raw = ext[s, c]
