@@ -182,7 +182,7 @@ def report(results: dict[str, Any]) -> str:
         for name in laws:
             style = ", numpy style" if name in row.get("numpy_style", []) else ""
             mine = "" if name in shipped else f" (user law{style})"
-            lines.append(f"  {name:10s} {row[name]:8.1f} us   ratio {row[name] / bare:6.2f}{mine}")
+            lines.append(f"  {name:12s} {row[name]:8.1f} us   ratio {row[name] / bare:6.2f}{mine}")
     r = results["arms"].get("planar_2dof")
     ratio = r[DEFAULT] / r["bare"] if r is not None else float("nan")
     verdict = "met" if ratio <= TARGET_RATIO else "NOT met"
