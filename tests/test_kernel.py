@@ -305,7 +305,7 @@ def _feed(sims, source, k, rng, pending, side):
     a network would: late (0-40 steps), some lost, duplicated or overtaken; the same calls
     in every sim."""
     other = 1 - side
-    sample = source.channel.ring[k % source.channel.capacity, other].copy()
+    sample = source.channel.ring[k % source.channel.capacity, other, : source.sample_width].copy()
     if rng.uniform() > 0.05:  # 5 % lost
         pending.append((k + int(rng.integers(0, 40)), k, sample))
         if rng.uniform() < 0.05:  # duplicated
@@ -363,8 +363,9 @@ def test_two_sides_equal_the_single_process_run():
         rows = []
         for k in range(2000):
             rows.append((m.step().copy(), s.step().copy()))
-            assert s.receive(k, m.channel.ring[k % cap, 0]) == "ok"
-            assert m.receive(k, s.channel.ring[k % cap, 1]) == "ok"
+            width = m.sample_width
+            assert s.receive(k, m.channel.ring[k % cap, 0, :width]) == "ok"
+            assert m.receive(k, s.channel.ring[k % cap, 1, :width]) == "ok"
         for pair, own in ((0, "m"), (1, "s")):
             got = np.array([r[pair] for r in rows])
             names = [b[pair] for b in BLOCKS if len(b) == 2] + ["Ts" if own == "m" else "Tm"]

@@ -16,6 +16,7 @@ import pytest
 import zenoh
 from test_live_support import PlainClient, plain_peer
 
+from teleop_live.controllers import REGISTRY
 from teleop_live.core import resources
 from teleop_live.core.errors import ConfigError
 from teleop_live.live import access, bus
@@ -117,7 +118,7 @@ def test_info_is_published_and_answers_queries(live):
     assert info["n"] == N and info["joint_names"] == ["joint1", "joint2"]
     assert info["urdf_master"].lstrip().startswith("<") and "<robot" in info["urdf_slave"]
     assert info["dt"] == DT and info["controller"] == "proposed" and info["scenario"] == "sandbox"
-    assert set(info["controllers"]) == {"proposed", "nftsm", "p_d", "pd_d"}
+    assert set(info["controllers"]) == set(REGISTRY)
     kp = info["controllers"]["p_d"]["Kp"]
     assert set(kp) == {"value", "default", "doc", "unit", "min", "max", "paper", "practice"}
     assert kp["unit"] == "N m/rad" and kp["value"] == kp["default"]

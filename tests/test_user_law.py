@@ -173,8 +173,8 @@ def test_one_side_of_a_split_runs_the_law(law_file):
     for k in range(500):
         rows.append(m.step().copy())
         s.step()
-        assert s.receive(k, m.channel.ring[k % cap, 0]) == "ok"
-        assert m.receive(k, s.channel.ring[k % cap, 1]) == "ok"
+        assert s.receive(k, m.channel.ring[k % cap, 0, : m.sample_width]) == "ok"
+        assert m.receive(k, s.channel.ring[k % cap, 1, : s.sample_width]) == "ok"
     q = full.layout["qm"]
     np.testing.assert_array_equal(np.array(rows)[:, q], ref[:, q])
 

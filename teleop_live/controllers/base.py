@@ -351,7 +351,7 @@ def check_law(cls: Any, where: str = "") -> None:
         raise TypeError(f"{what}{cls.__name__}.needs must be a subset of {sorted(NEEDS)}")
     if cls.kernel is None and cls.torque is Controller.torque:
         raise TypeError(f"{what}{cls.__name__} has neither a kernel nor a torque()")
-    if not cls.ports and cls.payload is not Controller.payload:
+    if not cls.ports and cls.payload.__func__ is not Controller.payload.__func__:
         raise TypeError(f"{what}{cls.__name__} sends a payload: set ports = True")
     if cls.uses_barrier and (cls.kernel is None or cls.kernel.floor is None):
         raise TypeError(f"{what}{cls.__name__} uses the barrier but gives no kernel.floor")

@@ -46,10 +46,11 @@ class ArmSimulation(Simulation):
         return 1 - self.side
 
     def receive(self, step: int, sample: np.ndarray) -> str:
-        """The other arm's sample [q, q', q''] (3n,) of step ``step``, from the network.
-        Returns "ok" or why it was dropped (:meth:`teleop_live.spec.channel.Channel.receive`)."""
+        """The other arm's sample [q, q', q'', the law's payload] (:attr:`sample_width`,) of
+        step ``step``, from the network. Returns "ok" or why it was dropped
+        (:meth:`teleop_live.spec.channel.Channel.receive`)."""
         sample = np.asarray(sample, dtype=float)
-        if sample.shape != (3 * self.n,) or not np.isfinite(sample).all():
+        if sample.shape != (self.sample_width,) or not np.isfinite(sample).all():
             return "malformed"
         return self.channel.receive(self.incoming, int(step), self.k, sample)
 

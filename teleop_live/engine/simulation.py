@@ -355,6 +355,11 @@ class Simulation:
         return self.controller.payload(self.n)
 
     @property
+    def sample_width(self) -> int:
+        """Floats of one sample the channel carries: [q, q', q''] and the law's payload."""
+        return 3 * self.n + self.payload
+
+    @property
     def sent(self) -> np.ndarray:
         """The payload each side sent at the last step, (2, payload)."""
         return self._f["sent"][:, : self.payload]
