@@ -1,10 +1,13 @@
 """A law that is not shipped, in one file outside the package (docs/examples/pi_damping.py,
 the one docs/controllers.md walks through), runs everywhere a shipped one does: run, a
-sweep of two gains, serve (chosen and tuned by commands), bench, and one side of a split."""
+sweep of two gains, serve (chosen and tuned by commands), bench, and one side of a split.
+The second example, docs/examples/scatter.py, is a law with a payload: it runs, its waves
+cross the channel T later, and the channel they make stores energy never below zero."""
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import re
 import shutil
@@ -19,16 +22,19 @@ import zenoh
 from test_live_support import PlainClient, plain_peer
 
 from teleop_live.controllers import REGISTRY, load
+from teleop_live.controllers.base import check_law
 from teleop_live.core.errors import ConfigError
 from teleop_live.engine.arm import ArmSimulation
 from teleop_live.engine.simulation import Simulation
 from teleop_live.live import bus
 from teleop_live.live.config import ServerConfig
 from teleop_live.live.server import SimServer
-from teleop_live.spec.scenario import load_scenario
+from teleop_live.spec.channel import DelaySpec
+from teleop_live.spec.scenario import Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "docs" / "examples" / "pi_damping.py"
+SCATTER = ROOT / "docs" / "examples" / "scatter.py"
 CLI = [sys.executable, "-m", "teleop_live"]
 
 
@@ -199,3 +205,102 @@ def test_an_installed_package_registers_a_law_by_entry_point(tmp_path, monkeypat
     sim = Simulation(load_scenario("paper_sim").with_controller("pi_ep").with_duration(0.1))
     rows = np.array([sim.step().copy() for _ in range(50)])
     assert np.isfinite(rows).all() and sim.controller.name == "pi_ep"
+
+
+# --- a law with a payload: docs/examples/scatter.py ------------------------------------------
+T = 0.2
+"""s, the constant delay each way of the scattering runs (the sandbox's)."""
+
+
+@pytest.fixture(scope="module")
+def scatter_file(tmp_path_factory) -> Path:
+    """The scattering example copied, unedited, into a folder outside the package."""
+    folder = tmp_path_factory.mktemp("my_wave_laws")
+    path = folder / "scatter.py"
+    shutil.copy(SCATTER, path)
+    for cls in ("ScatterLaw", "ScatterLawNumpy"):  # compile both steps once (the CLI reuses them)
+        Simulation(load_scenario("sandbox").with_controller(f"{path}:{cls}")).prepare()
+    return path
+
+
+def _scatter_scenario(path: Path, cls: str = "ScatterLaw", duration: float = 2.0) -> Scenario:
+    sc = load_scenario("sandbox").with_controller(f"{path}:{cls}").with_duration(duration)
+    delay = DelaySpec("constant", T)
+    return dataclasses.replace(sc, channel=dataclasses.replace(sc.channel, T_m=delay, T_s=delay))
+
+
+def test_the_scatter_file_loads_unedited_as_a_law_with_a_payload(scatter_file):
+    cls = load(f"{scatter_file}:ScatterLaw")
+    check_law(cls, str(scatter_file))
+    assert cls.name == "scatter" and cls.ports and cls.payload(2) == 2
+    assert REGISTRY["scatter"] is cls
+    sim = Simulation(_scatter_scenario(scatter_file))
+    assert sim.payload == sim.n == 2 and sim.compiled
+
+
+def test_run_the_scatter_law_on_the_sandbox(scatter_file):
+    spec = f"{scatter_file}:ScatterLaw"
+    out = _cli("run", "sandbox", "--controller", spec, "--duration", "2", "--json",
+               cwd=scatter_file.parent)  # fmt: skip
+    metrics = json.loads(out.stdout)
+    assert metrics["controller"] == "scatter"
+
+
+def test_the_scatter_law_s_two_styles_agree_bit_for_bit(scatter_file):
+    rows, sent = {}, {}
+    for cls in ("ScatterLaw", "ScatterLawNumpy"):
+        sim = Simulation(_scatter_scenario(scatter_file, cls, 0.5))
+        rows[cls] = np.array([sim.step().copy() for _ in range(500)])
+        sent[cls] = sim.sent.copy()
+        assert sim.compiled == (cls == "ScatterLaw")
+    np.testing.assert_array_equal(rows["ScatterLaw"], rows["ScatterLawNumpy"])
+    np.testing.assert_array_equal(sent["ScatterLaw"], sent["ScatterLawNumpy"])
+
+
+@pytest.fixture(scope="module")
+def scatter_run(scatter_file) -> dict[str, np.ndarray]:
+    """2 s on the sandbox at 0.2 s each way: per step the waves sent, (N, 2, n), and
+    delivered, (N, 2, n) (side 0 receives v_m, side 1 u_s), and the master port's power
+    q'_m F_m with F_m from the torque (tau_m = -F_m + G_o(q_m)), (N,)."""
+    sim = Simulation(_scatter_scenario(scatter_file))
+    n, pay = sim.n, sim.payload
+    other = sim._f["other"]
+    sent, recv, power = [], [], []
+    for _ in range(round(2.0 / sim.dt)):
+        dq_m = sim.dq[0].copy()
+        G = sim.nominal[0].gravity(sim.q[0])
+        row = sim.step()
+        sent.append(sim.sent.copy())
+        recv.append(other[:, 3 * n : 3 * n + pay].copy())
+        power.append(dq_m @ (G - row[sim.layout["taum"]]))
+    return {
+        "sent": np.array(sent),
+        "recv": np.array(recv),
+        "power": np.array(power),
+        "dt": np.array(sim.dt),
+    }
+
+
+def test_the_scatter_waves_cross_the_channel_T_later(scatter_run):
+    """What side 1 receives at step k is what side 0 sent at step k - D (D = T / dt), and
+    the other way; zeros before the first delivery."""
+    sent, recv = scatter_run["sent"], scatter_run["recv"]
+    D = round(T / float(scatter_run["dt"]))
+    assert np.abs(sent[:, 0]).max() > 0.1 and np.abs(sent[:, 1]).max() > 0.1
+    np.testing.assert_array_equal(recv[D:, 1], sent[:-D, 0])  # u_s(k) = u_m(k - D)
+    np.testing.assert_array_equal(recv[D:, 0], sent[:-D, 1])  # v_m(k) = v_s(k - D)
+    np.testing.assert_array_equal(recv[:D], 0.0)
+
+
+def test_the_scatter_channel_stores_energy_never_below_zero(scatter_run):
+    """E(k) = dt sum [1/2 (|u_m|^2 - |v_m|^2) - 1/2 (|u_s|^2 - |v_s|^2)] from the waves sent
+    and delivered; and the master port's power is 1/2 (|u_m|^2 - |v_m|^2)."""
+    sent, recv, dt = scatter_run["sent"], scatter_run["recv"], float(scatter_run["dt"])
+    u_m, v_s, v_m, u_s = sent[:, 0], sent[:, 1], recv[:, 0], recv[:, 1]
+    master = 0.5 * ((u_m**2).sum(axis=1) - (v_m**2).sum(axis=1))  # into the channel
+    slave = 0.5 * ((u_s**2).sum(axis=1) - (v_s**2).sum(axis=1))  # out of it
+    energy = dt * np.cumsum(master - slave)
+    scale = np.abs(energy).max()
+    assert energy.max() > 1e-4  # waves did cross: the test could fail
+    assert energy.min() >= -1e-12 * scale, (energy.min(), scale)
+    np.testing.assert_allclose(scatter_run["power"], master, rtol=0, atol=1e-9)
