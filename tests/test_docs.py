@@ -561,6 +561,19 @@ def test_every_document_the_code_cites_exists(source):
         assert any(h.startswith(name) for h in _headings(README)), f'README has no "{name}"'
 
 
+def test_the_scatter_example_s_code_is_the_file_s():
+    """docs/controllers.md shows docs/examples/scatter.py in blocks: each is in the file as
+    written (a change to either side that the other does not follow fails here)."""
+    text = _text(DOCS / "controllers.md")  # (_section would stop at a "# " comment in a block)
+    start = text.index("\n## A second law, with a payload: scattering\n")
+    section = text[start : text.index("\n## ", start + 1)]
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S)
+    source = _text(DOCS / "examples" / "scatter.py")
+    assert len(blocks) == 2
+    for block in blocks:
+        assert block in source, block[:200]
+
+
 def test_the_plain_python_client_compiles():
     section = _section(_text(ZENOH), "## A plain Python client")
     code = "\n".join(ln[4:] for ln in section.splitlines() if ln.startswith("    "))
