@@ -21,7 +21,7 @@ transform is algebraic), so the channel stores
             = dt/2 (sum of |u|^2 over the master's waves in flight + |v|^2 over the slave's)
 
 which is never negative for any constant delay: the channel is passive whatever T. The test
-is tests/test_field_laws.py (for delays 0.01 to 1 s).
+is tests/test_wave.py (for delays 0.01 to 1 s).
 
 **Position drift** (the 2004 paper, section 5). Waves carry velocity: a lost or held sample, a
 varying delay or an initial offset leaves the slave off the master's position for good. The
