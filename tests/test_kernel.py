@@ -156,6 +156,9 @@ def test_one_step_from_a_random_state(controller, seed):
     for _ in range(3):
         ra, rb = a.step().copy(), b.step().copy()
         close(ra, rb)
+    # the compiled step refills the channel's random blocks at the end of the step that ran
+    # them low, the reference at the start of the next: the same draws, one call apart
+    a.channel.stream.refill_if_low(*a.channel.draws_per_step())
     for name, view in a._f.items():  # the state blocks; scratch is the kernel's own
         if name not in SCRATCH:
             close(view, b._f[name])
