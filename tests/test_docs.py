@@ -390,8 +390,29 @@ def test_the_arrays_table_is_the_recorded_arrays():
     assert sorted(names) == sorted(RECORDED) and len(names) == len(RECORDED)
 
 
+def test_the_ports_table_is_the_port_arrays():
+    from teleop_live.spec.row import PORT_RECORDED
+
+    section = _section(_text(RECORDINGS), "### A law with ports")
+    names: list[str] = []
+    for row in _table(section):
+        arrays = _code(row["arrays"]).split()
+        ee = all(a.endswith("_ee_sensed") for a in arrays)
+        shape = "(N, 3)" if ee else "(N, n)" if arrays[0].startswith("f") else "(N, p)"
+        assert row["shape"] == shape, arrays
+        names += arrays
+    assert sorted(names) == sorted(PORT_RECORDED) and len(names) == len(PORT_RECORDED)
+
+
 def test_the_mcap_table_is_the_recorded_topics():
-    from teleop_live.run.recordings.mcap import CHANNELS, DELAYS_SCHEMA, JOINT_FIELDS, topics
+    from teleop_live.run.recordings.mcap import (
+        CHANNELS,
+        DELAYS_SCHEMA,
+        JOINT_FIELDS,
+        PORT,
+        PORT_SCHEMA,
+        topics,
+    )
 
     rows = _table(_section(_text(RECORDINGS), "## MCAP (`--out run.mcap`), for Foxglove and Rerun"))
     written: list[str] = []
@@ -404,7 +425,11 @@ def test_the_mcap_table_is_the_recorded_topics():
             )
         name = re.fullmatch(r"`/<side>/(\w+)`", row["topic"])
         schema = (
-            CHANNELS[name[1]][0] if name else DELAYS_SCHEMA if "/delays" in row["topic"] else None
+            (PORT_SCHEMA if name[1] == PORT else CHANNELS[name[1]][0])
+            if name
+            else DELAYS_SCHEMA
+            if "/delays" in row["topic"]
+            else None
         )
         if schema is None:  # the joint states: Foxglove's schema
             assert row["schema"] == "`foxglove.JointStates`"
@@ -414,7 +439,7 @@ def test_the_mcap_table_is_the_recorded_topics():
         assert row["schema"] == f"`{schema['title']}`"
         for field in set(schema["properties"]) - {"t", "timestamp"}:  # (said under the table)
             assert f"`{field}`" in row["fields"], (row["topic"], field)
-    assert sorted(written) == sorted(topics())
+    assert sorted(written) == sorted(topics(ports=True))
 
 
 # --- docs/zenoh.md --------------------------------------------------------------------------
@@ -599,6 +624,7 @@ def test_the_ros2_topics_are_the_bridges():
     assert named(published) == {absolute(x) for x in out}
     inputs = {t.IN_WRENCH, t.IN_EFFORT, t.IN_DELAYS, t.IN_PAUSE}
     assert named(subscribed) == {absolute(x) for x in inputs}
+
 
 
 def _command_lines(text: str) -> list[str]:

@@ -11,7 +11,14 @@ Channels (JSON messages, each with a JSON Schema), per side ``<side>`` = ``maste
 - ``/<side>/xi`` (``teleop_live.Xi``): ``xi`` = e / k, and ``xi_norm`` = ||xi||;
 - ``/<side>/torques`` (``teleop_live.Torques``): ``tau`` (N m);
 - ``/<side>/forces`` (``teleop_live.Forces``): ``f``, F_h at the master, F_e at the slave (N m);
-- ``/delays`` (``teleop_live.Delays``): ``T_m``, ``T_s`` (s), for both sides.
+- ``/delays`` (``teleop_live.Delays``): ``T_m``, ``T_s`` (s), for both sides;
+- a law with ports only: ``/<side>/port`` (``teleop_live.Port``): ``sent`` the payload the side
+  sent, ``received`` the other side's as delivered to it (its law's payload floats each),
+  ``f`` the force its sensor read in joint space (n) and ``f_ee`` at the end effector (3, N,
+  in the arm's base frame): the recording's ``paym pays_delayed fh_sensed fh_ee_sensed`` at
+  the master, ``pays paym_delayed fe_sensed fe_ee_sensed`` at the slave. The channels are
+  registered when the first row appended has the port blocks
+  (:func:`~teleop_live.spec.row.layout_of`), after the others.
 
 Every message has ``timestamp`` ({sec, nsec}, simulated time) and our channels also ``t``
 (simulated time, s, a float: exactly the recording's ``t``); the log time is the simulated
@@ -47,7 +54,14 @@ from mcap.writer import CompressionType, Writer
 
 from teleop_live import __version__
 from teleop_live.core.errors import TeleopError
-from teleop_live.spec.row import RECORDED, SCALARS, sample_layout
+from teleop_live.spec.row import (
+    PORT_RECORDED,
+    RECORDED,
+    SCALARS,
+    layout_of,
+    row_width,
+    sample_layout,
+)
 
 SIDES = {"master": "m", "slave": "s"}
 PROFILE = ""  # no ROS profile: plain JSON channels
@@ -167,15 +181,34 @@ DELAYS_SCHEMA = _own_schema(
         "T_s": {"type": "number", "description": "slave-to-master delay, s"},
     },
 )
+PORT = "port"
+"""A law with ports' channel, ``/<side>/port``."""
+PORT_SCHEMA = _own_schema(
+    "Port",
+    "A law with ports: the payload it sent and received, and the force its sensor read",
+    {
+        "sent": _vector("the payload this side sent (the law's payload floats)"),
+        "received": _vector("the other side's payload as delivered to this side"),
+        "f": _vector("F_h (master) or F_e (slave) as sensed, joint space, N m"),
+        "f_ee": _vector("the same sensed force at the end effector, base frame, N"),
+    },
+)
+PORT_FIELDS = {
+    "sent": ("paym", "pays"),
+    "received": ("pays_delayed", "paym_delayed"),
+    "f": ("fh_sensed", "fe_sensed"),
+    "f_ee": ("fh_ee_sensed", "fe_ee_sensed"),
+}
+"""``/<side>/port`` field -> (array of the master, of the slave)."""
 JOINT_FIELDS = {"position": "q", "velocity": "dq", "acceleration": "ddq", "effort": "tau"}
 """foxglove.JointState field -> recorded array prefix (+ m or s)."""
 
 
-def topics() -> list[str]:
-    """Every topic a recording has."""
+def topics(ports: bool = False) -> list[str]:
+    """Every topic a recording has (``ports``: a law with ports' recording)."""
     out = [f"/{side}/joint_states" for side in SIDES]
     out += [f"/{side}/{name}" for side in SIDES for name in CHANNELS]
-    return [*out, "/delays"]
+    return [*out, "/delays", *(f"/{side}/{PORT}" for side in SIDES if ports)]
 
 
 def _stamp(t: float) -> dict[str, int]:
@@ -190,6 +223,8 @@ class McapRecorder:
     texts by side, attached to the file. A chunk is flushed every ``flush_period`` s of wall
     time (and every ``max_chunk`` samples), always on a sample boundary, so that a killed
     run's file ends on a whole sample. Use as a context manager, or call :meth:`close`.
+    The rows' layout is that of the first row appended: a law with ports' rows add the
+    ``/<side>/port`` channels then.
     """
 
     def __init__(
@@ -208,6 +243,7 @@ class McapRecorder:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.n = n
         self.layout = sample_layout(n)
+        """The rows' layout: that of the first row appended (a law with ports adds blocks)."""
         self.flush_period = flush_period
         self.max_chunk = max_chunk
         names = meta.get("joint_names") or [f"joint{j + 1}" for j in range(n)]
@@ -246,6 +282,16 @@ class McapRecorder:
         ids["/delays"] = w.register_channel("/delays", "json", delays)
         return ids
 
+    def _register_ports(self) -> None:
+        """The ``/<side>/port`` channels (after the others: a recording without ports is the
+        same file as before)."""
+        w = self._writer
+        schema = w.register_schema(PORT_SCHEMA["title"], "jsonschema", _dump(PORT_SCHEMA))
+        for side in SIDES:
+            self._channels[f"/{side}/{PORT}"] = w.register_channel(
+                f"/{side}/{PORT}", "json", schema
+            )
+
     def _attach(self, meta: Mapping[str, Any], urdfs: Mapping[str, str]) -> None:
         now = time.time_ns()
         for side, text in urdfs.items():
@@ -270,6 +316,9 @@ class McapRecorder:
         """Write one sample row (the :mod:`teleop_live.spec.row` layout) on every channel."""
         if self._closed:
             raise TeleopError(f"the MCAP recording {self.path.name} is closed")
+        if self.count == 0 and row.size != row_width(self.n):  # a law with ports: its blocks
+            self.layout = layout_of(self.n, row.size)
+            self._register_ports()
         lay = self.layout
         values = {name: row[sl].tolist() for name, sl in lay.items()}
         t = values["t"][0]
@@ -293,6 +342,11 @@ class McapRecorder:
                 if name == "xi":
                     msg["xi_norm"] = float(np.linalg.norm(row[lay[fields["xi"][pick]]]))
                 add(ids[f"/{side}/{name}"], log_time, enc(msg), log_time, self.count)
+            if "paym" in lay:
+                msg = {"timestamp": stamp, "t": t}
+                for field, arrays in PORT_FIELDS.items():
+                    msg[field] = values[arrays[pick]]
+                add(ids[f"/{side}/{PORT}"], log_time, enc(msg), log_time, self.count)
         msg = {"timestamp": stamp, "t": t, "T_m": values["Tm"][0], "T_s": values["Ts"][0]}
         add(ids["/delays"], log_time, enc(msg), log_time, self.count)
         self.count += 1
@@ -351,9 +405,11 @@ def write_mcap(
     """Write a whole recording (arrays by name, as :func:`read_mcap` returns them) at once."""
     t = np.asarray(arrays["t"])
     n = int(np.asarray(arrays["qm"]).reshape(len(t), -1).shape[1])
-    layout = sample_layout(n)
-    rows = np.zeros((len(t), max(sl.stop for sl in layout.values())))
-    for name in RECORDED:
+    ports = "paym" in arrays
+    payload = int(np.asarray(arrays["paym"]).reshape(len(t), -1).shape[1]) if ports else 0
+    layout = sample_layout(n, payload, ports)
+    rows = np.zeros((len(t), row_width(n, payload, ports)))
+    for name in RECORDED + PORT_RECORDED if ports else RECORDED:
         rows[:, layout[name]] = np.asarray(arrays[name]).reshape(len(t), -1)
     with McapRecorder(path, n, meta, urdfs=urdfs) as rec:
         for row in rows:
@@ -428,7 +484,8 @@ def read_mcap(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     the whole samples it holds and the meta attached at the start."""
     contents = read_contents(path)
     decode = msgspec.json.Decoder().decode
-    msgs = {topic: [decode(d) for d in contents.messages.get(topic, [])] for topic in topics()}
+    ports = f"/master/{PORT}" in contents.messages
+    msgs = {topic: [decode(d) for d in contents.messages.get(topic, [])] for topic in topics(ports)}
     count = min(len(v) for v in msgs.values())  # whole samples only
     columns: dict[str, list[Any]] = {}
     for side, s in SIDES.items():
@@ -439,6 +496,9 @@ def read_mcap(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         for name, (_, fields) in CHANNELS.items():
             for field, pair in fields.items():
                 columns[pair[pick]] = [m[field] for m in msgs[f"/{side}/{name}"][:count]]
+        if ports:
+            for field, pair in PORT_FIELDS.items():
+                columns[pair[pick]] = [m[field] for m in msgs[f"/{side}/{PORT}"][:count]]
     delays = msgs["/delays"][:count]
     columns["t"] = [m["t"] for m in delays]
     columns["Tm"] = [m["T_m"] for m in delays]
@@ -453,4 +513,7 @@ def read_mcap(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     for name in RECORDED:
         shape = (count,) if name in SCALARS else (count, n)
         arrays[name] = np.asarray(columns[name], dtype=float).reshape(shape)
+    for name in PORT_RECORDED if ports else ():
+        width = len(columns[name][0]) if count else 0
+        arrays[name] = np.asarray(columns[name], dtype=float).reshape(count, width)
     return arrays, meta
