@@ -282,7 +282,9 @@ class SplitTransport(Transport):
         self._rows_sub: Any = None
         self._slave_sub: Any = None  # master: the slave's node states (a ring the loop reads)
         self._rows_tx: FrameWriter | None = None
-        self._rows_cols = slave_columns(loop.sim.n)
+        self._rows_cols = slave_columns(loop.sim.n, loop.sim.row.size)
+        """The slave's columns of the row (the current law's: its port blocks with it)."""
+        self._rows_of = (loop.sim.n, loop.sim.row.size)  # (n, row width) of those columns
         self._rows_first = 0
         self._rows_count = 0
         self._rows_sent_at = 0.0
@@ -553,7 +555,11 @@ class SplitTransport(Transport):
         if first is None or k < first or (until is not None and k > until):
             return
         sim, tx = self.loop.sim, self._rows_tx
-        if tx is None or tx.n != sim.n:
+        if (sim.n, sim.row.size) != self._rows_of:  # the law changed live (its port blocks)
+            self._send_halves()  # what is waiting, in the old columns
+            self._rows_cols = slave_columns(sim.n, sim.row.size)
+            self._rows_of = (sim.n, sim.row.size)
+        if tx is None or tx.n != sim.n or tx.width != self._rows_cols.size:
             tx = self._rows_tx = FrameWriter(
                 KIND_ROWS, self.own, sim.n, self._rows_cols.size, ROWS_MAX
             )
@@ -590,7 +596,7 @@ class SplitTransport(Transport):
         sub = self._rows_sub
         if not isinstance(rec, JoinedRecorder) or sub is None:
             return
-        width = self._rows_cols.size
+        width = rec.joiner.cols.size if rec.joiner is not None else self._rows_cols.size
         while (sample := sub.try_recv()) is not None:
             data = sample.payload.to_bytes()
             try:
@@ -690,7 +696,8 @@ class SplitTransport(Transport):
         self._session_code = session_code(self.session_id) if self.session_id else 0
         self._tx = FrameWriter(KIND_SAMPLES, self.own, sim.n, 3 * sim.n + sim.payload, TX_MAX)
         self._tx_count = 0
-        self._rows_cols = slave_columns(sim.n)
+        self._rows_cols = slave_columns(sim.n, sim.row.size)
+        self._rows_of = (sim.n, sim.row.size)
         self._rows_count = 0
         mono = time.monotonic()
         epoch_mono = epoch - (self.clock() - mono)  # the grid's epoch on this monotonic clock

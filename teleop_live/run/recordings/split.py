@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from teleop_live.run.recordings.session import RecordingFile, SessionRecorder
-from teleop_live.spec.row import RECORDED, sample_layout
+from teleop_live.spec.row import PORT_RECORDED, RECORDED, layout_of, row_width
 
 JOIN_WAIT = 3.0
 """s the master holds a row for the slave's half of it (beyond: a gap): longer than the
@@ -39,10 +39,12 @@ RECORD_LEAD = 0.05
 """s between the record command at the master and the recording's first step."""
 
 
-def slave_columns(n: int) -> np.ndarray:
-    """Indices, in the flat sample row, of the columns the slave's node fills."""
-    layout = sample_layout(n)
-    cols = [i for name in SLAVE_RECORDED for i in range(layout[name].start, layout[name].stop)]
+def slave_columns(n: int, width: int | None = None) -> np.ndarray:
+    """Indices, in the flat sample row of ``width`` values (the current law's: with its port
+    blocks; default: a law without ports), of the columns the slave's node fills."""
+    layout = layout_of(n, row_width(n) if width is None else width)
+    names = SLAVE_RECORDED + SLAVE_PORTS if "paym" in layout else SLAVE_RECORDED
+    cols = [i for name in names for i in range(layout[name].start, layout[name].stop)]
     return np.array(cols, dtype=np.intp)
 
 
@@ -59,7 +61,7 @@ class RowJoiner:
     """
 
     def __init__(self, n: int, width: int, k0: int, wait: int, margin: int = 1024) -> None:
-        self.cols = slave_columns(n)
+        self.cols = slave_columns(n, width)
         self.k0 = k0
         self.next = k0  # the next step to emit
         self.end = k0  # one past the newest master row kept
@@ -268,6 +270,9 @@ class JoinedRecorder(SessionRecorder):
 SLAVE_RECORDED = (
     "qs", "dqs", "ddqs", "es", "des", "kas", "kbs", "xis", "taus", "fe", "Tm", "recs",
 )  # fmt: skip
+#: A law with ports: the port arrays (teleop_live.spec.row.PORT_RECORDED) the slave fills, its
+#: own payload, the master's as delivered to it, and its sensed forces.
+SLAVE_PORTS = ("pays", "paym_delayed", "fe_sensed", "fe_ee_sensed")
 
 
 def merge_recordings(
@@ -275,11 +280,12 @@ def merge_recordings(
 ) -> dict[str, np.ndarray]:
     """One recording of both arms from the two nodes' (arrays by name, as
     :func:`teleop_live.run.recordings.npz.read_recording` gives them): the slave's arrays from the
-    slave's recording, the others from the master's, on the steps both recorded."""
+    slave's recording, the others from the master's, on the steps both recorded (and a law
+    with ports' arrays likewise: :data:`SLAVE_PORTS` from the slave's)."""
     km, ks = (np.rint(rec["t"] / dt).astype(np.int64) for rec in (master, slave))
     _, im, is_ = np.intersect1d(km, ks, assume_unique=True, return_indices=True)
     return {
-        name: (slave[name][is_] if name in SLAVE_RECORDED else master[name][im])
-        for name in RECORDED
+        name: (slave[name][is_] if name in SLAVE_RECORDED + SLAVE_PORTS else master[name][im])
+        for name in RECORDED + PORT_RECORDED
         if name in master
     }
