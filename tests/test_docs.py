@@ -626,6 +626,19 @@ def test_the_ros2_topics_are_the_bridges():
     assert named(subscribed) == {absolute(x) for x in inputs}
 
 
+def test_the_rosbag2_port_topics_are_the_bags():
+    from teleop_live.ros2 import types as rt
+    from teleop_live.ros2.messages import port_topics
+
+    section = _section(_text(DOCS / "ros2.md"), "## rosbag2 recordings")
+    rows = _table(section[section.index("A law with ports") :])
+    written = {
+        topic: _code(r["type"]) for r in rows for topic in re.findall(r"`(/[^`]+)`", r["topic"])
+    }
+    expected = {f"/{topic}": kind for topic, kind, _ in port_topics(("master", "slave"))}
+    assert written == expected
+    assert set(expected.values()) == {rt.FLOAT64_MULTI_ARRAY, rt.WRENCH_STAMPED}
+
 
 def _command_lines(text: str) -> list[str]:
     """Every ``teleop-live ...`` a page shows: inline code, and indented lines with their

@@ -14,7 +14,11 @@ file as rosbag2 (its ``mcap`` storage plugin, ROS 2 Jazzy) writes them.
 Topics (absolute, no namespace): each side's ``/teleop/<side>/joint_states`` and
 ``/teleop/<side>/constraint`` and ``/clock``, ``/teleop/delays`` at every recorded sample;
 ``/tf`` and ``/teleop/master/f_h``, ``/teleop/slave/f_e`` every ``tf_period`` of simulated
-time; ``/tf_static`` and the descriptions once, at t = 0, transient local.
+time; ``/tf_static`` and the descriptions once, at t = 0, transient local. A law with ports
+adds each side's ``/teleop/<side>/port/sent``, ``.../received`` and ``.../f``
+(Float64MultiArray: the payload it sent, the other side's as delivered, the sensed joint-space
+force) at every recorded sample, and ``/teleop/<side>/port/f_ee`` (WrenchStamped: the sensed
+end-effector force in the end effector's frame) with ``/tf``.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from teleop_live.core.errors import TeleopError
 from teleop_live.ros2 import format as fmt
 from teleop_live.ros2 import types as rt
 from teleop_live.ros2.config import SIDES
-from teleop_live.ros2.messages import LabMessages, lab_topics
+from teleop_live.ros2.messages import LabMessages, lab_topics, port_topics
 
 if TYPE_CHECKING:
     from teleop_live.engine.simulation import Simulation
@@ -95,6 +99,8 @@ class Ros2BagRecorder:
         self._writer.start(profile=PROFILE, library=f"teleop-live {__version__}")
         self._channels: dict[str, int] = {}
         self._topics: list[tuple[str, str, fmt.QoS]] = lab_topics(SIDES, True)
+        if self.messages.has_ports:
+            self._topics += port_topics(SIDES)
         self._counts: dict[str, int] = {}
         schemas: dict[str, int] = {}
         for topic, type_name, qos in self._topics:
@@ -126,9 +132,12 @@ class Ros2BagRecorder:
         if self._closed:
             raise TeleopError(f"the rosbag2 recording {self.path.name} is closed")
         log_time = max(0, round(float(self.sim.row[0]) * 1e9))
+        tf = self.count % self.tf_every == 0
         self._write(self.messages.state(), log_time)
-        if self.count % self.tf_every == 0:
+        if tf:
             self._write(self.messages.tf(), log_time)
+        if self.messages.has_ports:
+            self._write(self.messages.ports(wrench=tf), log_time)
         self.count += 1
 
     def close(self, meta: Any = None) -> Path:

@@ -4,7 +4,9 @@
 turns the last step into ``(topic, payload)`` pairs: :meth:`~LabMessages.state` (joint
 states, constraint signals, /clock, delays), :meth:`~LabMessages.tf` (/tf and the F_h / F_e
 wrenches) and :meth:`~LabMessages.latched` (the descriptions and /tf_static). The live bridge
-puts them on Zenoh, the rosbag2 writer into an MCAP file: the same bytes both ways.
+puts them on Zenoh, the rosbag2 writer into an MCAP file: the same bytes both ways. A law with
+ports' :meth:`~LabMessages.ports` (its payload and sensed forces, :func:`port_topics`) goes
+into the rosbag2 only.
 """
 
 from __future__ import annotations
@@ -27,6 +29,10 @@ from teleop_live.ros2.topics import (
     DELAYS,
     DESCRIPTION,
     JOINT_STATES,
+    PORT_FORCE,
+    PORT_RECEIVED,
+    PORT_SENT,
+    PORT_WRENCH,
     ROBOT_DESCRIPTION,
     TF,
     TF_STATIC,
@@ -55,6 +61,28 @@ def lab_topics(sides: tuple[str, ...], clock: bool) -> list[tuple[str, str, fmt.
         out += [(CLOCK, rt.CLOCK, fmt.STATE_QOS), (DELAYS, rt.FLOAT64_MULTI_ARRAY, fmt.STATE_QOS)]
     out += [(TF, rt.TF_MESSAGE, fmt.STATE_QOS), (TF_STATIC, rt.TF_MESSAGE, fmt.LATCHED_QOS)]
     return out
+
+
+def port_topics(sides: tuple[str, ...]) -> list[tuple[str, str, fmt.QoS]]:
+    """(topic, type, QoS) of a law with ports' payload and sensed forces for ``sides``."""
+    out: list[tuple[str, str, fmt.QoS]] = []
+    for side in sides:
+        out += [
+            (PORT_SENT.format(side=side), rt.FLOAT64_MULTI_ARRAY, fmt.STATE_QOS),
+            (PORT_RECEIVED.format(side=side), rt.FLOAT64_MULTI_ARRAY, fmt.STATE_QOS),
+            (PORT_FORCE.format(side=side), rt.FLOAT64_MULTI_ARRAY, fmt.STATE_QOS),
+            (PORT_WRENCH.format(side=side), rt.WRENCH_STAMPED, fmt.STATE_QOS),
+        ]
+    return out
+
+
+#: Per side: the recorded arrays (teleop_live.spec.row.PORT_RECORDED) each port topic carries.
+PORT_ARRAYS = {
+    "master": {PORT_SENT: "paym", PORT_RECEIVED: "pays_delayed", PORT_FORCE: "fh_sensed"},
+    "slave": {PORT_SENT: "pays", PORT_RECEIVED: "paym_delayed", PORT_FORCE: "fe_sensed"},
+}
+PORT_EE = {"master": "fh_ee_sensed", "slave": "fe_ee_sensed"}
+"""Per side: the sensed end-effector force (base frame) :data:`PORT_WRENCH` carries."""
 
 
 class LabMessages:
@@ -102,6 +130,21 @@ class LabMessages:
         statics = [s for side in sides for s in self.frames[side].static()]
         self._tf_static = cdr.tf_message([(p, c) for p, c, _ in statics])
         self._static_values = [v for _, _, v in statics]
+        self.has_ports = "paym" in sim.layout
+        """Whether the law has ports (:meth:`ports`): the row's layout has their blocks."""
+        # a law with ports: per side, (index, side, [(topic, encoder, slice)], f_ee, q slices)
+        self._ports: list[tuple[int, str, list[tuple[str, cdr.FixedEncoder, slice]], slice, slice]]
+        self._ports = []
+        for i, side in enumerate(SIDES):
+            if not self.has_ports or side not in sides:
+                continue
+            run = []
+            for topic, name in PORT_ARRAYS[side].items():
+                sl = sim.layout[name]
+                width = sl.stop - sl.start
+                labels = ",".join(f"{name}{j}" for j in range(width))
+                run.append((topic.format(side=side), cdr.float64_multi_array(labels, (width,)), sl))
+            self._ports.append((i, side, run, sim.layout[PORT_EE[side]], lay[f"q{side[0]}"]))
 
     def model(self, side: str) -> tuple[Any, Any, int]:
         """(pinocchio model, a Data of this object's own, end-effector frame id)."""
@@ -169,6 +212,25 @@ class LabMessages:
             wrench = (data.oMf[ee].rotation.T @ force, (0.0, 0.0, 0.0))
             out.append((WRENCH_OUT[side], self._wrench[side].encode(stamp, *wrench)))
         out.append((TF, self._tf.encode(stamp, *values)))
+        return out
+
+    def ports(self, wrench: bool = True) -> list[tuple[str, bytes]]:
+        """A law with ports (else nothing): each side's payload sent and received and its
+        sensed joint-space force (Float64MultiArray), and, with ``wrench``, its sensed
+        end-effector force as a WrenchStamped in the end effector's frame, as :meth:`tf`'s
+        F_h / F_e (torque 0)."""
+        sim = self.sim
+        row = sim.row
+        stamp = self._stamp()
+        out = []
+        for i, side, run, sl_ee, sl_q in self._ports:
+            out += [(topic, enc.encode(stamp, row[sl])) for topic, enc, sl in run]
+            if wrench:
+                model, data, ee = self._models[side]
+                pin.framesForwardKinematics(model, data, self._q(i, sl_q))
+                force = data.oMf[ee].rotation.T @ row[sl_ee]
+                topic = PORT_WRENCH.format(side=side)
+                out.append((topic, self._wrench[side].encode(stamp, force, (0.0, 0.0, 0.0))))
         return out
 
     def latched(self) -> list[tuple[str, bytes]]:

@@ -11,6 +11,12 @@ CONSTRAINT = "teleop/{side}/constraint"
 ROBOT_DESCRIPTION = "teleop/{side}/robot_description"
 WRENCH_OUT = {"master": "teleop/master/f_h", "slave": "teleop/slave/f_e"}
 DELAYS = "teleop/delays"
+PORT_SENT = "teleop/{side}/port/sent"
+PORT_RECEIVED = "teleop/{side}/port/received"
+PORT_FORCE = "teleop/{side}/port/f"
+PORT_WRENCH = "teleop/{side}/port/f_ee"
+"""A law with ports, in a rosbag2 (docs/ros2.md): the payload sent and received, the force
+sensed in joint space and at the end effector."""
 CLOCK = "/clock"
 TF, TF_STATIC = "/tf", "/tf_static"
 DESCRIPTION = "robot_description"
