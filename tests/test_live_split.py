@@ -35,6 +35,7 @@ from teleop_live.run.metrics import run_metrics
 from teleop_live.run.recordings.npz import read_recording
 from teleop_live.run.recordings.split import merge_recordings
 from teleop_live.run.runner import simulate
+from teleop_live.spec.row import PORT_RECORDED
 from teleop_live.spec.scenario import load_scenario
 from teleop_live.wire.commands import Delay, HumanForce
 
@@ -104,9 +105,8 @@ def test_split_run_matches_the_single_process_run(procs: Procs, tmp_path: Path) 
         np.testing.assert_allclose(split[name][:n], single_arrays[name][:n], atol=1e-9)
 
 
-def test_a_law_s_payload_crosses_the_split_deployment(procs: Procs, tmp_path: Path) -> None:
-    """Wave variables on two nodes: the waves cross in the binary frames (3 n + n floats a
-    sample) and the run's errors and torques are the single process's."""
+def _wave_scenario(tmp_path: Path) -> Path:
+    """paper_sim under wave variables, as a scenario file."""
     from teleop_live.spec.scenario import PRESETS_DIR
 
     text = (PRESETS_DIR / f"{SCENARIO}.toml").read_text(encoding="utf-8")
@@ -114,6 +114,14 @@ def test_a_law_s_payload_crosses_the_split_deployment(procs: Procs, tmp_path: Pa
     text = text.replace('"../../urdf/', f'"{PRESETS_DIR.parent.parent / "urdf"}/', 1)
     scenario = tmp_path / "wave.toml"
     scenario.write_text(text, encoding="utf-8")
+    return scenario
+
+
+def test_a_law_s_payload_crosses_the_split_deployment(procs: Procs, tmp_path: Path) -> None:
+    """Wave variables on two nodes: the waves cross in the binary frames (3 n + n floats a
+    sample) and the run's errors and torques are the single process's, and so are the merged
+    recording's port arrays (each side's own from that side's node)."""
+    scenario = _wave_scenario(tmp_path)
     procs.router()
     for side in ("slave", "master"):
         out = str(tmp_path / f"{side}.npz")
@@ -138,6 +146,51 @@ def test_a_law_s_payload_crosses_the_split_deployment(procs: Procs, tmp_path: Pa
     assert np.abs(single["taum"][:n]).max() > 0.1  # the waves drove the arms
     for name in ("em", "es", "taum", "taus", "qm", "qs"):
         np.testing.assert_allclose(split[name][:n], single[name][:n], atol=1e-9, err_msg=name)
+    assert not m["pays"].any() and not s["paym"].any()  # each node fills its own side's
+    assert np.abs(split["pays"][:n]).max() > 0.01
+    for name in PORT_RECORDED:
+        np.testing.assert_allclose(split[name][:n], single[name][:n], atol=1e-9, err_msg=name)
+
+
+def test_a_recording_of_a_law_with_ports_joins_each_side_s_port_arrays(
+    procs: Procs, tmp_path: Path
+) -> None:
+    """The record button under wave variables: the slave streams its halves with its port
+    columns (the current law's), so the recording joined at the master holds the port arrays,
+    each side's own from its node, equal to the single process's."""
+    scenario = _wave_scenario(tmp_path)
+    procs.router()
+    watcher = Watcher(procs.endpoint)
+    try:
+        start = time.monotonic()
+        for side in ("slave", "master"):
+            procs.node(side, "--link-timeout", "0.5", scenario=str(scenario))
+        wait_running(watcher, start)
+        since = time.monotonic()
+        watcher.command({"type": "record", "active": True})
+        watcher.wait("event", lambda m: m.get("state") == "started", 10, since)
+        time.sleep(1.0)
+        watcher.command({"type": "record", "active": False})
+        _, saved = watcher.wait("event", lambda m: m.get("state") == "saved", 10, since)
+        a, meta = fetch_recording(watcher.session, saved["name"])
+    finally:
+        watcher.close()
+    assert meta["controller"]["name"] == "wave"
+    assert "gaps" not in meta and set(PORT_RECORDED) <= set(a)
+    dt = meta["sim"]["dt"]
+    k = np.rint(a["t"] / dt).astype(np.int64)
+    assert k.size > 500 and np.all(np.diff(k) == 1)
+    assert np.abs(a["pays"]).max() > 0.01 and np.abs(a["paym_delayed"]).max() > 0.01
+    sc = load_scenario(scenario)
+    sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, duration=(k[-1] + 1) * dt))
+    _, rec, error = simulate(sc)
+    assert error is None
+    single = rec.arrays()
+    at = np.rint(single["t"] / dt).astype(np.int64)
+    _, i_rec, i_single = np.intersect1d(k, at, return_indices=True)
+    assert i_rec.size == k.size
+    for name in ("qm", "qs", *PORT_RECORDED):
+        np.testing.assert_allclose(a[name][i_rec], single[name][i_single], atol=1e-9, err_msg=name)
 
 
 def wait_running(watcher: Watcher, since: float, timeout: float = 60) -> None:
