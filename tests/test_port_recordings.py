@@ -195,3 +195,31 @@ def test_the_split_merge_and_join_keep_the_port_arrays(wave) -> None:
         joiner.ready(k + 1, lambda r: joined.append(r.copy()))
     joiner.finish(lambda r: joined.append(r.copy()))
     np.testing.assert_array_equal(np.array(joined), full)
+
+
+def test_a_live_law_switch_keeps_the_recording_s_first_layout(tmp_path):
+    """wave, then p_d (no ports), then wave again, into one npz and one MCAP: the base arrays
+    stay right throughout, the port arrays are zero while p_d runs."""
+    from teleop_live.engine.simulation import Simulation
+    from teleop_live.run.recordings.mcap import McapRecorder, read_mcap
+    from teleop_live.run.recordings.npz import Recorder
+
+    sim = Simulation(load_scenario("sandbox").with_controller("wave"))
+    rec = Recorder(sim.n, sim.meta())
+    path = tmp_path / "switch.mcap"
+    rows = []
+    with McapRecorder(path, sim.n, sim.meta()) as stream:
+        for law in ("wave", "p_d", "wave"):
+            sim.set_controller(law)
+            for _ in range(100):
+                row = sim.step()
+                rec.append(row)
+                stream.append(row)
+                rows.append(row[: sim.layout["recs"].stop].copy())
+    got = rec.arrays()
+    base = np.array(rows)
+    assert np.array_equal(got["qm"], base[:, sim.layout["qm"]])
+    assert not got["paym"][100:200].any() and got["paym"][:100].any()
+    arrays, _ = read_mcap(path)
+    np.testing.assert_allclose(arrays["qs"], got["qs"])
+    np.testing.assert_allclose(arrays["paym"], got["paym"])

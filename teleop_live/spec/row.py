@@ -81,6 +81,19 @@ def layout_of(n: int, width: int) -> dict[str, slice]:
     return sample_layout(n, payload, True)
 
 
+def fit(row, width: int):
+    """``row`` as ``width`` values: cut, or padded with zeros. A recording keeps the layout of
+    its first row; after a live switch to a law with other ports the base blocks stay right,
+    the port blocks of the first law are zero (a law without ports) or the new law's are cut."""
+    import numpy as np
+
+    if row.size >= width:
+        return row[:width]
+    out = np.zeros(width)
+    out[: row.size] = row
+    return out
+
+
 def recorded(layout: dict[str, slice]) -> tuple[str, ...]:
     """The recording's arrays a row of ``layout`` holds: :data:`RECORDED`, then the port
     arrays when there are ports."""

@@ -58,6 +58,7 @@ from teleop_live.spec.row import (
     PORT_RECORDED,
     RECORDED,
     SCALARS,
+    fit,
     layout_of,
     row_width,
     sample_layout,
@@ -320,6 +321,7 @@ class McapRecorder:
             self.layout = layout_of(self.n, row.size)
             self._register_ports()
         lay = self.layout
+        row = fit(row, max(sl.stop for sl in lay.values()))  # a live law switch: spec/row.py
         values = {name: row[sl].tolist() for name, sl in lay.items()}
         t = values["t"][0]
         log_time = max(0, round(t * 1e9))

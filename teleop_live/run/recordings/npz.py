@@ -26,6 +26,7 @@ from teleop_live.spec.row import (
     PORT_RECORDED,
     RECORDED,
     SCALARS,
+    fit,
     layout_of,
     recorded,
     row_width,
@@ -54,7 +55,7 @@ class Recorder:
             self.data = np.zeros((self._capacity, row.size))
         if self.count == self.data.shape[0]:
             self.data = np.concatenate([self.data, np.zeros_like(self.data)])
-        self.data[self.count] = row[: self.data.shape[1]]
+        self.data[self.count] = fit(row, self.data.shape[1])  # a live law switch: spec/row.py
         self.count += 1
 
     def arrays(self) -> dict[str, np.ndarray]:
