@@ -27,6 +27,7 @@ import typing
 from collections.abc import Iterator
 from typing import Any
 
+from teleop_live.live.guard import LENIENT_BYTES
 from teleop_live.wire.commands import (
     COMMAND_TYPES,
     SCHEMA_VERSION,
@@ -162,7 +163,9 @@ def hostile(rng: random.Random, i: int, n: int) -> tuple[bytes, str | None]:
     if pick < 50:  # a broken field of a real command type: the grammar's bulk
         body = _refused_body(rng, kinds, n)
         body["id"] = cid
-        return _dumps(body), cid
+        payload = _dumps(body)
+        # a long wrong string (a str field's) makes it too long to read again for the id
+        return payload, (cid if len(payload) <= LENIENT_BYTES else None)
     if pick < 56:  # a non-finite literal somewhere (not JSON; the id stays readable)
         body = _refused_body(rng, kinds, n)
         body["id"] = cid
