@@ -7,6 +7,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 from teleop_live.core.errors import ConfigError
 
@@ -41,13 +42,15 @@ def cmd_run(args: argparse.Namespace) -> int:
             writer = Ros2BagRecorder
         sim, rec, error = simulate(
             scenario, args.out, progress=sys.stderr.isatty() and not args.json, writer=writer,
-            sim=start,
+            sim=start, annotate=_field if args.field else None,
         )  # fmt: skip
     except KeyboardInterrupt:
         if args.out:
             print(f"\ninterrupted: the recording so far is in {args.out}", file=sys.stderr)
         raise
     m = summary(sim, rec, error)
+    if args.field:
+        m["field"] = rec.meta["field"]
     if args.json:
         print(json.dumps(m, indent=2))
     else:
@@ -64,6 +67,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                 f"recovery {m['recovery']}: steps below the barrier floor {bc['master']} / "
                 f"{bc['slave']}, robust gain capped {rc['master']} / {rc['slave']} (m / s)"
             )
+        if args.field:
+            from teleop_live.run.field import format_field  # noqa: PLC0415
+
+            print(format_field(m["field"]))
         if args.out:
             print(f"recording: {args.out}")
     if args.figures:
@@ -80,6 +87,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _field(arrays: dict[str, Any], meta: dict[str, Any]) -> dict[str, Any]:
+    """--field: the field's metrics of the run, for its meta (docs/compare.md)."""
+    from teleop_live.run.field import field_metrics  # noqa: PLC0415
+
+    return {"field": field_metrics(arrays, meta)}
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run a scenario headless, as fast as possible")
     p.add_argument("scenario", help="scenario TOML file, or a preset name (paper_sim, ...)")
@@ -93,5 +107,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--ros2 topics; ros2 bag info/play take it; docs/ros2.md)",
     )
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument(
+        "--field",
+        action="store_true",
+        help="also the field's metrics (tracking, force tracking, drift, free speed, contact, "
+        "energy; docs/compare.md), printed after the paper's and, with --out, in the "
+        'recording\'s meta under "field"',
+    )
     p.add_argument("--figures", metavar="DIR", help="write the run's figures (PNG) into DIR")
     p.set_defaults(func=cmd_run)

@@ -46,6 +46,7 @@ def simulate(
     label: str = "",
     writer: Callable[[str | Path, Simulation], Any] | None = None,
     sim: Simulation | None = None,
+    annotate: Callable[[dict[str, Any], dict[str, Any]], dict[str, Any]] | None = None,
 ) -> tuple[Simulation, Recorder, str | None]:
     """Run ``scenario`` for its duration. Returns (sim, recorder, error or None).
 
@@ -55,7 +56,9 @@ def simulate(
     chunk a second, closed with its index at the end. ``writer(out, sim)``, if given, makes the
     streamed recording instead (``append(row)``, ``close(meta)``): the CLI's ``--ros2`` passes
     :class:`teleop_live.ros2.bag.Ros2BagRecorder`, a rosbag2 of the ROS 2 topics. ``sim`` runs in
-    place of a new Simulation of ``scenario`` (e.g. one already prepared).
+    place of a new Simulation of ``scenario`` (e.g. one already prepared). ``annotate(arrays,
+    meta)``, if given, returns keys added to the meta before the recording is written, once,
+    when the run ends uninterrupted (the CLI's ``--field``: the field's metrics).
     """
     sim = Simulation(scenario) if sim is None else sim
     steps = int(math.floor(scenario.sim.duration / scenario.sim.dt + 1e-9))
@@ -70,6 +73,7 @@ def simulate(
     ckpt = Checkpointer(rec, None if stream is not None else out)
     bar = Progress(steps, label or scenario.sim.name, progress)
     error = None
+    interrupted = False
     try:
         for k in range(steps):
             row = sim.step()
@@ -83,12 +87,17 @@ def simulate(
         bar.update(steps)
     except SimulationDiverged as exc:
         error = str(exc)
+    except BaseException:
+        interrupted = True
+        raise
     finally:
         bar.close()
         rec.meta["barrier_clamps"] = sim.barrier_clamps.tolist()
         rec.meta["robust_capped"] = sim.controller.robust_capped.tolist()
         rec.meta["recoveries"] = sim.recoveries.tolist()
         rec.meta["completed_steps"] = sim.k
+        if annotate is not None and not interrupted:
+            rec.meta.update(annotate(rec.arrays(), rec.meta))
         ckpt.save()
         if stream is not None:
             stream.close(rec.meta)
