@@ -2,7 +2,9 @@
 
 Every executor has the same small interface: :meth:`Executor.run` yields ``(index, result)``
 as runs finish (any order), :meth:`Executor.abort` stops what is running (Ctrl-C), and the
-executor is a context manager. ``slots`` is how many runs go at once.
+executor is a context manager. ``slots`` is how many runs go at once. A run is
+:func:`~teleop_live.sweep.worker.run_point` unless ``run(tasks, fn)`` names another top-level
+(picklable) function of the same arguments, such as the Z-width's stability verdict.
 
 - :class:`InlineExecutor`: one run at a time in this process (``--jobs 1``).
 - :class:`PoolExecutor`: spawned worker processes (``--jobs N``); the workers ignore SIGINT,
@@ -18,7 +20,7 @@ import logging
 import multiprocessing
 import os
 import signal
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from types import TracebackType
 from typing import Any, Protocol
@@ -28,6 +30,9 @@ from teleop_live.sweep.worker import ignore_sigint, run_point
 
 Task = tuple[dict[str, Any], str]
 """The arguments of :func:`~teleop_live.sweep.worker.run_point`: TOML document and path."""
+
+Work = Callable[[dict[str, Any], str], dict[str, Any]]
+"""What a worker runs on a task: :func:`~teleop_live.sweep.worker.run_point` or a sibling."""
 
 POLL_S = 0.25
 """How often a waiting executor wakes (Ctrl-C and the progress bar stay responsive)."""
@@ -39,8 +44,10 @@ class Executor(Protocol):
     name: str
     """For the summary line (e.g. 'process pool, 4 jobs')."""
 
-    def run(self, tasks: Sequence[tuple[int, Task]]) -> Iterator[tuple[int, dict[str, Any]]]:
-        """Run every task; yield (index, result) as each finishes."""
+    def run(
+        self, tasks: Sequence[tuple[int, Task]], fn: Work = run_point
+    ) -> Iterator[tuple[int, dict[str, Any]]]:
+        """Run ``fn(*task)`` for every task; yield (index, result) as each finishes."""
         ...
 
     def abort(self) -> None:
@@ -76,9 +83,11 @@ class InlineExecutor(_Closing):
         self.slots = 1
         self.name = "this process, 1 job"
 
-    def run(self, tasks: Sequence[tuple[int, Task]]) -> Iterator[tuple[int, dict[str, Any]]]:
+    def run(
+        self, tasks: Sequence[tuple[int, Task]], fn: Work = run_point
+    ) -> Iterator[tuple[int, dict[str, Any]]]:
         for index, task in tasks:
-            yield index, run_point(*task)
+            yield index, fn(*task)
 
 
 def _drain(futures: dict[Future, int]) -> Iterator[tuple[int, dict[str, Any]]]:
@@ -110,8 +119,10 @@ class PoolExecutor(_Closing):
         )
         self._futures: dict[Future, int] = {}
 
-    def run(self, tasks: Sequence[tuple[int, Task]]) -> Iterator[tuple[int, dict[str, Any]]]:
-        self._futures = {self._pool.submit(run_point, *task): i for i, task in tasks}
+    def run(
+        self, tasks: Sequence[tuple[int, Task]], fn: Work = run_point
+    ) -> Iterator[tuple[int, dict[str, Any]]]:
+        self._futures = {self._pool.submit(fn, *task): i for i, task in tasks}
         yield from _drain(self._futures)
 
     def abort(self) -> None:
@@ -178,8 +189,10 @@ class DaskExecutor(_Closing):
         self._executor = self._client.get_executor(pure=False)
         self._futures: dict[Future, int] = {}
 
-    def run(self, tasks: Sequence[tuple[int, Task]]) -> Iterator[tuple[int, dict[str, Any]]]:
-        self._futures = {self._executor.submit(run_point, *task): i for i, task in tasks}
+    def run(
+        self, tasks: Sequence[tuple[int, Task]], fn: Work = run_point
+    ) -> Iterator[tuple[int, dict[str, Any]]]:
+        self._futures = {self._executor.submit(fn, *task): i for i, task in tasks}
         yield from _drain(self._futures)
 
     def worker_pids(self) -> dict[str, int]:
