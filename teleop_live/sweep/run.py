@@ -112,8 +112,8 @@ class SweepOutcome:
 class Progress:
     """A bar on a terminal (redrawn per run); a line per 5 % otherwise."""
 
-    def __init__(self, total: int, done: int, tty: bool, log: Log) -> None:
-        self.total, self.done0, self.tty, self.log = total, done, tty, log
+    def __init__(self, total: int, done: int, tty: bool, log: Log, label: str = "sweep") -> None:
+        self.total, self.done0, self.tty, self.log, self.label = total, done, tty, log, label
         self.start = time.perf_counter()
         self.step = max(1, (total - done) // 20)
 
@@ -124,11 +124,11 @@ class Progress:
         eta = (self.total - done) / rate if rate > 0 else math.inf
         tail = f"{done}/{self.total} runs, {rate:.2f} runs/s, eta {eta:.0f} s"
         if self.tty:
-            frac = done / max(self.total, 1)
+            frac = min(1.0, done / max(self.total, 1))
             bar = "#" * int(25 * frac)
-            print(f"\rsweep [{bar:<25s}] {tail}   ", end="", file=sys.stderr, flush=True)
+            print(f"\r{self.label} [{bar:<25s}] {tail}   ", end="", file=sys.stderr, flush=True)
         elif ran % self.step == 0 or done == self.total:
-            self.log(f"sweep: {tail}")
+            self.log(f"{self.label}: {tail}")
 
     def close(self) -> None:
         if self.tty:
