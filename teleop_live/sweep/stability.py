@@ -14,7 +14,7 @@ The verdict (:func:`verdict`, pure) is, in this order (the first that applies):
 4. otherwise ``decayed`` -> stable.
 
 The wall force is the recorded ``fe`` (joint space, N m), its norm over the joints per sample.
-Every threshold is CHOSEN (:class:`Criteria`); docs/compare.md "## Z-width" says why.
+Every threshold is CHOSEN (:class:`Criteria`); docs/compare.md, "Z-width" says why.
 """
 
 from __future__ import annotations
