@@ -239,7 +239,8 @@ class RobotModel:
         J = pin.computeFrameJacobian(
             self.model, self.data, q, self.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
         )
-        return J[:3, :].copy()
+        # pinocchio hands a one-column Jacobian (a 1-DOF arm) back as a (6,) vector
+        return np.reshape(J, (6, self.model.nv))[:3, :].copy()
 
 
 def _is_mimic(model: pin.Model, j: int) -> bool:
