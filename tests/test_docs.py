@@ -143,6 +143,7 @@ CHOICE_CONTEXT: dict[tuple[str, str], dict[str, Any]] = {
     ("human", "cartesian"): {"force": [1.0, 0.0, 0.0]},
     ("human", "cartesian_sine"): {"force": [1.0, 0.0, 0.0], "frequency": 0.5},
     ("human", "cartesian_profile"): {"times": [0.0], "forces": [[1.0, 0.0, 0.0]]},
+    ("human", "multisine"): {"force": [1.0]},
     ("channel.T_m", "trace"): {"times": [0.0], "delays": [0.1]},
 }
 

@@ -244,6 +244,23 @@ def test_a_cartesian_human_force_equals_the_reference():
     _same_run(dataclasses.replace(sc, human=human))
 
 
+@pytest.mark.parametrize("space", ["joint", "cartesian"])
+def test_a_multisine_human_force_equals_the_reference(space):
+    """F_h = bias + force sum_i sin(2 pi f_i t + phi_i) ([human] multisine): per joint on the
+    sandbox's 2-DOF arms (Schroeder's phases), and J^T f at the UR5e's end effector (random
+    phases)."""
+    if space == "joint":
+        sc = load_scenario("sandbox").with_duration(1.0)
+        human = HumanSection(kind="multisine", force=(0.5,), bias=(0.2, -0.1), count=12)
+    else:
+        sc = load_scenario("ur5_600ms").with_duration(1.0)
+        human = HumanSection(
+            kind="multisine", space="cartesian", force=(3.0, -2.0, 1.0), bias=(1.0, 0.0, 2.0),
+            f_min=0.2, f_max=8.0, count=12, period=5.0, phases="random", seed=3,
+        )  # fmt: skip
+    _same_run(dataclasses.replace(sc, human=human))
+
+
 def test_a_push_into_the_wall_equals_the_reference():
     """The wall preset's first 2.5 s: a hand's cartesian_profile push (F_h = J^T f(t), f
     piecewise linear), the slave reaching the stiff wall at 1.86 s. Under the paper's law:

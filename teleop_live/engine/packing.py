@@ -49,7 +49,8 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
     ch = sim.channel
     room = ch.width - 3 * n
     traces = [len(spec.times) if spec.kind == "trace" else 0 for spec in ch.specs]
-    layout = Layout(param_blocks(n, law.shape[1], knots, room, max(traces)))
+    tones = human.omegas.size if human.kind == "multisine" else 0
+    layout = Layout(param_blocks(n, law.shape[1], knots, room, max(traces), tones))
     P = np.zeros(layout.size)
     v = layout.views(P)
     s: dict[str, float] = {name: 0.0 for name in SCALARS}
@@ -73,6 +74,7 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
         rate_m=ch.max_rate[0], rate_s=ch.max_rate[1],
         delay_window=DELAY_WINDOW, draws=uniforms,
         effort_active=float(sim.effort_limit is not None), stops_active=float(limited),
+        tones=tones, human_space=float(human.kind == "multisine" and human.spec.at_end_effector),
         side=-1.0 if sim.side is None else float(sim.side), window=ch.window,
         safe_B=sim.safe_damping,
         law_z=ctl.z.shape[1], law_w=ctl.work.shape[1],
@@ -106,6 +108,11 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
     if human.kind == "cartesian_profile":
         v["times"][:] = human.times
         v["cart_forces"][:] = human.cartesian_forces
+    if human.kind == "multisine":
+        v["tones"][:, 0], v["tones"][:, 1] = human.omegas, human.phis
+        v["human_bias"][: human.bias.size] = human.bias
+        if not human.spec.at_end_effector:
+            v["human_force"][:] = human.force
     v["human_cart"][:] = human.cartesian
     v["wall_point"][:] = env.point
     normal = np.asarray(env.normal, dtype=float)

@@ -18,7 +18,6 @@ import numpy as np
 
 from teleop_live.controllers import ControlInput
 from teleop_live.core.errors import ConfigError
-from teleop_live.spec.scenario import CARTESIAN_KINDS
 
 
 class Kernels(NamedTuple):
@@ -158,7 +157,7 @@ def both_stepper(sim: Any, fns: Kernels) -> Callable[[], np.ndarray]:
     dummy = np.zeros((sim.n, sim.n))
     ee_p, ee_J = sim._f["ee_p"], sim._f["ee_J"]
     handle, wall = sim._handle_active, sim.scenario.environment.wall
-    cart = sim.human.kind in CARTESIAN_KINDS  # F_h = J^T f needs the master's J too
+    cart = sim.human.spec.at_end_effector  # F_h = J^T f needs the master's J too
     ends = ctl.ports and "X" in ctl.needs  # a law that reads both end effectors
     cart, wall = cart or ends, wall or ends
     nom_m, act_s = sim.nominal[0], sim.actual[1]
@@ -212,7 +211,7 @@ def side_stepper(sim: Any, fns: Kernels) -> Callable[[], np.ndarray]:
     ee_p, ee_J = sim._f["ee_p"], sim._f["ee_J"]
     handle, wall = sim._handle_active, sim.scenario.environment.wall
     ends = ctl.ports and "X" in ctl.needs  # the own end effector for the law
-    cart = sim.human.kind in CARTESIAN_KINDS or ends
+    cart = sim.human.spec.at_end_effector or ends
     wall = wall or ends
     safe = sim._link_safe
     refill = refill_for(sim)

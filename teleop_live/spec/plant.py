@@ -4,6 +4,8 @@
   bounded as (1) assumes; it enters the plant, never the controller.
 - :class:`HumanForce`: F_h on the master, in joint space: a scripted term from the scenario
   (constant, piecewise-linear profile, sine, or a virtual operator pulling q_m to q_d(t)).
+- :func:`multisine_tones`: the tones of the multisine hand (the excitation of
+  :mod:`teleop_live.run.transparency`).
 - the wall: a spring-damper at the slave end effector ([environment]).
 - :class:`JointStops`: the URDF position limits as hard stops, a stiff one-sided
   spring-damper per joint whose stiffness follows the joint's inertia (see there).
@@ -62,6 +64,36 @@ class Disturbance:
         self.active = bool(self.viscous.any() or self.coulomb.any() or self.amplitude.any())
 
 
+def multisine_tones(spec: HumanSection) -> tuple[np.ndarray, np.ndarray]:
+    """The multisine's tones: frequencies f_i, Hz, and phases phi_i, rad, (count,) each.
+
+    Every f_i is an integer multiple of 1/period, so that a window of whole periods holds a
+    whole number of each tone's cycles (no leakage in its DFT). Given ``frequencies``, those;
+    otherwise ``count`` tones log-spaced from f_min to f_max, each rounded to its nearest
+    multiple of 1/period (at least the first), and where the log spacing is finer than
+    1/period (the low end of a wide band), moved up to the next free multiple: the tones are
+    distinct, and the top one may then lie above f_max. The phases are Schroeder's,
+    phi_i = -pi i (i - 1) / N for i = 1..N (M. R. Schroeder, "Synthesis of low-peak-factor
+    signals and binary sequences with low autocorrelation", IEEE Trans. Inf. Theory 16(1),
+    1970), or uniform in [0, 2 pi) from ``seed``.
+    """
+    if spec.frequencies:
+        k = np.round(np.asarray(spec.frequencies, dtype=float) * spec.period)
+    else:
+        k = np.round(np.geomspace(spec.f_min, spec.f_max, spec.count) * spec.period)
+        k[0] = max(k[0], 1.0)
+        for i in range(1, k.size):
+            k[i] = max(k[i], k[i - 1] + 1.0)
+    f = k / spec.period  # (N,)
+    N = f.size
+    if spec.phases == "schroeder":
+        i = np.arange(1, N + 1, dtype=float)
+        phi = -math.pi * i * (i - 1.0) / N
+    else:
+        phi = np.random.default_rng(spec.seed).uniform(0.0, 2.0 * math.pi, N)
+    return f, phi
+
+
 class HumanForce:
     """The scenario's scripted F_h (joint torques on the master), (n,)."""
 
@@ -82,6 +114,21 @@ class HumanForce:
             self.times = np.asarray(spec.times, dtype=float)  # (K,)
             self.cartesian_forces = np.asarray(spec.forces, dtype=float).reshape(-1, 3)
             """f at each knot of cartesian_profile, (K, 3) N."""
+        if spec.kind == "multisine":
+            f, phi = multisine_tones(spec)
+            self.omegas = 2.0 * math.pi * f  # (N,) rad/s
+            """The multisine's tones, rad/s."""
+            self.phis = phi  # (N,) rad
+            """The multisine's phases, rad."""
+            width = 3 if spec.space == "cartesian" else n
+            if spec.space == "cartesian":
+                self.cartesian = np.asarray(spec.force, dtype=float)
+            else:
+                self.force = per_joint(spec.force, n, "human.force")
+            self.bias = (
+                np.zeros(width) if not spec.bias else per_joint(spec.bias, width, "human.bias")
+            )
+            """The multisine's constant term, (n,) N m or (3,) N."""
 
 
 @dataclass(frozen=True)

@@ -319,13 +319,17 @@ class ControllerSection:
 
 HUMAN_KINDS = (
     "none", "constant", "profile", "sine", "operator", "cartesian", "cartesian_sine",
-    "cartesian_profile",
+    "cartesian_profile", "multisine",
 )  # fmt: skip
 """The kinds of [human]; a kind's index is its code in the compiled step (``_human``)."""
 CARTESIAN_KINDS = ("cartesian", "cartesian_sine", "cartesian_profile")
 """The kinds whose force is a force at the master's end effector, applied as J^T f."""
 PROFILE_KINDS = ("profile", "cartesian_profile")
 """The kinds given as knots: ``times`` and one row of ``forces`` per time."""
+SPACES = ("joint", "cartesian")
+"""Where a multisine pushes: per joint, or at the master's end effector as J^T f."""
+PHASES = ("schroeder", "random")
+"""The phases of a multisine's tones: Schroeder's (a low crest factor), or uniform random."""
 
 
 @dataclass(frozen=True)
@@ -336,10 +340,12 @@ class HumanSection:
     """none, constant, profile (piecewise linear), sine, operator (PD spring to q_d(t)), or a
     force at the master's end effector: cartesian (constant), cartesian_sine or
     cartesian_profile (piecewise linear), applied as F_h = J(q)^T f with J the translational
-    Jacobian at the end effector (the handle's path)."""
+    Jacobian at the end effector (the handle's path); or multisine, bias + force sum_i
+    sin(2 pi f_i t + phi_i), per joint or at the end effector (``space``)."""
     force: tuple[float, ...] = ()
     """constant: F_h; sine: its amplitude, per joint; cartesian, cartesian_sine: f (its
-    amplitude) at the end effector, 3 components in the master's base frame (N m, N)."""
+    amplitude) at the end effector, 3 components in the master's base frame; multisine: each
+    tone's amplitude, per joint or 3 components (N m, N)."""
     times: tuple[float, ...] = ()
     """profile, cartesian_profile: knot times, s (increasing)."""
     forces: tuple[tuple[float, ...], ...] = ()
@@ -358,9 +364,38 @@ class HumanSection:
     """operator: stiffness of the virtual operator, N m/rad."""
     kd: float = 0.0
     """operator: damping of the virtual operator, N m s/rad."""
+    space: str = param("joint", choices=SPACES)
+    """multisine: "joint" (``force`` and ``bias`` per joint, N m) or "cartesian" (3
+    components at the master's end effector, N, applied as J^T f)."""
+    f_min: float = param(0.1, gt=0.0, unit="Hz")
+    """multisine: the lowest tone, Hz (log-spaced tones from f_min to f_max)."""
+    f_max: float = param(10.0, gt=0.0, unit="Hz")
+    """multisine: the highest tone, Hz (at least f_min)."""
+    count: int = param(20, ge=1, unit="-")
+    """multisine: how many tones, -."""
+    period: float = param(10.0, gt=0.0, unit="s")
+    """multisine: its period, s; every tone is an integer multiple of 1/period."""
+    phases: str = param("schroeder", choices=PHASES)
+    """multisine: Schroeder's phases or uniform random ones (drawn from ``seed``)."""
+    seed: int = param(0, ge=0, unit="-")
+    """multisine: seed of the random phases, -."""
+    frequencies: tuple[float, ...] = ()
+    """multisine: the tones given explicitly, Hz, each a multiple of 1/period (empty: from
+    f_min, f_max, count)."""
+    bias: tuple[float, ...] = ()
+    """multisine: a constant force added, per joint or 3 components as ``force`` (empty:
+    none; N m, N)."""
+
+    @property
+    def at_end_effector(self) -> bool:
+        """Whether the force is applied at the master's end effector, as J^T f."""
+        return self.kind in CARTESIAN_KINDS or (
+            self.kind == "multisine" and self.space == "cartesian"
+        )
 
     def __post_init__(self) -> None:
         check(self.kind in HUMAN_KINDS, "kind", f"must be one of {', '.join(HUMAN_KINDS)}")
+        check_params(self)  # space, f_min, f_max, count, period, phases, seed
         if self.kind in PROFILE_KINDS:
             check(len(self.times) >= 1, "times", "must list at least one knot")
             check(len(self.times) == len(self.forces), "forces", "must have one row per time")
@@ -383,11 +418,29 @@ class HumanSection:
         elif self.kind in CARTESIAN_KINDS:
             check(len(self.force) == 3, "force", f"must have 3 components (N) for {self.kind}")
             check(all(math.isfinite(f) for f in self.force), "force", "must be finite")
+        if self.kind == "multisine":
+            self._check_multisine()
         if self.kind == "operator":
             positive("kp", self.kp)
             non_negative("kd", self.kd)
         non_negative("frequency", self.frequency)
         non_negative("omega", self.omega)
+
+    def _check_multisine(self) -> None:
+        cart = self.space == "cartesian"
+        check(len(self.force) >= 1, "force", "must give each tone's amplitude for multisine")
+        if cart:
+            check(len(self.force) == 3, "force", "must have 3 components (N) for a Cartesian one")
+            check(len(self.bias) in (0, 3), "bias", "must have 3 components (N) or none")
+        check(all(math.isfinite(f) for f in self.force + self.bias), "force", "must be finite")
+        check(self.f_max >= self.f_min, "f_max", f"must be at least f_min = {self.f_min} Hz")
+        for f in self.frequencies:
+            k = f * self.period
+            check(
+                f > 0.0 and abs(k - round(k)) <= 1e-9 * max(1.0, k),
+                "frequencies",
+                f"must be positive multiples of 1/period = {1.0 / self.period} Hz, got {f}",
+            )
 
 
 @dataclass(frozen=True)

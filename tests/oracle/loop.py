@@ -23,7 +23,7 @@ from oracle.nftsm import NftsmController
 from oracle.numerics import matvec, rowdot, tmatvec
 from oracle.p_damping import PDampingController
 from oracle.pd_damping import PDDampingController
-from oracle.plant import disturbance, hand_force, human_force, stops, wall_force
+from oracle.plant import disturbance, hand_force, human_force, multisine_wave, stops, wall_force
 from oracle.ports import sense
 from oracle.proposed import ProposedController
 from oracle.recovery import fits, reseed_bounds
@@ -328,7 +328,13 @@ class ReferenceSimulation(Simulation):
         q, dq = self.q[0], self.dq[0]
         scripted = self._script_on[0] and not self._handle_active[0]  # the handle overrides it
         fh = (human_force(self.human, t, q, dq) if scripted else np.zeros(self.n)) + self.extra_fh
-        if scripted and self.human.kind == "cartesian_profile":
+        spec = self.human.spec
+        if scripted and spec.kind == "multisine" and spec.space == "cartesian":
+            J = self.nominal[0].ee_jacobian(q)
+            bias = np.asarray(spec.bias or (0.0, 0.0, 0.0), dtype=float)
+            f = bias + np.asarray(spec.force, dtype=float) * multisine_wave(spec, t)
+            fh = fh + tmatvec(J, f)
+        elif scripted and self.human.kind == "cartesian_profile":
             J = self.nominal[0].ee_jacobian(q)
             fh = fh + tmatvec(J, hand_force(self.human, t))
         elif scripted and self.human.kind in ("cartesian", "cartesian_sine"):

@@ -11,8 +11,8 @@ import math
 import numpy as np
 
 from oracle.numerics import interp, rowdot, sin, tanh
-from teleop_live.spec.plant import Disturbance, HumanForce, JointStops
-from teleop_live.spec.scenario import EnvironmentSection
+from teleop_live.spec.plant import Disturbance, HumanForce, JointStops, multisine_tones
+from teleop_live.spec.scenario import EnvironmentSection, HumanSection
 
 
 def disturbance(d: Disturbance, t: float, dq: np.ndarray) -> np.ndarray:
@@ -35,6 +35,12 @@ def human_force(h: HumanForce, t: float, q: np.ndarray, dq: np.ndarray) -> np.nd
     kind = h.kind
     if kind in ("none", "cartesian", "cartesian_sine", "cartesian_profile"):  # J^T f, loop.py
         return np.zeros(h.n)
+    if kind == "multisine":  # per joint here; at the end effector, J^T f in loop.py
+        if h.spec.space == "cartesian":
+            return np.zeros(h.n)
+        force = np.broadcast_to(np.asarray(h.spec.force, dtype=float), (h.n,))
+        bias = np.broadcast_to(np.asarray(h.spec.bias or (0.0,), dtype=float), (h.n,))
+        return bias + force * multisine_wave(h.spec, t)
     if kind == "constant":
         return h.force.copy()
     if kind == "sine":
@@ -54,6 +60,15 @@ def hand_force(h: HumanForce, t: float) -> np.ndarray:
     times = np.array(s.times, dtype=float)
     table = np.array(s.forces, dtype=float)  # (K, 3)
     return np.array([interp(t, times, table[:, c]) for c in range(3)])
+
+
+def multisine_wave(spec: HumanSection, t: float) -> float:
+    """sum_i sin(2 pi f_i t + phi_i) of a multisine hand, its tones summed in order."""
+    f, phi = multisine_tones(spec)
+    wave = 0.0
+    for fi, p in zip(f, phi, strict=True):
+        wave += math.sin(float(2.0 * math.pi * fi) * t + float(p))
+    return wave
 
 
 def wall_force(env: EnvironmentSection, p: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -118,15 +118,17 @@ SCALARS = (
     "ge_loss_good_m", "ge_loss_good_s", "ge_loss_bad_m", "ge_loss_bad_s",
     "jitter_dist_m", "jitter_dist_s", "jitter_alpha_m", "jitter_alpha_s",
     "trace_knots_m", "trace_knots_s",
+    "tones", "human_space",  # the multisine hand: its tones, and 1 at the end effector
 )  # fmt: skip
 
 
 def param_blocks(
-    n: int, law_m: int, knots: int, payload: int = 0, trace: int = 0
+    n: int, law_m: int, knots: int, payload: int = 0, trace: int = 0, tones: int = 0
 ) -> list[tuple[str, tuple[int, ...]]]:
     """The blocks of P for n joints, a law with ``law_m`` parameters per side, a human
     force profile (joint or Cartesian) of ``knots`` knots, samples with room for
-    ``payload`` floats and delay traces of at most ``trace`` knots."""
+    ``payload`` floats, delay traces of at most ``trace`` knots and a multisine hand of
+    ``tones`` tones."""
     return [
         ("scalars", (len(SCALARS),)),
         ("k0", (2, 2, n)), ("k_inf", (2, 2, n)), ("l", (2, 2, n)),
@@ -138,6 +140,8 @@ def param_blocks(
         ("stop_k", (2, n)), ("stop_c", (2, n)), ("human_cart", (3,)),
         ("cart_forces", (max(knots, 1), 3)),  # cartesian_profile: f at each knot, N
         ("trace_t", (2, max(trace, 1))), ("trace_d", (2, max(trace, 1))),  # per direction
+        ("tones", (max(tones, 1), 2)),  # multisine: omega_i (rad/s), phi_i (rad)
+        ("human_bias", (max(n, 3),)),  # multisine: its constant term, N m or N
     ]  # fmt: skip
 
 
@@ -145,7 +149,7 @@ P_SLOTS = (
     "scalars", "k0", "k_inf", "l", "law", "viscous",
     "coulomb", "dist_amplitude", "phase", "human_force", "times", "forces", "wall_point",
     "wall_normal", "rest", "effort", "stop_lower", "stop_upper", "stop_k", "stop_c",
-    "human_cart", "cart_forces", "trace_t", "trace_d",
+    "human_cart", "cart_forces", "trace_t", "trace_d", "tones", "human_bias",
 )  # fmt: skip
 
 

@@ -115,6 +115,8 @@ P_STOP_K = p_slot("stop_k")
 P_STOP_C = p_slot("stop_c")
 P_TRACE_T = p_slot("trace_t")
 P_TRACE_D = p_slot("trace_d")
+P_TONES = p_slot("tones")
+P_HUMAN_BIAS = p_slot("human_bias")
 S_DT = scalar("dt")
 S_N = scalar("n")
 S_LAW_M = scalar("law_m")
@@ -133,6 +135,8 @@ S_OP_OMEGA = scalar("op_omega")
 S_OP_KP = scalar("op_kp")
 S_OP_KD = scalar("op_kd")
 S_KNOTS = scalar("knots")
+S_TONES = scalar("tones")
+S_HUMAN_SPACE = scalar("human_space")
 S_WALL = scalar("wall")
 S_WALL_STIFFNESS = scalar("wall_stiffness")
 S_WALL_DAMPING = scalar("wall_damping")
@@ -603,6 +607,11 @@ def _human(F, I, P, O, t, n, ext):
     if I[O[I_SCRIPT_ON]] == 0 or I[O[I_HANDLE_ACTIVE]] != 0:
         kind = 0  # the scripted F_h is off, or the handle overrides it
     force = P[O[P_HUMAN_FORCE] : O[P_HUMAN_FORCE] + n]
+    wave = 0.0  # multisine: sum_i sin(omega_i t + phi_i)
+    if kind == 8:
+        for i in range(int(P[sc + S_TONES])):
+            wave += math.sin(P[O[P_TONES] + 2 * i] * t + P[O[P_TONES] + 2 * i + 1])
+    cart_ms = kind == 8 and P[sc + S_HUMAN_SPACE] != 0.0
     for j in range(n):
         q = F[O[F_Q] + j]
         dq = F[O[F_DQ] + j]
@@ -623,6 +632,8 @@ def _human(F, I, P, O, t, n, ext):
             qd = P[sc + S_OP_OFFSET] + amp * math.sin(om * t)
             dqd = amp * om * math.cos(om * t)
             f = P[sc + S_OP_KP] * (qd - q) + P[sc + S_OP_KD] * (dqd - dq)
+        elif kind == 8 and not cart_ms:  # multisine per joint: bias + force wave
+            f = P[O[P_HUMAN_BIAS] + j] + force[j] * wave
         else:
             f = 0.0  # a Cartesian kind: added below through J^T
         ext[0, j] = f + F[O[F_EXTRA_FH] + j]
@@ -640,7 +651,14 @@ def _human(F, I, P, O, t, n, ext):
             acc += J[1, j] * f1
             acc += J[2, j] * f2
             ext[0, j] = ext[0, j] + acc
-    elif kind >= 5:  # cartesian (5) or cartesian_sine (6): F_h = J^T f at the end effector
+    elif cart_ms:  # multisine at the end effector: F_h = J^T (bias + f wave)
+        J = F[O[F_EE_J] : O[F_EE_J] + 3 * n].reshape((3, n))
+        for j in range(n):
+            acc = 0.0
+            for c in range(3):
+                acc += J[c, j] * (P[O[P_HUMAN_BIAS] + c] + P[O[P_HUMAN_CART] + c] * wave)
+            ext[0, j] = ext[0, j] + acc
+    elif kind == 5 or kind == 6:  # cartesian (5), cartesian_sine (6): F_h = J^T f at the ee
         J = F[O[F_EE_J] : O[F_EE_J] + 3 * n].reshape((3, n))
         scale = 1.0
         if kind == 6:
