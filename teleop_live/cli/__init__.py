@@ -32,6 +32,7 @@ COMMAND_MODULES = (
     "teleop_live.cli.run",
     *LIVE_COMMAND_MODULES,
     "teleop_live.cli.reproduce",
+    "teleop_live.cli.compare",
     "teleop_live.cli.sweep",
     "teleop_live.cli.bench",
 )
