@@ -61,6 +61,7 @@ from teleop_live.engine.kernel.slots import (
     offsets,
 )  # fmt: skip
 from teleop_live.engine.packing import pack
+from teleop_live.engine.passivity import PassivityObserver
 from teleop_live.engine.stepping import Kernels, both_stepper, kernels, sample_calls
 from teleop_live.maths.recovery import CAUSES, METHODS
 from teleop_live.spec.channel import Channel, DelaySpec, LinkModel, capacity, payload_room
@@ -118,6 +119,9 @@ class Simulation:
         self._allocate_state(scenario)
         self._configure(scenario)
         self._bind_views()
+        self.passivity = PassivityObserver(self._f["row"], sample_layout(self.n), self.dt)
+        """PO_m, PO_s: the energy in at each port so far, summed by the live loop (zeroed by
+        :meth:`reset`; :mod:`teleop_live.engine.passivity`)."""
         self._params: np.ndarray | None = None
         self._offsets: np.ndarray | None = None
         self._control: Any = None  # the compiled control step of the current law
@@ -449,6 +453,7 @@ class Simulation:
         self.row[:] = 0.0
         self.recoveries[:] = 0
         self._link_safe[0] = 0
+        self.passivity.reset()
         self._reset_recovery()
 
     def _reset_recovery(self) -> None:

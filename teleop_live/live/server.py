@@ -480,7 +480,7 @@ class SimServer:
     def _steps(self, count: int) -> int:
         sim = self.sim
         step, started, outside, prev = sim.step, sim.started, sim.in_violation, self._prev_out
-        recorder, ros2 = self.recorder, self.ros2
+        recorder, ros2, observe = self.recorder, self.ros2, sim.passivity.observe
         for i in range(count):
             try:
                 row = step()
@@ -489,6 +489,7 @@ class SimServer:
                 self._pending_steps = 0
                 self.event("error", f"{exc}; paused (reset to continue)")
                 return i
+            observe()  # PO_m, PO_s (teleop_live/engine/passivity.py)
             self.steps += 1
             self._sim_seconds += sim.dt
             if recorder.active is not None and not recorder.append(row):

@@ -185,6 +185,10 @@ def _state_message(
         "Ts_set": float(sim.channel.target[1]),
         "xi_norm_m": _norm(s["xim"]),
         "xi_norm_s": _norm(s["xis"]),
+        "fh_norm": _norm(s["fh"]),
+        "fe_norm": _norm(s["fe"]),
+        "po_m": float(sim.passivity.po_m),  # teleop_live/engine/passivity.py
+        "po_s": float(sim.passivity.po_s),
         "rtf": float(status.rtf),
         "lag": float(status.lag),
         "speed": float(status.speed),

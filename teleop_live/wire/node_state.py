@@ -19,11 +19,11 @@ from typing import Any
 SIDE_FIELDS: dict[str, tuple[str, ...]] = {
     "m": (
         "qm", "dqm", "qs_delayed", "em", "kam", "kbm", "xim", "taum", "fh", "Ts", "Ts_set",
-        "xi_norm_m", "ee_m", "fh_cart",
+        "xi_norm_m", "fh_norm", "po_m", "ee_m", "fh_cart",
     ),
     "s": (
         "qs", "dqs", "qm_delayed", "es", "kas", "kbs", "xis", "taus", "fe", "Tm", "Tm_set",
-        "xi_norm_s", "ee_s", "fe_cart",
+        "xi_norm_s", "fe_norm", "po_s", "ee_s", "fe_cart",
     ),
 }  # fmt: skip
 #: Per-side counters, each a {"m": ..., "s": ...} object in the state message.

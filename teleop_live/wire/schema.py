@@ -57,6 +57,8 @@ STATE_SCALARS = (
     "Tm", "Ts",  # delays in force (age of the delivered sample), s
     "Tm_set", "Ts_set",  # the configured delays the delivered ones slew towards, s
     "xi_norm_m", "xi_norm_s",  # ||xi|| per side
+    "fh_norm", "fe_norm",  # ||F_h||, ||F_e||: the hand's and the slave's joint torques, N m
+    "po_m", "po_s",  # the passivity observer: energy in at the master's, the slave's port, J
     "rtf",  # real-time factor over the last second
     "lag",  # wall time minus simulated time (speed-corrected), s
     "speed",  # commanded speed factor
