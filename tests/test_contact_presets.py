@@ -119,3 +119,55 @@ def test_after_the_release_p_d_rests_against_the_wall(preset):
     assert fe[-1] < 0.6 * pushed, "the contact force should fall after the release"
     assert fe[-1] > 0.0, "p_d now lets the slave leave the wall: update this test and the docs"
     assert -run["gap"].min() < 0.005
+
+
+def _depth(sim: Simulation) -> float:
+    """How far the slave's end effector is inside the wall in force now, m (< 0: outside)."""
+    env = sim.environment
+    normal = np.asarray(env.normal) / np.linalg.norm(env.normal)
+    return float(-(sim.ee_positions()[1] - np.asarray(env.point)) @ normal)
+
+
+def test_a_wall_changed_live_pushes_as_its_new_stiffness_says(monkeypatch):
+    """set_wall: the step after a change reads the new wall. Damping off, the wall's force
+    is k times the depth the step starts from, for the old k, then the new k, then with the
+    wall moved 5 mm out (the depth grows by 5 mm); fe (joint space) is -J^T of it."""
+    monkeypatch.setenv(MODE_ENV, "interpret")  # the same numbers, no compile: a short run
+    sim = Simulation(load_scenario("wall").with_controller("p_d"))
+    for _ in range(1500):  # the hand pushed the slave into the wall (contact from ~1.2 s)
+        sim.step()
+    sim.set_wall(damping=0.0)
+
+    def push() -> tuple[float, np.ndarray, np.ndarray]:
+        """The depth the next step starts from, then its wall force and fe."""
+        depth = _depth(sim)
+        row = sim.step()
+        return depth, sim.fe_cart.copy(), row[sim.layout["fe"]].copy()
+
+    normal = np.array([-1.0, 0.0, 0.0])
+    depth, f, _ = push()
+    assert depth > 1e-4, "not in contact"
+    np.testing.assert_allclose(f, 20000.0 * depth * normal, rtol=1e-9)
+    sim.set_wall(stiffness=5000.0)
+    depth, f, fe = push()
+    np.testing.assert_allclose(f, 5000.0 * depth * normal, rtol=1e-9)
+    J = sim.actual[1].ee_jacobian(sim.row[sim.layout["qs"]])
+    np.testing.assert_allclose(fe, -J.T @ f, rtol=1e-9, atol=1e-12)
+    before = depth
+    sim.set_wall(offset=0.005)
+    assert sim.environment.point == pytest.approx((0.675, 0.0, 0.347))
+    depth, f, _ = push()
+    assert depth == pytest.approx(before + 0.005, abs=2e-4)
+    np.testing.assert_allclose(f, 5000.0 * depth * normal, rtol=1e-9)
+    assert sim.environment.stiffness == 5000.0 and sim.wall_offset == 0.005
+    assert sim.meta()["environment"]["stiffness"] == 5000.0  # a recording says so
+
+
+def test_a_wall_change_is_refused_without_a_wall_or_out_of_bounds():
+    sim = Simulation(load_scenario("sandbox"))
+    with pytest.raises(ConfigError, match="scenario sandbox has no wall"):
+        sim.set_wall(stiffness=1000.0)
+    sim = Simulation(load_scenario("wall"))
+    with pytest.raises(ConfigError, match="stiffness must be >= 0, got -1.0"):
+        sim.set_wall(stiffness=-1.0, damping=5.0)
+    assert sim.environment == sim.scenario.environment  # nothing changed

@@ -170,6 +170,8 @@ def test_each_command_declares_the_nodes_that_apply_and_answer_it() -> None:
     assert where(commands.Delay(T_s=0.3)) == (("master", "slave"), "master")
     assert where(commands.Delay(T_m=0.3, T_s=0.2)) == (("master", "slave"), "master")
     assert where(commands.Reset()) == (("master", "slave"), "master")
+    # the wall acts at the slave, which answers; the master keeps it for the info message
+    assert where(commands.Wall(stiffness=1000.0)) == (("master", "slave"), "slave")
     # The dashboard's record button: one recording, at the master (which answers the query).
     assert where(commands.Record(active=True)) == (("master",), "master")
     assert not commands.Pause.split and commands.Reset.split

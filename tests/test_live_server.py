@@ -31,7 +31,10 @@ VECTORS = (
     "qm", "dqm", "qs", "dqs", "qm_delayed", "qs_delayed", "em", "es", "kam", "kbm", "kas",
     "kbs", "xim", "xis", "taum", "taus", "fh", "fe",
 )  # fmt: skip
-SCALARS = ("t", "Tm", "Ts", "xi_norm_m", "xi_norm_s", "rtf", "lag", "speed")
+SCALARS = (
+    "t", "Tm", "Ts", "xi_norm_m", "xi_norm_s", "fh_norm", "fe_norm", "po_m", "po_s", "rtf",
+    "lag", "speed",
+)  # fmt: skip
 
 
 @pytest.fixture
@@ -244,6 +247,33 @@ def test_scenario_by_name(live):
     assert m["t"] < 0.5 and m["Tm"] == pytest.approx(0.6, abs=DT)
 
 
+def test_the_wall_changed_live_is_in_the_info_and_the_step(live):
+    """On the wall preset: a wall command's stiffness, damping and offset are the info's and
+    the simulation's; the state carries the forces' norms and the passivity observer, which
+    a reset zeroes."""
+    server, client = live
+    command(client, {"type": "scenario", "name": "wall"})
+    first = info(client, lambda i: i["scenario"] == "wall")
+    assert first["wall"] == {
+        "point": [0.68, 0.0, 0.347], "normal": [-1.0, 0.0, 0.0], "stiffness": 20000.0,
+        "damping": 20.0, "offset": 0.0,
+    }  # fmt: skip
+    command(client, {"type": "wall", "stiffness": 5000, "damping": 5, "offset": 0.01})
+    wall = info(client, lambda i: (i["wall"] or {}).get("stiffness") == 5000.0)["wall"]
+    assert wall["damping"] == 5.0 and wall["offset"] == 0.01
+    assert wall["point"] == pytest.approx([0.67, 0.0, 0.347])
+    env = server.sim.environment
+    assert (env.stiffness, env.damping, env.point) == (5000.0, 5.0, tuple(wall["point"]))
+    m = client.state(lambda s: s["t"] > 1.0)  # the hand has pushed for a second
+    assert m["fh_norm"] == pytest.approx(math.hypot(*m["fh"]), rel=1e-12)
+    assert m["fe_norm"] == pytest.approx(math.hypot(*m["fe"]), rel=1e-12)
+    assert m["po_m"] > 0.1 and m["po_s"] <= 0.0
+    command(client, {"type": "reset"})
+    m = client.state(lambda s: s["t"] < 0.2)
+    assert abs(m["po_m"]) < 0.05 and m["po_s"] == 0.0
+    assert client.query_info()["wall"]["stiffness"] == 5000.0  # a reset keeps it
+
+
 def test_publish_every_sample(live):
     _, client = live
     command(client, {"type": "publish", "every_sample": True})
@@ -277,6 +307,8 @@ BAD = [
     ({"type": "scenario", "path": "/etc/hostname"}, "scenario path refused"),
     ({"type": "step", "n": 3}, "step needs a paused simulation"),
     ({"type": "delay", "T_m": 0.1, "extra": 1}, "unknown field(s) extra"),
+    ({"type": "wall", "stiffness": 1000}, "wall not applied: scenario sandbox has no wall"),
+    ({"type": "wall", "offset": 0.6}, "offset must be in [-0.5, 0.5], got 0.6"),
 ]
 
 

@@ -55,7 +55,7 @@ def pack(sim: Any) -> tuple[Layout, np.ndarray]:
     s: dict[str, float] = {name: 0.0 for name in SCALARS}
     lag = ctl.reference_lag()
     uniforms, normals = ch.draws_per_step()
-    env = sim.scenario.environment
+    env = sim.environment  # the wall in force (Simulation.set_wall)
     dist = sim.disturbance
     stops = sim.stops
     limited = bool(np.isfinite(stops.lower).any() or np.isfinite(stops.upper).any())

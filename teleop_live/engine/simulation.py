@@ -195,6 +195,10 @@ class Simulation:
         self.accel_alpha = 1.0 if fc <= 0 else self.dt / (self.dt + 1.0 / (2.0 * np.pi * fc))
         self.envelope = sc.envelope
         self.env_t0 = 0.0
+        self.environment = sc.environment
+        """The wall in force ([environment], as :meth:`set_wall` leaves it): the step reads it."""
+        self.wall_offset = 0.0
+        """m the wall stands along its normal from the scenario's point (:meth:`set_wall`)."""
         self._set_envelope_arrays()
         self.human = HumanForce(sc.human, n)
         self.disturbance = Disturbance(sc.plant, n, sc.sim.seed)
@@ -744,6 +748,35 @@ class Simulation:
         self.env_t0 = self.t
         self._reset_recovery()
 
+    def set_wall(
+        self,
+        stiffness: float | None = None,
+        damping: float | None = None,
+        offset: float | None = None,
+    ) -> None:
+        """The wall's stiffness (N/m), damping (N s/m) and place: ``offset`` m along its normal
+        from the scenario's point (> 0: out towards free space, the slave's side), any subset;
+        the next step reads them. Refused (ConfigError, nothing changed) without a wall."""
+        env = self.environment
+        if not env.wall:
+            raise ConfigError(
+                f"scenario {self.scenario.sim.name} has no wall ([environment] wall = false)"
+            )
+        changes: dict[str, Any] = {}
+        if stiffness is not None:
+            changes["stiffness"] = float(stiffness)
+        if damping is not None:
+            changes["damping"] = float(damping)
+        if offset is not None:
+            origin = np.asarray(self.scenario.environment.point, dtype=float)  # (3,)
+            normal = np.asarray(env.normal, dtype=float)
+            unit = normal / np.linalg.norm(normal)  # (3,)
+            changes["point"] = tuple((origin + float(offset) * unit).tolist())
+        self.environment = dataclasses.replace(env, **changes)  # validated: ConfigError
+        if offset is not None:
+            self.wall_offset = float(offset)
+        self._changed()
+
     def set_torque_limit(self, value: float) -> None:
         self.torque_limit = float(value)
         self.controller.context = self.arm_context()  # gains that follow the limit follow it
@@ -763,6 +796,7 @@ class Simulation:
         d["controller"]["torque_limit"] = self.torque_limit
         d["controller"]["recovery"] = self.recovery
         d["controller"]["recovery_margin"] = self.recovery_margin
+        d["environment"] = to_dict(self.environment)  # the wall in force
         d["inertia"] = self.inertia.tolist()
         d["robot"]["urdf_master_path"] = str(sc.urdf_path("master"))
         d["robot"]["urdf_slave_path"] = str(sc.urdf_path("slave"))

@@ -157,7 +157,7 @@ def both_stepper(sim: Any, fns: Kernels) -> Callable[[], np.ndarray]:
     uses_m, uses_h = "M" in ctl.needs, "h" in ctl.needs
     dummy = np.zeros((sim.n, sim.n))
     ee_p, ee_J = sim._f["ee_p"], sim._f["ee_J"]
-    handle, wall = sim._handle_active, sim.scenario.environment.wall
+    handle, wall = sim._handle_active, sim.environment.wall
     cart = sim.human.kind in CARTESIAN_KINDS  # F_h = J^T f needs the master's J too
     ends = ctl.ports and "X" in ctl.needs  # a law that reads both end effectors
     cart, wall = cart or ends, wall or ends
@@ -210,7 +210,7 @@ def side_stepper(sim: Any, fns: Kernels) -> Callable[[], np.ndarray]:
     dummy = np.zeros((sim.n, sim.n))
     zeros = np.zeros(sim.n)
     ee_p, ee_J = sim._f["ee_p"], sim._f["ee_J"]
-    handle, wall = sim._handle_active, sim.scenario.environment.wall
+    handle, wall = sim._handle_active, sim.environment.wall
     ends = ctl.ports and "X" in ctl.needs  # the own end effector for the law
     cart = sim.human.kind in CARTESIAN_KINDS or ends
     wall = wall or ends

@@ -381,6 +381,37 @@ class TorqueLimit(Command):
         return True
 
 
+@command("wall", {"stiffness": 5000, "offset": 0.01}, budget=(50.0, 20))
+@dataclass(frozen=True, kw_only=True)
+class Wall(Command):
+    """The wall's stiffness, damping and place along its normal, in force from the next step
+    (a scenario with `[environment] wall = true`; refused without one); the fields left out
+    stay."""
+
+    at_least_one: ClassVar[bool] = True
+
+    stiffness: float | None = param(
+        None, unit="N/m", ge=0.0, le=1e6, step=100.0, doc="the wall's spring"
+    )
+    damping: float | None = param(
+        None, unit="N s/m", ge=0.0, le=1e4, step=1.0, doc="the wall's damper"
+    )
+    offset: float | None = param(
+        None, unit="m", ge=-0.5, le=0.5, step=0.001,
+        doc="the wall's place along its normal from the scenario's point (> 0: out, "
+        "towards the slave; 0: the scenario's)",
+    )  # fmt: skip
+
+    def apply(self, target: CommandTarget) -> bool:
+        target.sim.set_wall(**self.changes())  # refused without a wall
+        return True
+
+    def answerer(self) -> str:
+        """The slave, where the wall acts, answers; the master applies it too, for the info
+        message that shows it."""
+        return "slave"
+
+
 @command("pause", {}, split=False)
 @dataclass(frozen=True, kw_only=True)
 class Pause(Command):

@@ -69,7 +69,7 @@ def build_info(sim: Simulation, speed: float) -> dict[str, Any]:
     """The ``info`` message: robot, URDFs, controllers and gains, delays, envelope, scenario."""
     sc = sim.scenario
     ch = sim.channel
-    env = sc.environment
+    env = sim.environment
     half = sc.robot.spacing / 2.0
     return {
         "type": schema.INFO,
@@ -120,7 +120,15 @@ def build_info(sim: Simulation, speed: float) -> dict[str, Any]:
         "speed": float(speed),
         "scenario": sc.sim.name,
         "presets": list_presets(),
-        "wall": {"point": list(env.point), "normal": list(env.normal)} if env.wall else None,
+        "wall": {
+            "point": list(env.point),
+            "normal": list(env.normal),
+            "stiffness": float(env.stiffness),
+            "damping": float(env.damping),
+            "offset": float(sim.wall_offset),
+        }
+        if env.wall
+        else None,
         "base_offset": {"master": [0.0, -half, 0.0], "slave": [0.0, half, 0.0]},
     }
 
