@@ -179,8 +179,8 @@ def test_scenario_with_another_arm_rebuilds_everything(rig: tuple[Dashboard, Fak
     wait_for(lambda: dash.info is not None and dash.info["n"] == 3)
     assert dash.scene is not old_scene
     assert dash.scene.n == 3 and len(dash.panel.fh) == 3
-    # ||xi||, positions, e per side and joint, a torque chart per joint, delays
-    assert len(dash.plots.titles) == 1 + 1 + 2 * 3 + 3 + 1
+    # ||xi||, positions, e per side and joint, a torque chart per joint, forces, energy, delays
+    assert len(dash.plots.titles) == 1 + 1 + 2 * 3 + 3 + 3
     assert dash.panel.scenario.value == "wall_contact"
     time.sleep(0.3)  # 2-joint states keep coming: ignored by the 3-joint scene, no crash
     assert dash.scene.n == 3

@@ -10,9 +10,21 @@ import pytest
 
 from teleop_live.dashboard.feedback import CommandFeedback
 from teleop_live.dashboard.history import History
-from teleop_live.dashboard.plots import STRIP, decimate, error_series, xi_series
+from teleop_live.dashboard.plots import (
+    STRIP,
+    decimate,
+    error_series,
+    forces_series,
+    passivity_series,
+    passivity_text,
+    xi_series,
+)
 from teleop_live.dashboard.scene import ArmScene
-from teleop_live.wire import commands
+from teleop_live.engine.kernel.warm import MODE_ENV
+from teleop_live.engine.simulation import Simulation
+from teleop_live.spec.scenario import load_scenario
+from teleop_live.wire import commands, schema
+from teleop_live.wire.messages import LoopStatus, build_state
 
 
 def _history(e: np.ndarray, k: float = 0.5, xi: np.ndarray | None = None) -> History:
@@ -89,3 +101,45 @@ def test_feedback_matches_answers_to_commands() -> None:
     assert "applied K1 = 80 1/s" in seen[0].markdown()
     assert feedback.on_event({"kind": "info", "message": "applied gains", "id": "other"}) is None
     assert feedback.pending == 0
+
+
+def test_the_state_message_carries_the_forces_and_the_passivity_observer(monkeypatch) -> None:
+    """On the wall preset in contact: the state's ||F_h||, ||F_e|| are the norms of its fh,
+    fe; po_m, po_s the observer's sums; the history keeps them for the charts."""
+    monkeypatch.setenv(MODE_ENV, "interpret")  # the same numbers, no compile: a short run
+    sim = Simulation(load_scenario("wall").with_controller("p_d"))
+    for _ in range(1400):  # in contact from ~1.2 s
+        sim.step()
+        sim.passivity.observe()  # as the live loop does
+    msg = schema.decode(schema.encode(build_state(sim, LoopStatus())))
+    assert msg["fh_norm"] == pytest.approx(float(np.linalg.norm(msg["fh"])), rel=1e-12)
+    assert msg["fe_norm"] == pytest.approx(float(np.linalg.norm(msg["fe"])), rel=1e-12)
+    assert msg["fe_norm"] > 0.5 and msg["fh_norm"] > 0.5  # the hand pushes, the wall pushes back
+    assert (msg["po_m"], msg["po_s"]) == (sim.passivity.po_m, sim.passivity.po_s)
+    assert msg["po_m"] > 0.1 and msg["po_s"] < 0.0
+    h = History(2, window=10.0)
+    h.append(msg)
+    h.append({**msg, "t": msg["t"] + 0.01})
+    w = decimate(h.window_rows(), h.columns, max_points=10)
+    fh, fe = forces_series(w)
+    assert fh[-1] == msg["fh_norm"] and fe[-1] == msg["fe_norm"]
+    po_m, po_s, total, zero, edge = passivity_series(w)
+    assert (po_m[-1], po_s[-1]) == (msg["po_m"], msg["po_s"]) and total[-1] > 0.0
+    assert np.all(zero == 0.0) and np.all(edge == 0.0)  # energy in: nothing shaded
+
+
+def test_energy_the_loop_made_is_shaded_after_decimation() -> None:
+    """One sample whose sum PO_m + PO_s is below 0 is shaded down to its value, on the point
+    that stands for it; the line of values says so."""
+    h = History(1, window=100.0)
+    for i in range(1000):
+        po_s = -0.3 if i == 612 else -0.1
+        h.append({"t": i * 1e-3, "po_m": 0.2, "po_s": po_s, "fh_norm": 1.0, "fe_norm": 0.5})
+    w = decimate(h.window_rows(), h.columns, max_points=50)
+    *_, edge = passivity_series(w)
+    marked = np.flatnonzero(edge < 0.0)
+    assert len(marked) == 1 and w.starts[marked[0]] <= 612 <= w.keep[marked[0]]
+    assert edge[marked[0]] == pytest.approx(-0.1)
+    assert "sum 0.1 J (energy in)" in passivity_text(0.2, -0.1)
+    assert "**the loop made energy**" in passivity_text(0.2, -0.3)
+    assert passivity_text(float("nan"), 0.0) == "passivity observer: -"

@@ -9,7 +9,10 @@ import numpy as np
 #: Per-joint vectors kept for the plots (from schema.STATE_VECTORS).
 PLOTTED_VECTORS = ("qm", "qs", "em", "es", "kam", "kbm", "kas", "kbs", "taum", "taus", "fh")
 #: Scalars kept for the plots (from schema.STATE_SCALARS).
-PLOTTED_SCALARS = ("Tm", "Ts", "Tm_set", "Ts_set", "xi_norm_m", "xi_norm_s")
+PLOTTED_SCALARS = (
+    "Tm", "Ts", "Tm_set", "Ts_set", "xi_norm_m", "xi_norm_s", "fh_norm", "fe_norm", "po_m",
+    "po_s",
+)  # fmt: skip
 #: Flags kept for the plots, 1.0 or 0.0: ``state["recovering"][side]``.
 PLOTTED_FLAGS = ("rec_m", "rec_s")
 

@@ -1,9 +1,11 @@
 """Live uPlot charts: e_j(t) inside [-k_a, k_b] per side and joint, ||xi|| against 1, torques,
-delays; violations and recoveries marked on them.
+forces, the passivity observer, delays; violations and recoveries marked on them.
 
 Charts, top to bottom (the first ones are in the first view): ||xi|| of both sides against 1,
-the master's e_j for each joint, the slave's (the plot panel's first tab); the torques and the
-delays (its second tab). The band drawn is the one
+the master's e_j for each joint, the slave's (the plot panel's first tab); the torques, the
+forces at both ports (||F_h|| against ||F_e||: transparency), the passivity observer (the
+energy in at each port and their sum, red where the sum is below 0: energy the loop made) and
+the delays (its second tab). The band drawn is the one
 in force (the state's ``kam kbm kas kbs``: re-seeded while a recovery lasts). Marks, drawn as
 uPlot bands (fills between two series, so nothing needs a gap in the data):
 
@@ -18,6 +20,7 @@ so a one-sample excursion still shows.
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager, nullcontext
@@ -191,12 +194,16 @@ class Chart:
     """The joint a per-joint torque chart is of (shown when the selector picks it)."""
     selected: bool = False
     """A chart of the selected joints only (the positions: its series follow the selector)."""
+    shared: bool = False
+    """A chart of the second tab, always shown, sharing its height with the torque charts."""
 
 
 #: Vertical space per chart besides its plot: the title, the legend's row, the gaps, px.
 CHART_CHROME = 52
 #: The torques tab's own rows above its charts (the tab strip, the selector), px.
 TORQUES_TAB_CHROME = 110
+#: The passivity observer's line of values above its chart, px.
+PASSIVITY_LINE = 30
 
 
 def positions_series(w: Window, joints: Sequence[int]) -> list[np.ndarray]:
@@ -213,6 +220,38 @@ def positions_labels(joints: Sequence[int]) -> tuple[uplot.Series, ...]:
     return tuple(series)
 
 
+def forces_series(w: Window) -> list[np.ndarray]:
+    """||F_h|| (the hand's joint torque on the master) and ||F_e|| (the slave's on its
+    environment, J^T of the wall's force), N m."""
+    return [w("fh_norm"), w("fe_norm")]
+
+
+#: J: a sum of the passivity observer's this far below 0 is marked (less is the discrete
+#: sum's noise, friction's and the integration's, not energy a delay makes).
+ENERGY_TOLERANCE = 1e-4
+
+
+def passivity_series(w: Window) -> list[np.ndarray]:
+    """PO_m, PO_s, their sum, the line at 0 and the shading's edge (the sum where it is below
+    -ENERGY_TOLERANCE, else 0; its lowest where any sample a point stands for is), J."""
+    total = w.full("po_m") + w.full("po_s")
+    below = w.any(total < -ENERGY_TOLERANCE)
+    drawn = w("po_m") + w("po_s")
+    edge = np.where(below, np.minimum(w.min(total), 0.0), 0.0)
+    return [w("po_m"), w("po_s"), drawn, np.zeros(len(w.keep)), edge]
+
+
+def passivity_text(po_m: float, po_s: float) -> str:
+    """The observer's values now, one line of markdown."""
+    total = po_m + po_s
+    if not math.isfinite(total):
+        return "passivity observer: -"
+    verdict = "energy in" if total >= -ENERGY_TOLERANCE else "**the loop made energy**"
+    return (
+        f"passivity observer: PO_m {po_m:.3g} J · PO_s {po_s:.3g} J · sum {total:.3g} J ({verdict})"
+    )
+
+
 def torque_series(w: Window, j: int, limit: float | None) -> list[np.ndarray]:
     """tau_m,j, tau_s,j and (if the joint has one) its limit at -limit and +limit."""
     ones = np.ones(len(w.keep))
@@ -227,11 +266,12 @@ class PlotPanel:
     (what the arms do, including what the errors cannot see: a motion both arms make
     together); each e_j of the master, then of the slave, in its band. Second tab: one torque
     chart per selected joint (tau_m solid, tau_s dashed, the effort limit in force drawn at
-    +-limit), the delays. An arm of more than three joints has a joint selector above the
-    positions and another above the torques, both showing the same choice (three joints at a
-    time, or one); with up to three, every joint is shown. Every joint has one
+    +-limit), the forces at the two ports, the passivity observer (its values now above its
+    chart: :attr:`passivity`), the delays. An arm of more than three joints has a joint
+    selector above the positions and another above the torques, both showing the same choice
+    (three joints at a time, or one); with up to three, every joint is shown. Every joint has one
     colour (:data:`JOINT_COLORS`) in every chart, the master a solid line and the slave a
-    dashed one, named in each chart's legend. The torque charts share the tab's height
+    dashed one, named in each chart's legend. The second tab's charts share its height
     (:meth:`fit_height`).
     """
 
@@ -259,6 +299,8 @@ class PlotPanel:
         self._window: Window | None = None  # the last one drawn
         self._shown: tuple[int, ...] = self.groups[0][1]
         self._view_height = 0
+        self.passivity: viser.GuiMarkdownHandle | None = None
+        """The passivity observer's values now (above its chart)."""
         first, second = tabs if tabs is not None else (nullcontext(), nullcontext())
         with first:
             self._add_errors(server, n)
@@ -345,6 +387,33 @@ class PlotPanel:
             )
         self._add(
             server,
+            "forces (N m): ||F_h|| hand on master, ||F_e|| slave on wall",
+            (
+                _series("||F_h|| master", MASTER_COLOR),
+                _series("||F_e|| slave", SLAVE_COLOR, dash=True),
+            ),
+            forces_series,
+            legend=True,
+            shared=True,
+        )
+        self.passivity = server.gui.add_markdown(passivity_text(0.0, 0.0))
+        self._add(
+            server,
+            "energy in (J): PO_m at the master, PO_s at the slave",
+            (
+                _series("PO_m master", MASTER_COLOR),  # 1
+                _series("PO_s slave", SLAVE_COLOR, dash=True),  # 2
+                _series("sum", BOUND_COLOR, 1.0),  # 3
+                _series("0", LIMIT_COLOR, 1.0, dash=LIMIT_DASH),  # 4
+                _edge("sum below 0"),  # 5
+            ),
+            passivity_series,
+            bands=(_band(4, 5, OUTSIDE_FILL),),
+            legend=True,
+            shared=True,
+        )
+        self._add(
+            server,
             "delays T_m, T_s (s): delivered, set",
             (
                 _series("T_m", MASTER_COLOR),
@@ -354,6 +423,7 @@ class PlotPanel:
             ),
             lambda w: [w("Tm"), w("Ts"), w("Tm_set"), w("Ts_set")],
             legend=True,
+            shared=True,
         )
 
     def _torque_labels(self, j: int) -> tuple[uplot.Series, ...]:
@@ -423,13 +493,13 @@ class PlotPanel:
     def _fit(self) -> None:
         if self._view_height <= 0:
             return
-        k = len(self._shown) + 1  # the torque charts shown and the delays
+        shared = [c for c in self.charts if c.joint is not None or c.shared]
+        k = len(self._shown) + sum(c.shared for c in shared)  # the torque charts shown, the rest
         free = self._view_height - TORQUES_TAB_CHROME - (0 if self.selector is None else 40)
-        each = int(max(self.height, min(320, free / k - CHART_CHROME)))
-        for chart in self.charts:
-            if chart.joint is not None or chart is self.charts[-1]:
-                if chart.handle.height != each:
-                    chart.handle.height = each
+        each = int(max(self.height, min(320, (free - PASSIVITY_LINE) / k - CHART_CHROME)))
+        for chart in shared:
+            if chart.handle.height != each:
+                chart.handle.height = each
 
     def _add(
         self,
@@ -442,6 +512,7 @@ class PlotPanel:
         legend: bool = False,
         joint: int | None = None,
         selected: bool = False,
+        shared: bool = False,
     ) -> None:
         empty = tuple(np.zeros(1) for _ in range(len(series) + 1))
         handle = server.gui.add_uplot(
@@ -462,7 +533,7 @@ class PlotPanel:
             height=self.height,
             padding=(4, 12, 0, 0),
         )
-        self.charts.append(Chart(handle, build, joint, selected))
+        self.charts.append(Chart(handle, build, joint, selected, shared))
 
     @property
     def titles(self) -> list[str]:
@@ -481,6 +552,10 @@ class PlotPanel:
             for chart in self.charts:
                 if chart.joint is None or chart.joint in self._shown:
                     chart.handle.data = (t, *chart.build(w))
+            po_m, po_s = rows[-1, history.columns["po_m"]], rows[-1, history.columns["po_s"]]
+            text = passivity_text(float(po_m), float(po_s))
+            if self.passivity is not None and self.passivity.content != text:
+                self.passivity.content = text
         return True
 
     def hide(self) -> None:
@@ -488,6 +563,8 @@ class PlotPanel:
         :meth:`remove`)."""
         for selector in self.selectors:
             selector.visible = False
+        if self.passivity is not None:
+            self.passivity.visible = False
         for chart in self.charts:
             chart.handle.visible = False
 
@@ -495,5 +572,7 @@ class PlotPanel:
         """Remove the charts (and the joint selectors)."""
         for selector in self.selectors:
             selector.remove()
+        if self.passivity is not None:
+            self.passivity.remove()
         for chart in self.charts:
             chart.handle.remove()
