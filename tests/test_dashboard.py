@@ -154,6 +154,30 @@ def test_gui_values_send_commands_and_info_does_not_echo(rig: tuple[Dashboard, F
     assert cmd["fh"] == [0.0, 3.0]
 
 
+def test_the_wall_folder_shows_the_wall_in_force_and_sends_wall_commands(
+    rig: tuple[Dashboard, FakeSim],
+) -> None:
+    dash, sim = rig
+    panel = dash.panel
+    assert panel is not None and panel.wall_folder.visible
+    assert panel.wall["stiffness"].value == 2000.0 and panel.wall["offset"].value == 0.0
+    assert panel.wall_in_force.content == "in force: k 2000 N/m, c 20 N s/m, through (0.6, 0, 0) m"
+    panel.wall["stiffness"].value = 5000.0
+    cmd = sim.wait_command(lambda c: c["type"] == "wall")
+    assert {k: v for k, v in cmd.items() if k != "id"} == {
+        "v": 1, "type": "wall", "stiffness": 5000.0,
+    }  # fmt: skip
+    wall = {**sim.info["wall"], "stiffness": 5000.0, "offset": 0.01, "point": [0.59, 0.0, 0.0]}
+    sim.info = {**sim.info, "wall": wall}
+    sim.publish_info()
+    wait_for(lambda: "0.59" in panel.wall_in_force.content)
+    assert panel.wall["offset"].value == 0.01
+    sim.info = {**sim.info, "wall": None}  # a scenario without a wall, on the same arm
+    sim.publish_info()
+    wait_for(lambda: not panel.wall_folder.visible)
+    assert not [c for c in sim.commands if c["type"] == "wall" and "offset" in c], "echoed"
+
+
 def test_controller_switch_rebuilds_gains(rig: tuple[Dashboard, FakeSim]) -> None:
     dash, sim = rig
     dash.gains.dropdown.value = "pd"

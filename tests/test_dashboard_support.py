@@ -75,7 +75,10 @@ def make_info(controller: str = "nftsm") -> dict[str, Any]:
         "speed": 1.0,
         "scenario": "paper_sim",
         "presets": ["paper_sim", "wall_contact"],
-        "wall": {"point": [0.6, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0]},
+        "wall": {
+            "point": [0.6, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0], "stiffness": 2000.0,
+            "damping": 20.0, "offset": 0.0,
+        },  # fmt: skip
         "base_offset": BASE,
     }  # fmt: skip
 

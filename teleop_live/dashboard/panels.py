@@ -1,5 +1,6 @@
 """The control tabs: Run (simulation, demo motion, speed, F_h), Channel (delays, network
-models) and Setup (envelope, torque limit, single steps, publishing, view, scenario).
+models) and Setup (envelope, torque limit, the wall of a contact scenario, single steps,
+publishing, view, scenario).
 
 Every callback only sends a Zenoh command (or changes what is drawn); values set from the
 simulation's info are assigned quietly (see :mod:`sync`) and send nothing. Each tab ends with a
@@ -37,12 +38,13 @@ STEPS = command_params(commands.Step)["n"]
 SPEED = command_params(commands.Speed)["factor"]
 STIFFNESS = command_params(commands.Handle)["stiffness"]
 TORQUE_LIMIT = command_params(commands.TorqueLimit)["value"]
+WALL = command_params(commands.Wall)
 
 #: The command types whose answers each tab shows.
 ANSWERS = {
     "Run": ("pause", "resume", "reset", "demo", "speed", "human_force"),
     "Channel": ("delay",),
-    "Setup": ("envelope", "torque_limit", "step", "publish", "scenario"),
+    "Setup": ("envelope", "torque_limit", "wall", "step", "publish", "scenario"),
 }
 
 
@@ -55,6 +57,15 @@ SPLIT_REASON = (
 
 def _nothing() -> None:
     pass
+
+
+def wall_text(wall: dict[str, Any]) -> str:
+    """The wall in force, one line of markdown (the info's ``wall``)."""
+    point = ", ".join(f"{float(x):.3g}" for x in wall.get("point") or ())
+    return (
+        f"in force: k {float(wall.get('stiffness', 0.0)):g} N/m, "
+        f"c {float(wall.get('damping', 0.0)):g} N s/m, through ({point}) m"
+    )
 
 
 def label(name: str, spec: Param) -> str:
@@ -218,9 +229,11 @@ class ControlPanel:
         self.delays[name] = slider
 
     def _build_setup_tab(self, info: dict[str, Any], on_ghosts: Callable[[bool], None]) -> None:
-        """The Setup tab: its four folders, then its answer."""
+        """The Setup tab: its folders (the wall's only for a scenario with one), then its
+        answer."""
         self._build_envelope_folder()
         self._build_torque_folder(info)
+        self._build_wall_folder()
         self._build_stepping_folder()
         self._build_view_folder(info, on_ghosts)
         self.results["Setup"] = self._keep(self._gui.add_markdown(""))
@@ -260,6 +273,27 @@ class ControlPanel:
             )
             self.limits_in_force = self._gui.add_markdown(limits_text(info))
             """Which limits the simulation applies, in N m per joint."""
+
+    def _build_wall_folder(self) -> None:
+        """The Setup tab's wall folder: the wall's stiffness, damping and offset along its
+        normal typed, and the wall in force; shown while the scenario has a wall (:meth:`sync`)."""
+        self.wall_folder = self._keep(self._gui.add_folder("wall (the slave's environment)"))
+        with self.wall_folder:
+            self.wall: dict[str, NumberField] = {}
+            for name, spec in WALL.items():
+                self.wall[name] = self._number(
+                    "Setup",
+                    label(f"wall {name}", spec),
+                    0.0,
+                    spec=spec,
+                    hint=spec.doc,
+                    make=lambda name=name: commands.Wall(**{name: float(self.wall[name].value)}),
+                    what=lambda name=name, spec=spec: (
+                        f"wall {name} {self.wall[name].value:g} {spec.unit}"
+                    ),
+                )
+            self.wall_in_force = self._gui.add_markdown("")
+            """The wall the simulation applies (the info's)."""
 
     def _build_stepping_folder(self) -> None:
         """The Setup tab's stepping folder: single steps and publishing every sample."""
@@ -385,6 +419,7 @@ class ControlPanel:
         text = limits_text(info)
         if self.limits_in_force.content != text:
             self.limits_in_force.content = text
+        self._sync_wall(info.get("wall"))
         if "speed" in info:
             set_quietly(self.speed, float(info["speed"]))
         demo = info.get("demo") or {}
@@ -396,6 +431,18 @@ class ControlPanel:
             self.scenario.options = presets
         if info.get("scenario") in presets:
             set_quietly(self.scenario, info["scenario"])
+
+    def _sync_wall(self, wall: dict[str, Any] | None) -> None:
+        """The wall folder shows the wall in force, or hides without one."""
+        self.wall_folder.visible = wall is not None
+        if wall is None:
+            return
+        for name, number in self.wall.items():
+            if isinstance(wall.get(name), (int, float)):
+                set_quietly(number, float(wall[name]))
+        text = wall_text(wall)
+        if self.wall_in_force.content != text:
+            self.wall_in_force.content = text
 
     def deployment(self, split: bool) -> None:
         """A split deployment (master and slave nodes, each on its own wall clock) refuses
