@@ -140,6 +140,6 @@ def test_energy_the_loop_made_is_shaded_after_decimation() -> None:
     marked = np.flatnonzero(edge < 0.0)
     assert len(marked) == 1 and w.starts[marked[0]] <= 612 <= w.keep[marked[0]]
     assert edge[marked[0]] == pytest.approx(-0.1)
-    assert "sum 0.1 J (energy in)" in passivity_text(0.2, -0.1)
-    assert "**the loop made energy**" in passivity_text(0.2, -0.3)
-    assert passivity_text(float("nan"), 0.0) == "passivity observer: -"
+    assert passivity_text(0.2, -0.1) == "now: PO_m 0.2 J · PO_s -0.1 J · sum 0.1 J"
+    assert passivity_text(0.2, -0.3).endswith("sum -0.1 J **< 0: the loop made energy**")
+    assert passivity_text(float("nan"), 0.0) == "now: -"

@@ -283,7 +283,7 @@ class ControlPanel:
             for name, spec in WALL.items():
                 self.wall[name] = self._number(
                     "Setup",
-                    label(f"wall {name}", spec),
+                    label(name, spec),
                     0.0,
                     spec=spec,
                     hint=spec.doc,

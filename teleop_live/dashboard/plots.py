@@ -245,11 +245,9 @@ def passivity_text(po_m: float, po_s: float) -> str:
     """The observer's values now, one line of markdown."""
     total = po_m + po_s
     if not math.isfinite(total):
-        return "passivity observer: -"
-    verdict = "energy in" if total >= -ENERGY_TOLERANCE else "**the loop made energy**"
-    return (
-        f"passivity observer: PO_m {po_m:.3g} J · PO_s {po_s:.3g} J · sum {total:.3g} J ({verdict})"
-    )
+        return "now: -"
+    text = f"now: PO_m {po_m:.3g} J · PO_s {po_s:.3g} J · sum {total:.3g} J"
+    return text if total >= -ENERGY_TOLERANCE else text + " **< 0: the loop made energy**"
 
 
 def torque_series(w: Window, j: int, limit: float | None) -> list[np.ndarray]:
