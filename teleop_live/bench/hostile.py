@@ -27,6 +27,7 @@ import typing
 from collections.abc import Iterator
 from typing import Any
 
+from teleop_live.live.guard import LENIENT_BYTES
 from teleop_live.wire.commands import (
     COMMAND_TYPES,
     SCHEMA_VERSION,
@@ -163,11 +164,13 @@ def hostile(rng: random.Random, i: int, n: int) -> tuple[bytes, str | None]:
         body = _refused_body(rng, kinds, n)
         body["id"] = cid
         return _dumps(body), cid
-    if pick < 56:  # a non-finite literal somewhere (not JSON; the id stays readable)
+    if pick < 56:  # a non-finite literal somewhere (not JSON; the id stays readable, in a
+        # payload short enough for the guard to read again leniently)
         body = _refused_body(rng, kinds, n)
         body["id"] = cid
         field = rng.choice([k for k in body if k != "id"] + ["extra"])
-        return _with_raw(body, field, rng.choice(_RAW_NON_FINITE)), cid
+        payload = _with_raw(body, field, rng.choice(_RAW_NON_FINITE))
+        return payload, (cid if len(payload) <= LENIENT_BYTES else None)
     if pick < 62:  # a hostile id on a bad command: answered with a marker
         body = {"type": rng.choice(kinds + ["nope"]), "bogus": 1}
         raw = rng.choice(["NaN", "Infinity", "-Infinity", "1e999"])
