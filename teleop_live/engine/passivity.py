@@ -50,7 +50,8 @@ class PassivityObserver:
         """The energy the environment has put into the slave, J."""
 
     def observe(self) -> None:
-        """Add the last step's terms (the live loop calls it after each step: some 2 us)."""
+        """Add the last step's terms (the live loop calls it after each step: 1.3 us, beside
+        a step of 20-30 us on the wall presets)."""
         dt = self.dt
         self.po_m += dt * float(self._fh.dot(self._dqm))
         self.po_s -= dt * float(self._fe.dot(self._dqs))
