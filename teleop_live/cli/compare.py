@@ -44,7 +44,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="delays 0, 0.2, 0.5 s, shorter runs")
     p.add_argument("--out", default="compare_out", help="output folder (default ./compare_out)")
     p.add_argument("--jobs", type=int, help="local worker processes (default: the core count)")
-    p.add_argument(
-        "--dask", metavar="ADDR", help="a Dask scheduler (tcp://host:port) or 'local'"
-    )
+    p.add_argument("--dask", metavar="ADDR", help="a Dask scheduler (tcp://host:port) or 'local'")
     p.set_defaults(func=cmd_compare)

@@ -32,7 +32,12 @@ QUICK_DELAYS = (0.0, 0.2, 0.5)
 """s each way: ``--quick``'s delays."""
 FULL_DELAYS = (0.0, 0.1, 0.2, 0.5, 1.0)
 """s each way: the full run's delays (the issue's 0 to 1 s)."""
-DURATION = {"contact": 8.0, "network": 8.0, "free": T.SETTLE + 2 * 10.0, "wall": T.SETTLE + 2 * 10.0}
+DURATION = {
+    "contact": 8.0,
+    "network": 8.0,
+    "free": T.SETTLE + 2 * 10.0,
+    "wall": T.SETTLE + 2 * 10.0,
+}
 """s: each task's run (the preset's 8 s; two multisine periods after the settling)."""
 QUICK_DURATION = {"contact": 6.0, "network": 6.0, "free": T.SETTLE + 10.0, "wall": T.SETTLE + 10.0}
 """s: ``--quick``'s (one multisine period)."""
