@@ -19,9 +19,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from teleop_live.compare import tasks as T
 from teleop_live.controllers import SHIPPED, load
 from teleop_live.core.errors import ConfigError
+from teleop_live.run.field import CONTACT_FORCE
 from teleop_live.run.recordings.npz import read_recording
 from teleop_live.spec.scenario import scenario_from_dict
 from teleop_live.sweep.executors import make_executor
@@ -32,14 +35,10 @@ QUICK_DELAYS = (0.0, 0.2, 0.5)
 """s each way: ``--quick``'s delays."""
 FULL_DELAYS = (0.0, 0.1, 0.2, 0.5, 1.0)
 """s each way: the full run's delays (the issue's 0 to 1 s)."""
-DURATION = {
-    "contact": 8.0,
-    "network": 8.0,
-    "free": T.SETTLE + 2 * 10.0,
-    "wall": T.SETTLE + 2 * 10.0,
-}
+_TONES = T.SETTLE + T.FREE_TONES["period"] + 0.01  # one multisine period, and a step to spare
+DURATION = {"contact": 8.0, "network": 8.0, "free": _TONES + 10.0, "wall": _TONES + 10.0}
 """s: each task's run (the preset's 8 s; two multisine periods after the settling)."""
-QUICK_DURATION = {"contact": 6.0, "network": 6.0, "free": T.SETTLE + 10.0, "wall": T.SETTLE + 10.0}
+QUICK_DURATION = {"contact": 6.0, "network": 6.0, "free": _TONES, "wall": _TONES}
 """s: ``--quick``'s (one multisine period)."""
 ZWIDTH = {"k_lo": 100.0, "k_hi": 1e7, "rtol": 0.1, "duration": 4.0}
 ZWIDTH_QUICK = {"k_lo": 100.0, "k_hi": 1e7, "rtol": 0.5, "duration": 3.0}
@@ -72,14 +71,15 @@ def compare(
     dask: str | None = None,
     progress: bool | None = None,
     log: Log = _stderr,
+    only: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Run the comparison into ``out`` (module docstring); returns the results (as
-    ``results.json``)."""
+    ``results.json``). ``only``: these laws and no others (tests, a quick look)."""
     from teleop_live.compare import report
     from teleop_live.sweep.zwidth import zwidth
 
     out = Path(out)
-    laws = laws_of(controllers)
+    laws = laws_of(controllers) if only is None else [load(s).name for s in only]
     delays = tuple(float(d) for d in (delays or (QUICK_DELAYS if quick else FULL_DELAYS)))
     if any(not math.isfinite(d) or d < 0.0 for d in delays):
         raise ConfigError(f"--delays must be >= 0 s, got {delays}")
@@ -162,6 +162,9 @@ def _analyse(
             entry["freqs"] = freqs.tolist()
             entry["Z_t"] = [[z.real, z.imag] for z in Z]
             if task == "wall":
+                kept = arrays["t"] >= T.SETTLE  # Z_t is a linear identification in contact
+                touching = np.linalg.norm(arrays["fe"][kept], axis=1) > CONTACT_FORCE
+                entry["contact_fraction"] = float(touching.mean()) if touching.size else 0.0
                 env = scenario_from_dict(doc, path).environment
                 Z_e = analysis.wall_impedance_along(env, human.force, freqs)
                 entry["Z_e"] = [[z.real, z.imag] for z in Z_e]

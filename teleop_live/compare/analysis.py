@@ -30,10 +30,20 @@ BAND = (0.1, 5.0)
 def summarise(arrays: dict[str, np.ndarray], meta: dict[str, Any], diverged: bool) -> dict:
     """The field's metrics of a run and its stability verdict (as dicts)."""
     v = verdict({k: arrays[k] for k in ARRAYS}, diverged)
-    out = {"verdict": {"stable": v.stable, "reason": v.reason}}
+    out: dict[str, Any] = {"verdict": {"stable": v.stable, "reason": v.reason}}
     if arrays["t"].size > 1:
         out["field"] = field_metrics(arrays, meta)
+        out["end_offset_ee"] = end_offset(arrays, meta)
     return out
+
+
+def end_offset(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> float:
+    """|x(q_m) - x(q_s)| at the run's last sample, m (each side's nominal model): the offset
+    the run ends with, at rest or not (the report's drift when the pair never rests)."""
+    nominal = arms(meta)["nominal"]
+    x_m = nominal[0].ee_position(arrays["qm"][-1])
+    x_s = nominal[1].ee_position(arrays["qs"][-1])
+    return float(np.linalg.norm(x_m - x_s))
 
 
 def _least_norm(J: np.ndarray, f: np.ndarray) -> np.ndarray:

@@ -5,11 +5,13 @@ The table's columns, each from the run named (docs/compare.md says how each is c
 - **stable**: the ``contact`` and ``network`` runs' verdicts (:mod:`teleop_live.sweep.stability`);
 - **tracking**: the end effectors' RMS error, ``contact`` run, mm;
 - **force**: F_h / F_e in steady contact while the hand pushes, ``contact`` run;
-- **drift**: the end effectors' offset at rest after contact, mm (``-``: never at rest);
+- **drift**: the end effectors' offset at rest after contact, mm; "(moving)": the pair never
+  rested, the offset it ends with;
 - **Z-width**: the stiffest wall held stably, N/m (bisection);
 - **passivity**: the least PO of each side, J (``contact`` run; negative: that port gave out
   more energy than it took);
-- **Z_t error**: the mean |Z_t - Z_e| / |Z_e| over 0.1-5 Hz, ``wall`` run.
+- **Z_t error**: the mean |Z_t - Z_e| / |Z_e| over 0.1-5 Hz, ``wall`` run (with the share of
+  it the slave was in contact, when it left the wall: Z_t is then no linear identification).
 """
 
 from __future__ import annotations
@@ -51,6 +53,23 @@ def _num(x: Any, scale: float = 1.0, spec: str = ".3g") -> str:
     return format(x * scale, spec)
 
 
+def _z_error(run: dict[str, Any]) -> str:
+    err = run.get("Z_error")
+    if err is None:
+        return "-"
+    frac = run.get("contact_fraction", 1.0)
+    note = "" if frac >= 0.99 else f" (in contact {frac:.0%} of it)"
+    return f"{err['mean']:.2f}{note}"
+
+
+def _drift(run: dict[str, Any]) -> str:
+    at_rest = _get(run, "drift", "ee_mean")
+    if at_rest is not None:
+        return _num(at_rest, 1e3)
+    end = run.get("end_offset_ee")
+    return "-" if end is None else f"{end * 1e3:.3g} (moving)"
+
+
 def _zwidth(results: dict[str, Any], law: str, delay: float) -> str:
     z = results["zwidth"].get(f"{law}|{delay:g}")
     if z is None:
@@ -76,16 +95,15 @@ def table(results: dict[str, Any]) -> list[str]:
             c = _run(results, law, delay, "contact")
             n = _run(results, law, delay, "network")
             w = _run(results, law, delay, "wall")
-            err = w.get("Z_error")
             lines.append(
                 f"| {law} | {delay:g} | {_stable(c)} / {_stable(n)} "
                 f"| {_num(_get(c, 'tracking', 'rms_ee'), 1e3)} "
                 f"| {_num(_get(c, 'force_tracking', 'ratio_pushing'))} "
-                f"| {_num(_get(c, 'drift', 'ee_mean'), 1e3)} "
+                f"| {_drift(c)} "
                 f"| {_zwidth(results, law, delay)} "
                 f"| {_num(_get(c, 'energy', 'po_master_min'))} / "
                 f"{_num(_get(c, 'energy', 'po_slave_min'))} "
-                f"| {_num(None if err is None else err['mean'], 1.0, '.2f')} |"
+                f"| {_z_error(w)} |"
             )
     return lines
 
