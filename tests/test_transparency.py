@@ -119,17 +119,19 @@ def test_a_rigid_link_without_a_channel_is_its_inertia_and_friction():
 def test_four_channel_at_zero_delay_renders_the_stiff_wall():
     """20 kN/m and 20 N s/m at the tip, Z_e = L^2 (b + k / (j w)) in joint space. With the
     coupling Kp = 1000 N m/rad: within 10 % of Z_e from 0.1 to 3 Hz, the error growing with
-    frequency (about 2.9 % per Hz: a phase lag of v_s behind v_m), 13 % at 5 Hz. At the
-    derived gains (Kp = 5 N m/rad) the slave bounces off this wall: no Z_t to speak of."""
-    sc, sim, rec, f, period = _contact_run(STIFF_GAINS, 2.0e4)
-    assert rec["fe"][int(SETTLE * 1000) :, 0].min() > 0.0  # in contact throughout
-    J = sim.actual[1].ee_jacobian(rec["qs"][int(SETTLE * 1000) :].mean(axis=0))
-    Z_e = tr.wall_impedance(sc.environment, J, f)[:, 0, 0]
-    Z_t = tr.transmitted_impedance(rec, f, period, SETTLE)[:, 0]
-    err = tr.relative_error(Z_t, Z_e)
-    low = f <= 3.0
-    assert err[low].max() < 0.10, err
-    assert err.max() < 0.15, err
+    frequency (about 2.9 % per Hz: a phase lag of v_s behind v_m), 13 % at 5 Hz; with the
+    coupling as stiff as the wall (Kp = 3000 against k L^2 = 5000 N m/rad) within 3.4 % over
+    0.1-5 Hz. At the derived gains (Kp = 5 N m/rad) the slave bounces off this wall: no Z_t
+    to speak of."""
+    for gains, band in ((STIFF_GAINS, 3.0), ({"Kp": 3000.0}, 5.0)):
+        sc, sim, rec, f, period = _contact_run(gains, 2.0e4)
+        assert rec["fe"][int(SETTLE * 1000) :, 0].min() > 0.0  # in contact throughout
+        J = sim.actual[1].ee_jacobian(rec["qs"][int(SETTLE * 1000) :].mean(axis=0))
+        Z_e = tr.wall_impedance(sc.environment, J, f)[:, 0, 0]
+        Z_t = tr.transmitted_impedance(rec, f, period, SETTLE)[:, 0]
+        err = tr.relative_error(Z_t, Z_e)
+        assert err[f <= band].max() < 0.10, (gains, err)  # the issue's 0.1-5 Hz at Kp = 3000
+        assert err.max() < 0.15, (gains, err)
     measured = tr.environment_impedance(rec, f, period, SETTLE)[:, 0]
     assert tr.relative_error(measured, Z_e).max() < 0.005  # the wall is what it says
     _, _, bounced, _, _ = _contact_run({}, 2.0e4)
