@@ -7,6 +7,9 @@ The table's columns, each from the run named (docs/compare.md says how each is c
 - **force**: F_h / F_e in steady contact while the hand pushes, ``contact`` run;
 - **drift**: the end effectors' offset at rest after contact, mm; "(moving)": the pair never
   rested, the offset it ends with;
+- **free speed (bound)**: the master's mean joint speed under the hand before contact, and the
+  bound a synchronization error held inside the envelope puts on it, k_inf / (T_m + T_s +
+  2 beta) (docs/compare.md, "Free-motion speed"), ``contact`` run;
 - **Z-width**: the stiffest wall held stably, N/m (bisection);
 - **passivity**: the least PO of each side, J (``contact`` run; negative: that port gave out
   more energy than it took);
@@ -87,8 +90,9 @@ def table(results: dict[str, Any]) -> list[str]:
     """The report's table, one row per law and delay (markdown lines)."""
     lines = [
         "| law | delay s | stable (contact / network) | tracking mm | force F_h/F_e | "
-        "drift mm | Z-width N/m | passivity: min PO_m / PO_s J | Z_t error |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "drift mm | free speed (bound) rad/s | Z-width N/m | passivity: min PO_m / PO_s J "
+        "| Z_t error |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for law in results["laws"]:
         for delay in results["delays"]:
@@ -100,6 +104,8 @@ def table(results: dict[str, Any]) -> list[str]:
                 f"| {_num(_get(c, 'tracking', 'rms_ee'), 1e3)} "
                 f"| {_num(_get(c, 'force_tracking', 'ratio_pushing'))} "
                 f"| {_drift(c)} "
+                f"| {_num(_get(c, 'free_motion', 'mean'))} "
+                f"({_num(_get(c, 'free_motion', 'bound'))}) "
                 f"| {_zwidth(results, law, delay)} "
                 f"| {_num(_get(c, 'energy', 'po_master_min'))} / "
                 f"{_num(_get(c, 'energy', 'po_slave_min'))} "
