@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from teleop_live.controllers import DEFAULT
 from teleop_live.core.errors import TeleopError
 from teleop_live.spec.plant import per_joint
 from teleop_live.spec.robot import ModelPerturbation, RobotModel
@@ -200,8 +201,8 @@ def drift(
 
 
 def reference_lag(meta: dict[str, Any]) -> float:
-    """beta, the proposed law's reference lag in the meta's gains (ref_lag), s; 0 without."""
-    return float(meta.get("gains", {}).get("proposed", {}).get("ref_lag", 0.0))
+    """beta, the paper's law's reference lag in the meta's gains (ref_lag), s; 0 without."""
+    return float(meta.get("gains", {}).get(DEFAULT, {}).get("ref_lag", 0.0))
 
 
 def speed_bound(
