@@ -223,3 +223,24 @@ def test_a_live_law_switch_keeps_the_recording_s_first_layout(tmp_path):
     arrays, _ = read_mcap(path)
     np.testing.assert_allclose(arrays["qs"], got["qs"])
     np.testing.assert_allclose(arrays["paym"], got["paym"])
+
+
+def test_a_law_reading_its_end_effector_records_the_force_there(tmp_path) -> None:
+    """mmt (it needs "X") pushed into the wall preset's 20 kN/m wall: the slave's sensed
+    end-effector force is recorded, nonzero in contact, the same in npz and MCAP, and is the
+    least-norm force of the recorded F_e (teleop_live.run.field, numpy's lstsq)."""
+    from teleop_live.run.field import arms, in_contact, wall_forces
+
+    scenario = load_scenario("wall").with_controller("mmt").with_duration(1.6)
+    for suffix in (".npz", ".mcap"):
+        _, _, error = simulate(scenario, out=tmp_path / f"m{suffix}")
+        assert error is None
+    arrays, meta = read_recording(tmp_path / "m.npz")
+    streamed, _ = read_recording(tmp_path / "m.mcap")
+    np.testing.assert_array_equal(streamed["fe_ee_sensed"], arrays["fe_ee_sensed"])
+    touching = in_contact(arrays)
+    assert touching.sum() > 50  # the slave met the wall
+    assert not arrays["fe_ee_sensed"][~touching].any()
+    f = wall_forces(arrays, arms(meta))
+    np.testing.assert_allclose(arrays["fe_ee_sensed"][touching], f[touching], rtol=1e-9, atol=1e-9)
+    assert np.abs(arrays["fh_ee_sensed"]).max() > 1.0  # the hand's 10 N push, at the master

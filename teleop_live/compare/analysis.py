@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from teleop_live.run.field import arms, field_metrics
+from teleop_live.run.field import arms, field_metrics, least_norm_force
 from teleop_live.run.transparency import tone_dft, tones_of, window
 from teleop_live.spec.scenario import EnvironmentSection, HumanSection
 from teleop_live.sweep.stability import ARRAYS, verdict
@@ -32,22 +32,21 @@ def summarise(arrays: dict[str, np.ndarray], meta: dict[str, Any], diverged: boo
     v = verdict({k: arrays[k] for k in ARRAYS}, diverged)
     out: dict[str, Any] = {"verdict": {"stable": v.stable, "reason": v.reason}}
     if arrays["t"].size > 1:
-        out["field"] = field_metrics(arrays, meta)
-        out["end_offset_ee"] = end_offset(arrays, meta)
+        models = arms(meta)  # built once: pinocchio models from the meta's URDFs
+        out["field"] = field_metrics(arrays, meta, models)
+        out["end_offset_ee"] = end_offset(arrays, meta, models)
     return out
 
 
-def end_offset(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> float:
+def end_offset(
+    arrays: dict[str, np.ndarray], meta: dict[str, Any], models: dict[str, list] | None = None
+) -> float:
     """|x(q_m) - x(q_s)| at the run's last sample, m (each side's nominal model): the offset
     the run ends with, at rest or not (the report's drift when the pair never rests)."""
-    nominal = arms(meta)["nominal"]
+    nominal = (arms(meta) if models is None else models)["nominal"]
     x_m = nominal[0].ee_position(arrays["qm"][-1])
     x_s = nominal[1].ee_position(arrays["qs"][-1])
     return float(np.linalg.norm(x_m - x_s))
-
-
-def _least_norm(J: np.ndarray, f: np.ndarray) -> np.ndarray:
-    return np.linalg.lstsq(J.T, f, rcond=None)[0]
 
 
 def cartesian_impedance(
@@ -63,7 +62,7 @@ def cartesian_impedance(
     speed = np.empty(q.shape[0])
     for k in range(q.shape[0]):
         J = master.ee_jacobian(q[k])
-        force[k] = d @ _least_norm(J, fh[k])
+        force[k] = d @ least_norm_force(J, fh[k])
         speed[k] = d @ (J @ dq[k])
     t = arrays["t"]
     sl = window(t, period, settle)

@@ -257,6 +257,12 @@ def free_motion(
     }
 
 
+def least_norm_force(J: np.ndarray, torque: np.ndarray) -> np.ndarray:
+    """The Cartesian force f of least norm with J^T f = ``torque`` (J (3, n)), N: a joint
+    torque read as a force at the end effector (exact for one applied there)."""
+    return np.linalg.lstsq(J.T, torque, rcond=None)[0]
+
+
 def wall_forces(arrays: dict[str, np.ndarray], models: dict[str, list[RobotModel]]) -> np.ndarray:
     """The slave's force on the wall, (N, 3), N: the f of least norm with J_s^T f = F_e (the
     slave's actual J, as the simulation's wall uses it)."""
@@ -264,7 +270,7 @@ def wall_forces(arrays: dict[str, np.ndarray], models: dict[str, list[RobotModel
     out = np.zeros((arrays["t"].size, 3))
     for k in np.flatnonzero(in_contact(arrays)):
         J = slave.ee_jacobian(arrays["qs"][k])
-        out[k] = np.linalg.lstsq(J.T, arrays["fe"][k], rcond=None)[0]
+        out[k] = least_norm_force(J, arrays["fe"][k])
     return out
 
 
@@ -354,10 +360,13 @@ def energy(
     return out
 
 
-def field_metrics(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> dict[str, Any]:
+def field_metrics(
+    arrays: dict[str, np.ndarray], meta: dict[str, Any],
+    models: dict[str, list[RobotModel]] | None = None,
+) -> dict[str, Any]:  # fmt: skip
     """Every measure of this module, JSON-serialisable (floats, None, lists); the thresholds
-    it used under ``thresholds``."""
-    models = arms(meta)
+    it used under ``thresholds``. ``models``: the meta's arms (:func:`arms`), if built."""
+    models = arms(meta) if models is None else models
     return {
         "thresholds": dict(THRESHOLDS),
         "tracking": position_tracking(arrays, meta, models),

@@ -9,6 +9,8 @@ Kept apart from the simulation so that a writer (and the dashboard) can use it w
 
 from __future__ import annotations
 
+import numpy as np
+
 SIDES = ("master", "slave")
 
 #: Blocks of the flat sample row: (master name, slave name) pairs of n values, or scalars.
@@ -85,8 +87,6 @@ def fit(row, width: int):
     """``row`` as ``width`` values: cut, or padded with zeros. A recording keeps the layout of
     its first row; after a live switch to a law with other ports the base blocks stay right,
     the port blocks of the first law are zero (a law without ports) or the new law's are cut."""
-    import numpy as np
-
     if row.size >= width:
         return row[:width]
     out = np.zeros(width)

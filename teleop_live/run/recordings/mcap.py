@@ -245,6 +245,8 @@ class McapRecorder:
         self.n = n
         self.layout = sample_layout(n)
         """The rows' layout: that of the first row appended (a law with ports adds blocks)."""
+        self._width = row_width(n)
+        """The rows' width this recording keeps (its first row's)."""
         self.flush_period = flush_period
         self.max_chunk = max_chunk
         names = meta.get("joint_names") or [f"joint{j + 1}" for j in range(n)]
@@ -319,9 +321,11 @@ class McapRecorder:
             raise TeleopError(f"the MCAP recording {self.path.name} is closed")
         if self.count == 0 and row.size != row_width(self.n):  # a law with ports: its blocks
             self.layout = layout_of(self.n, row.size)
+            self._width = row.size
             self._register_ports()
         lay = self.layout
-        row = fit(row, max(sl.stop for sl in lay.values()))  # a live law switch: spec/row.py
+        if row.size != self._width:  # a live law switch: spec/row.py
+            row = fit(row, self._width)
         values = {name: row[sl].tolist() for name, sl in lay.items()}
         t = values["t"][0]
         log_time = max(0, round(t * 1e9))
